@@ -1,0 +1,386 @@
+"""The thesis text format (``.anim``): world rotations of the performer per frame.
+
+A frame is ``time:T``, ``root:(x, y, z)`` and the sections ``hl{}``,
+``hr{}`` (15 hand quaternions), ``f{}`` (66 face vectors) and ``b{}`` (28
+body quaternions), each optional; ``*`` marks a missing entry. Values are in
+Unity's frame (left-handed, Y up, Z forward): quaternions ``(x, y, z, w)``.
+Converting to ours negates x of positions and y, z of quaternions.
+
+Rotations are world rotations of a skeleton whose rest is a world-aligned
+T-pose, so they are the joints' rotations away from rest. Files of the
+original prototype depend on its model's joint frames: ``rest_frame`` names a
+frame showing the T-pose, and every joint's rotation is taken relative to it.
+Missing data becomes confidence 0 and holds the previous local pose.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import numpy as np
+
+from formats.atomic import atomic_open
+from formats.errors import FormatError
+from formats.text import check_text
+from mocap_cli import rotations as rot
+from mocap_cli import skeletons
+from mocap_cli.motion import Motion
+
+SECTIONS = ("hl", "hr", "f", "b")  # file order within a frame
+WIDTH = {"hl": 4, "hr": 4, "f": 3, "b": 4}
+ROOT_JOINT = "SpineBase"
+_TOKEN = re.compile(rb"time:|root:|(hl|hr|f|b)\s*\{|\}")
+_ENTRY = re.compile(rb"\(([^()]*)\)|\*")
+_FAST = bytes.maketrans(b"(),;", b"    ")
+
+
+def _entries(path) -> dict[str, tuple[str, ...]]:
+    """Joint names of each section's entries, in file order."""
+    return {
+        "hl": skeletons.anim_hand_order("Left"),
+        "hr": skeletons.anim_hand_order("Right"),
+        "f": skeletons.face_names(),
+        "b": skeletons.anim_body_order(),
+    }
+
+
+class _Reader:
+    """Splits a file into frames and sections, keeping byte offsets for messages."""
+
+    def __init__(self, data: bytes, path):
+        self.data, self.path = data, path
+
+    def line(self, offset: int) -> int:
+        return self.data.count(b"\n", 0, offset) + 1
+
+    def error(self, offset: int, message: str) -> FormatError:
+        return FormatError(self.path, message, self.line(offset))
+
+    def scan(self):
+        """Frames as dicts: time, root (offsets of its text), and section content spans."""
+        data = self.data
+        frames: list[dict] = []
+        pos = 0
+        value_of = None  # "time" or "root": the text up to the next token is its value
+        open_section = None
+        for m in _TOKEN.finditer(data):
+            tok = m.group(0)
+            if open_section is not None:
+                if tok != b"}":
+                    raise self.error(m.start(), f"expected '}}' closing '{open_section[0]}{{', found {tok.decode()!r}")
+                frames[-1][open_section[0]] = (open_section[1], m.start())
+                open_section, pos = None, m.end()
+                continue
+            gap = data[pos:m.start()]
+            if value_of is not None:
+                frames[-1][value_of] = (pos, m.start())
+                value_of = None
+            elif gap.strip():
+                raise self.error(pos + len(gap) - len(gap.lstrip()),
+                                 f"expected 'time:', 'root:' or a section, found {gap.strip()[:30].decode('latin-1')!r}")
+            if tok == b"time:":
+                frames.append({"at": m.start()})
+                value_of = "time"
+            elif not frames:
+                raise self.error(m.start(), f"expected 'time:' to start a frame, found {tok.decode()!r}")
+            elif tok == b"root:":
+                if "root" in frames[-1]:
+                    raise self.error(m.start(), "expected one 'root:' per frame, found a second")
+                value_of = "root"
+            elif tok == b"}":
+                raise self.error(m.start(), "unbalanced '}': no section is open here")
+            else:
+                name = m.group(1).decode()
+                if name in frames[-1]:
+                    raise self.error(m.start(), f"expected one '{name}{{' section per frame, found a second")
+                open_section = (name, m.end(), m.start())
+            pos = m.end()
+        if open_section is not None:
+            raise self.error(open_section[2], f"unbalanced '{{': section '{open_section[0]}{{' is not closed")
+        tail = data[pos:]
+        if value_of is not None:
+            frames[-1][value_of] = (pos, len(data))
+        elif tail.strip():
+            raise self.error(pos, f"expected 'time:', 'root:' or a section, found {tail.strip()[:30].decode('latin-1')!r}")
+        if not frames:
+            raise FormatError(self.path, "expected 'time:' to start a frame, found no frames", 1)
+        return frames
+
+    def number(self, span, what: str) -> float:
+        text = self.data[span[0]:span[1]].strip()
+        try:
+            v = float(text)
+        except ValueError:
+            raise self.error(span[0], f"expected {what}, found {text[:30].decode('latin-1')!r}") from None
+        if not np.isfinite(v):
+            raise self.error(span[0], f"expected a finite number, found {text.decode('latin-1')!r}")
+        return v
+
+    def vector(self, span, width: int, what: str):
+        """Numbers of one ``(a, b, c)`` entry, or None for ``*``."""
+        text = self.data[span[0]:span[1]].strip()
+        if text == b"*":
+            return None
+        if not (text.startswith(b"(") and text.endswith(b")")):
+            raise self.error(span[0], f"expected {what} '(x, y, z)' or '*', found {text[:30].decode('latin-1')!r}")
+        return self.entry(text[1:-1], width, span[0], what)
+
+    def entry(self, inner: bytes, width: int, offset: int, what: str) -> np.ndarray:
+        parts = inner.replace(b",", b" ").split()
+        if len(parts) != width:
+            raise self.error(offset, f"expected {width} numbers in {what}, found {len(parts)}")
+        try:
+            v = np.array([float(p) for p in parts])
+        except ValueError:
+            bad = next(p for p in parts if not _is_float(p))
+            raise self.error(offset, f"expected a number in {what}, found {bad.decode('latin-1')!r}") from None
+        if not np.all(np.isfinite(v)):
+            raise self.error(offset, f"expected finite numbers in {what}, found {inner.strip().decode('latin-1')!r}")
+        return v
+
+    def section(self, name: str, span, count: int):
+        """Values (count, width) and a present mask of one section, slowly and exactly."""
+        content = self.data[span[0]:span[1]]
+        width = WIDTH[name]
+        values = np.zeros((count, width))
+        present = np.zeros(count, dtype=bool)
+        k = 0
+        pos = 0
+        for m in _ENTRY.finditer(content):
+            between = content[pos:m.start()].strip()
+            if between.strip(b";.,:| \t\r\n"):
+                raise self.error(span[0] + pos, f"expected '(' or '*' in '{name}{{', found {between[:30].decode('latin-1')!r}")
+            if k < count:
+                if m.group(0) != b"*":
+                    values[k] = self.entry(m.group(1), width, span[0] + m.start(), f"'{name}' entry {k}")
+                    present[k] = True
+            k += 1
+            pos = m.end()
+        if content[pos:].strip(b";.,:| \t\r\n"):
+            raise self.error(span[0] + pos, f"expected '(' or '}}' in '{name}{{', found {content[pos:].strip()[:30].decode('latin-1')!r}")
+        if k != count:
+            raise self.error(span[0], f"expected {count} entries in '{name}{{', found {k}")
+        return values, present
+
+
+def _is_float(b: bytes) -> bool:
+    try:
+        float(b)
+        return True
+    except ValueError:
+        return False
+
+
+def _section_values(reader: _Reader, name: str, spans: list, count: int):
+    """All frames' values of one section kind: (n, count, width) and a present mask."""
+    width = WIDTH[name]
+    n = len(spans)
+    values = np.zeros((n, count, width))
+    present = np.zeros((n, count), dtype=bool)
+    data = reader.data
+    simple = [i for i, (a, b) in enumerate(spans) if data.count(b"*", a, b) == 0 and data.count(b"(", a, b) == count]
+    if simple:
+        blob = b" ".join(data[spans[i][0]:spans[i][1]] for i in simple).translate(_FAST)
+        try:
+            flat = np.fromstring(blob, sep=" ")
+        except ValueError:
+            flat = None
+        if flat is not None and flat.size == len(simple) * count * width and np.all(np.isfinite(flat)):
+            values[simple] = flat.reshape(len(simple), count, width)
+            present[simple] = True
+            simple = set(simple)
+        else:
+            simple = set()
+    for i, span in enumerate(spans):
+        if i not in simple:
+            values[i], present[i] = reader.section(name, span, count)
+    return values, present
+
+
+def read(path, rest_frame: int | None = None, **_options) -> Motion:
+    """Read a ``.anim`` take onto the thesis performer skeleton.
+
+    ``rest_frame``: index of a frame showing the T-pose (files of the
+    original prototype); rotations are then taken relative to it.
+    """
+    data = Path(path).read_bytes()
+    check_text(data, path)
+    reader = _Reader(data, path)
+    frames = reader.scan()
+    F = len(frames)
+    times = np.array([reader.number(fr["time"], "a time in seconds after 'time:'") for fr in frames])
+    bad = np.flatnonzero(np.diff(times) <= 0)
+    if bad.size:
+        k = int(bad[0]) + 1
+        raise reader.error(frames[k]["at"], f"expected a time after {times[k - 1]:g}, found {times[k]:g}")
+
+    sk = skeletons.performer()
+    J = len(sk)
+    world = np.zeros((F, J, 4))
+    valid = np.zeros((F, J), dtype=bool)
+    face_pos = np.zeros((F, skeletons.FACE_LANDMARKS, 3))
+    face_ok = np.zeros((F, skeletons.FACE_LANDMARKS), dtype=bool)
+    names = _entries(path)
+    present_sections: set[str] = set()
+    # body last, so its HandLeft/HandRight win over the hand sections' wrists
+    for name in ("hl", "hr", "f", "b"):
+        rows = [i for i, fr in enumerate(frames) if name in fr]
+        if not rows:
+            continue
+        present_sections.add(name)
+        vals, ok = _section_values(reader, name, [frames[i][name] for i in rows], len(names[name]))
+        if name == "f":
+            face_pos[rows] = vals * [-1.0, 1.0, 1.0]
+            face_ok[rows] = ok
+            continue
+        q = vals[..., [3, 0, 1, 2]] * [1.0, 1.0, -1.0, -1.0]
+        ok &= np.any(q != 0, axis=-1)  # (0, 0, 0, 0): no orientation
+        idx = sk.indices(names[name])
+        sub_w = world[rows]
+        sub_v = valid[rows]
+        sub_w[:, idx] = np.where(ok[..., None], q, sub_w[:, idx])
+        sub_v[:, idx] |= ok
+        world[rows] = sub_w
+        valid[rows] = sub_v
+
+    root_pos = np.zeros((F, 3))
+    root_ok = np.zeros(F, dtype=bool)
+    for i, fr in enumerate(frames):
+        if "root" in fr:
+            v = reader.vector(fr["root"], 3, "the root position")
+            if v is not None:
+                root_pos[i] = v * [-1.0, 1.0, 1.0]
+                root_ok[i] = True
+
+    if rest_frame is not None:
+        world = _relative_to_rest(reader, frames, world, valid, rest_frame, sk)
+
+    rots, trans = _local_pose(sk, world, valid, root_pos, root_ok, face_pos, face_ok)
+    conf = valid.astype(np.float32)
+    face_idx = sk.indices(skeletons.face_names())
+    conf[:, face_idx] = face_ok
+    conf[:, sk.index("FaceRoot")] = face_ok.any(axis=1)
+    groups = skeletons.performer_groups(sk)
+    meta = {"format": "anim", "source": str(path), "units": "m", "sections": sorted(present_sections),
+            "warnings": []}
+    if F > 1:
+        meta["fps"] = float(1.0 / np.median(np.diff(times)))
+    if rest_frame is not None:
+        meta["rest_frame"] = rest_frame
+    return Motion(sk, times, rots, trans, conf, groups, meta)
+
+
+def _relative_to_rest(reader, frames, world, valid, rest_frame, sk):
+    """World rotations relative to the T-pose frame ``rest_frame``: W(t) * W(rest)^-1."""
+    if not 0 <= rest_frame < len(frames):
+        raise FormatError(reader.path, f"expected a rest frame from 0 to {len(frames) - 1}, found {rest_frame}")
+    have = valid[rest_frame]
+    rest = np.where(have[:, None], world[rest_frame], rot.IDENTITY)
+    out = rot.mul(world, rot.inverse(rest))
+    return np.where(valid[..., None], out, world)
+
+
+def _hold(values: np.ndarray, ok: np.ndarray, fallback: np.ndarray) -> np.ndarray:
+    """Forward-fill along axis 0 where ``ok`` is False; before any data, ``fallback``.
+
+    ``ok`` has the leading shape of ``values`` (one flag per vector).
+    """
+    F = len(values)
+    frame = np.arange(F).reshape((F,) + (1,) * (ok.ndim - 1))
+    last = np.maximum.accumulate(np.where(ok, frame, -1), axis=0)
+    last = last.reshape(last.shape + (1,) * (values.ndim - ok.ndim))
+    held = np.take_along_axis(values, np.broadcast_to(np.maximum(last, 0), values.shape), axis=0)
+    return np.where(last < 0, fallback, held)
+
+
+def _local_pose(sk, world, valid, root_pos, root_ok, face_pos, face_ok):
+    """Local rotations/translations from world rotations (rest = identity, world-aligned)."""
+    F, J = valid.shape
+    rots = np.empty((F, J, 4))
+    full = np.empty((F, J, 4))
+    for j in range(J):
+        p = sk.parents[j]
+        parent = full[:, p] if p >= 0 else np.broadcast_to(rot.IDENTITY, (F, 4))
+        local = rot.mul(rot.inverse(parent), world[:, j])
+        rots[:, j] = _hold(local, valid[:, j], sk.rest[j])
+        full[:, j] = np.where(valid[:, j, None], world[:, j], rot.mul(parent, rots[:, j]))
+    trans = np.broadcast_to(sk.offsets, (F, J, 3)).copy()
+    r = sk.index(ROOT_JOINT)
+    p = sk.parents[r]
+    parent_pos = sk.offsets[p] if p >= 0 else np.zeros(3)
+    # solve with the very matrix forward kinematics applies, so the written
+    # root position comes back exactly even for the nearly-unit quaternions of text
+    local_root = np.linalg.solve(rot.to_matrix(full[:, p]), (root_pos - parent_pos)[..., None])[..., 0] \
+        if p >= 0 else root_pos
+    trans[:, r] = _hold(local_root, root_ok, sk.offsets[r])
+    face_idx = sk.indices(skeletons.face_names())
+    trans[:, face_idx] = _hold(face_pos, face_ok, sk.offsets[face_idx])
+    return rots, trans
+
+
+# -- writing ------------------------------------------------------------------
+
+
+def _format_time(t: float, precision: int) -> str:
+    s = f"{t:.{precision}f}".rstrip("0")
+    return s + "0" if s.endswith(".") else s
+
+
+def write(path, motion: Motion, precision: int = 8, **_options) -> None:
+    """Write a thesis-performer ``motion`` as ``.anim`` (world rotations, Unity frame).
+
+    ``precision``: decimals of every number (8, as the prototype wrote).
+    Entries with confidence 0 are written as ``*``; a section whose entries
+    are all missing in a frame is left out of that frame.
+    """
+    sk = motion.skeleton
+    if not skeletons.is_performer(sk):
+        raise FormatError(path, f"'.anim' holds the thesis performer only; this skeleton ({len(sk)} joints, "
+                                f"root {sk.names[0]!r}) needs retargeting onto it first ('mocap retarget')")
+    names = _entries(path)
+    wr, wp = motion.world()
+    conf = motion.confidence
+    present = set(sk.names)
+    blocks = {}
+    for name in SECTIONS:
+        if name == "f":
+            idx = [sk.index(n) if n in present else -1 for n in names["f"]]
+            vals = np.array([motion.translations[:, j] if j >= 0 else np.zeros((motion.frames, 3)) for j in idx])
+            vals = np.swapaxes(vals, 0, 1) * [-1.0, 1.0, 1.0]
+        else:
+            idx = [sk.index(n) if n in present else -1 for n in names[name]]
+            q = np.array([wr[:, j] if j >= 0 else np.broadcast_to(rot.IDENTITY, (motion.frames, 4)) for j in idx])
+            q = np.swapaxes(q, 0, 1)
+            vals = q[..., [1, 2, 3, 0]] * [1.0, -1.0, -1.0, 1.0]
+        ok = np.array([conf[:, j] > 0 if j >= 0 else np.ones(motion.frames, dtype=bool) for j in idx]).T
+        if not any(j >= 0 for j in idx) or not np.any(ok[:, [i for i, j in enumerate(idx) if j >= 0]]):
+            continue
+        vals = np.where(np.abs(vals) < 0.5 * 10.0 ** -precision, 0.0, vals)
+        blocks[name] = (vals, ok, [j >= 0 for j in idx])
+    root = sk.index(ROOT_JOINT)
+    root_pos = wp[:, root] * [-1.0, 1.0, 1.0]
+    root_pos = np.where(np.abs(root_pos) < 0.5 * 10.0 ** -precision, 0.0, root_pos)
+    num = f"%.{precision}f"
+    entry = {4: f"({num}, {num}, {num}, {num});", 3: f"({num}, {num}, {num});"}
+    fmts = {name: f"{name}{{" + entry[WIDTH[name]] * len(names[name]) + "}" for name in blocks}
+    root_fmt = f"root:({num}, {num}, {num})"
+    with atomic_open(path, "w", newline="\n") as fh:
+        for f in range(motion.frames):
+            out = [f"time:{_format_time(motion.times[f], precision)}"]
+            if "b" in blocks and conf[f, root] > 0:
+                out.append(root_fmt % tuple(root_pos[f]))
+            for name in SECTIONS:
+                if name not in blocks:
+                    continue
+                vals, ok, known = blocks[name]
+                mask = ok[f]
+                if not np.any(mask & known):
+                    continue
+                if mask.all():
+                    out.append(fmts[name] % tuple(vals[f].ravel()))
+                else:
+                    e = entry[WIDTH[name]]
+                    parts = [e % tuple(v) if m else "*;" for v, m in zip(vals[f], mask)]
+                    out.append(f"{name}{{" + "".join(parts) + "}")
+            fh.write("\n".join(out) + "\n")

@@ -1,0 +1,482 @@
+"""BVH (Biovision hierarchy): reading every dialect real files use, and writing.
+
+Rotation channels are intrinsic Euler angles in degrees, applied in the
+order the channels are listed (``Zrotation Xrotation Yrotation`` is
+``Rz @ Rx @ Ry``), per joint. Position channels replace the matching OFFSET
+component. End Sites become joints named ``<parent>_End`` (listed in
+``meta["bvh"]["end_sites"]`` so they are written back as End Sites).
+BVH has no units: the reader detects the likely unit from the skeleton's
+size (or takes ``scale``, metres per file unit) and returns metres.
+"""
+
+from __future__ import annotations
+
+import re
+from fractions import Fraction
+from pathlib import Path
+
+import numpy as np
+
+from formats.atomic import atomic_open
+from formats.errors import FormatError, warning
+from formats.text import decode_text
+from mocap_cli import rotations as rot
+from mocap_cli.motion import Motion, Skeleton
+from mocap_cli.skeletons import guess_groups
+
+CHANNELS = {c.lower(): c for c in ("Xposition", "Yposition", "Zposition", "Xrotation", "Yrotation", "Zrotation")}
+
+# Frame rates a rounded "Frame Time" is snapped to (NTSC rates as exact fractions).
+COMMON_RATES = [Fraction(r) for r in (8, 10, 12, 15, 24, 25, 30, 48, 50, 60, 72, 90, 100, 120, 144, 150,
+                                      180, 200, 240, 250, 300, 360, 480, 500, 960, 1000)]
+COMMON_RATES += [Fraction(24000, 1001), Fraction(30000, 1001), Fraction(60000, 1001)]
+
+# Candidate file units (metres per unit) and the range of performer sizes they make plausible.
+UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001, "in": 0.0254, "cmu": 0.0254 / 0.45}
+HUMAN_SIZE = (1.0, 2.4)  # metres, largest extent of a rest pose (height or arm span)
+HUMAN_MIN_JOINTS = 10
+
+
+class _Joint:
+    __slots__ = ("name", "parent", "offset", "channels", "line", "end_site")
+
+    def __init__(self, name, parent, line, end_site=False):
+        self.name, self.parent, self.line, self.end_site = name, parent, line, end_site
+        self.offset = None
+        self.channels: list[str] = []
+
+
+def _tokens(lines, path):
+    """Hierarchy tokens ``(lineno, token)`` up to MOTION; returns (tokens, motion line index)."""
+    out = []
+    for i, line in enumerate(lines):
+        toks = line.split()
+        if not toks:
+            continue
+        head = toks[0]
+        if head == "MOTION":
+            return out, i
+        if head in ("ROOT", "JOINT"):
+            name = line.strip()[len(head):].strip()
+            brace = name.endswith("{")
+            if brace:
+                name = name[:-1].rstrip()
+            if not name:
+                raise FormatError(path, f"expected a joint name after {head}", i + 1)
+            out.append((i + 1, head))
+            out.append((i + 1, ("NAME", name)))
+            if brace:
+                out.append((i + 1, "{"))
+            continue
+        out.extend((i + 1, t) for t in toks)
+    raise FormatError(path, "expected 'MOTION' after the hierarchy, found the end of the file", len(lines) or None)
+
+
+def _number(path, tok, lineno, what="a number"):
+    if tok is None:
+        raise FormatError(path, f"expected {what}, found the end of the line", lineno)
+    try:
+        value = float(tok)
+    except (TypeError, ValueError):
+        raise FormatError(path, f"expected {what}, found {tok!r}", lineno) from None
+    if not np.isfinite(value):
+        raise FormatError(path, f"expected a finite number, found {tok!r}", lineno)
+    return value
+
+
+def _parse_hierarchy(tokens, path, motion_line):
+    if not tokens or tokens[0][1] != "HIERARCHY":
+        lineno, tok = tokens[0] if tokens else (motion_line + 1, "MOTION")
+        raise FormatError(path, f"expected 'HIERARCHY', found {tok!r}", lineno)
+    joints: list[_Joint] = []
+    stack: list[int] = []
+    i, n = 1, len(tokens)
+
+    def take():
+        nonlocal i
+        if i >= n:
+            raise FormatError(path, "the hierarchy ends before its joints are closed", motion_line + 1)
+        t = tokens[i]
+        i += 1
+        return t
+
+    def expect(word):
+        lineno, tok = take()
+        if tok != word:
+            raise FormatError(path, f"expected {word!r}, found {_show(tok)}", lineno)
+
+    while i < n:
+        lineno, tok = take()
+        if tok in ("ROOT", "JOINT"):
+            if tok == "ROOT" and stack:
+                raise FormatError(path, "expected '}' to close the previous joint before 'ROOT'", lineno)
+            if tok == "JOINT" and not stack:
+                raise FormatError(path, "expected 'ROOT', found 'JOINT' outside any joint", lineno)
+            if stack and joints[stack[-1]].end_site:
+                raise FormatError(path, "expected '}' closing End Site, found a joint inside it", lineno)
+            _, (_, name) = take()
+            joints.append(_Joint(name, stack[-1] if stack else -1, lineno))
+            expect("{")
+            stack.append(len(joints) - 1)
+        elif tok in ("End", "end"):
+            if not stack or joints[stack[-1]].end_site:
+                raise FormatError(path, "expected 'End Site' only inside a joint", lineno)
+            lineno2, site = take()
+            if not isinstance(site, str) or site.lower() != "site":
+                raise FormatError(path, f"expected 'Site' after 'End', found {_show(site)}", lineno2)
+            joints.append(_Joint(None, stack[-1], lineno, end_site=True))
+            expect("{")
+            stack.append(len(joints) - 1)
+        elif tok == "OFFSET":
+            if not stack:
+                raise FormatError(path, "expected 'ROOT', found 'OFFSET' outside any joint", lineno)
+            j = joints[stack[-1]]
+            if j.offset is not None:
+                raise FormatError(path, "expected one OFFSET per joint, found a second", lineno)
+            vals = []
+            for _ in range(3):
+                ln, t = tokens[i] if i < n else (lineno, None)
+                if ln != lineno:
+                    t = None
+                vals.append(_number(path, t, lineno, "three OFFSET numbers"))
+                i += 1
+            j.offset = vals
+        elif tok == "CHANNELS":
+            if not stack:
+                raise FormatError(path, "expected 'ROOT', found 'CHANNELS' outside any joint", lineno)
+            j = joints[stack[-1]]
+            if j.end_site:
+                raise FormatError(path, "expected no CHANNELS in an End Site", lineno)
+            if j.channels:
+                raise FormatError(path, "expected one CHANNELS line per joint, found a second", lineno)
+            ln, t = take()
+            count = _number(path, t if ln == lineno else None, lineno, "a channel count")
+            if count != int(count) or not 0 <= count <= 6:
+                raise FormatError(path, f"expected a channel count from 0 to 6, found {t!r}", lineno)
+            names = []
+            for _ in range(int(count)):
+                ln, t = take()
+                if ln != lineno:
+                    raise FormatError(path, f"expected {int(count)} channel names, found {len(names)}", lineno)
+                c = CHANNELS.get(t.lower()) if isinstance(t, str) else None
+                if c is None:
+                    known = ", ".join(CHANNELS.values())
+                    raise FormatError(path, f"expected a channel name ({known}), found {_show(t)}", ln)
+                if c in names:
+                    raise FormatError(path, f"expected each channel once, found {c} twice", ln)
+                names.append(c)
+            j.channels = names
+        elif tok == "}":
+            if not stack:
+                raise FormatError(path, "unbalanced '}': no joint is open here", lineno)
+            j = joints[stack.pop()]
+            if j.offset is None:
+                what = "End Site" if j.end_site else f"joint {j.name!r}"
+                raise FormatError(path, f"expected 'OFFSET' in {what}, found '}}'", lineno)
+        else:
+            raise FormatError(
+                path, f"expected 'OFFSET', 'CHANNELS', 'JOINT', 'End Site' or '}}', found {_show(tok)}", lineno
+            )
+    if stack:
+        raise FormatError(path, f"unbalanced braces: {len(stack)} joint(s) not closed before 'MOTION'", motion_line + 1)
+    if not joints:
+        raise FormatError(path, "expected 'ROOT' in the hierarchy, found none", motion_line + 1)
+    return joints
+
+
+def _show(tok) -> str:
+    return repr(tok[1]) if isinstance(tok, tuple) else repr(tok)
+
+
+def _name_joints(joints, path, warnings):
+    """Unique names: End Sites become ``<parent>_End``; duplicates get ``.001`` suffixes."""
+    used: set[str] = set()
+    for j in joints:
+        base = f"{joints[j.parent].name}_End" if j.end_site else j.name
+        name, k = base, 0
+        while name in used:
+            k += 1
+            name = f"{base}.{k:03d}"
+        if name != base and not j.end_site:
+            warnings.append(warning(path, f"joint name {base!r} repeats; renamed {name!r}", j.line))
+        j.name = name
+        used.add(name)
+
+
+def _frame_rate(text: str) -> float:
+    """1 / Frame Time, snapped to a common rate when the text is that rate rounded."""
+    ft = float(text)
+    mantissa = text.lower().split("e")[0]
+    decimals = len(mantissa.split(".")[1]) if "." in mantissa else 0
+    tol = max(0.5 * 10.0 ** -decimals if "e" not in text.lower() else 0.0, 4 * np.finfo(float).eps * ft)
+    for r in COMMON_RATES:
+        if abs(ft - 1.0 / float(r)) <= tol:
+            return float(r)
+    return 1.0 / ft
+
+
+def _motion_header(lines, start, path):
+    """Parse 'Frames:' and 'Frame Time:' after MOTION; returns (frames, frame_time_text, data start)."""
+    found = {}
+    i = start + 1
+    for key in ("Frames", "Frame Time"):
+        while i < len(lines) and not lines[i].strip():
+            i += 1
+        if i >= len(lines):
+            raise FormatError(path, f"expected '{key}:' after MOTION, found the end of the file", len(lines))
+        m = re.match(rf"\s*{key}\s*:\s*(\S*)\s*$", lines[i], re.I)
+        if not m:
+            raise FormatError(path, f"expected '{key}: <number>', found {lines[i].strip()[:40]!r}", i + 1)
+        found[key] = (m.group(1), i + 1)
+        i += 1
+    frames_text, ln = found["Frames"]
+    if not re.fullmatch(r"\d+", frames_text):
+        raise FormatError(path, f"expected a whole number of frames, found {frames_text!r}", ln)
+    ft_text, ln = found["Frame Time"]
+    ft = _number(path, ft_text, ln, "a frame time in seconds")
+    if ft <= 0:
+        raise FormatError(path, f"expected a positive frame time, found {ft_text!r}", ln)
+    return int(frames_text), ft_text, i
+
+
+def _diagnose(lines, start, channels, path):
+    """Find the first bad data line for an error message (the slow path)."""
+    for k in range(start, len(lines)):
+        toks = lines[k].split()
+        if not toks:
+            continue
+        if len(toks) != channels:
+            many = "too many" if len(toks) > channels else "too few"
+            raise FormatError(path, f"expected {channels} values per frame, found {len(toks)} ({many})", k + 1)
+        for t in toks:
+            _number(path, t, k + 1)
+    raise FormatError(path, "could not read the frame data", start + 1)
+
+
+def _parse_values(lines, start, channels, path):
+    rows = [ln for ln in lines[start:] if ln.strip()]
+    if not rows:
+        return np.zeros((0, channels))
+    if channels == 0:
+        _diagnose(lines, start, 0, path)
+    try:
+        values = np.loadtxt(rows, dtype=np.float64, comments=None, ndmin=2)
+    except ValueError:
+        _diagnose(lines, start, channels, path)
+        raise
+    if values.shape[1] != channels:
+        _diagnose(lines, start, channels, path)
+    if not np.all(np.isfinite(values)):
+        _diagnose(lines, start, channels, path)
+    return values
+
+
+def detect_unit(size: float, joints: int) -> tuple[str, float]:
+    """Likely file unit of a skeleton ``size`` file units across: (name, metres per unit).
+
+    Only human-like skeletons (``HUMAN_MIN_JOINTS`` or more) are judged; the
+    unit making the size closest to 1.7 m within ``HUMAN_SIZE`` wins.
+    Anything else is taken as metres.
+    """
+    if joints < HUMAN_MIN_JOINTS or size <= 0:
+        return "m", 1.0
+    best = None
+    for name, s in UNITS.items():
+        metres = size * s
+        if HUMAN_SIZE[0] <= metres <= HUMAN_SIZE[1]:
+            score = abs(np.log(metres / 1.7))
+            if best is None or score < best[0]:
+                best = (score, name, s)
+    return (best[1], best[2]) if best else ("m", 1.0)
+
+
+def read(path, scale: float | None = None, **_options) -> Motion:
+    """Read a BVH file into a ``Motion`` in metres.
+
+    ``scale``: metres per file unit; detected from the skeleton's size when None.
+    """
+    lines = decode_text(Path(path).read_bytes(), path).splitlines()
+    tokens, motion_line = _tokens(lines, path)
+    joints = _parse_hierarchy(tokens, path, motion_line)
+    warnings: list[str] = []
+    _name_joints(joints, path, warnings)
+    declared, ft_text, data_start = _motion_header(lines, motion_line, path)
+
+    channel_count = sum(len(j.channels) for j in joints)
+    values = _parse_values(lines, data_start, channel_count, path)
+    frames = len(values)
+    if frames == 0 and declared > 0:
+        raise FormatError(path, f"expected {declared} frames of data after 'Frame Time', found none", data_start)
+    if frames != declared:
+        warnings.append(warning(path, f"'Frames: {declared}' but the file holds {frames} frame lines; all are kept",
+                                motion_line + 2))
+
+    names = tuple(j.name for j in joints)
+    parents = np.array([j.parent for j in joints])
+    offsets = np.array([j.offset for j in joints], dtype=np.float64)
+    rate = _frame_rate(ft_text)
+
+    trans = np.broadcast_to(offsets, (frames, len(joints), 3)).copy()
+    rots = rot.identity((frames, len(joints)))
+    by_order: dict[str, list[tuple[int, list[int]]]] = {}
+    col = 0
+    orders = {}
+    for j, joint in enumerate(joints):
+        rcols, order = [], ""
+        for c in joint.channels:
+            if c.endswith("position"):
+                trans[:, j, "XYZ".index(c[0])] = values[:, col]
+            else:
+                rcols.append(col)
+                order += c[0]
+            col += 1
+        if order:
+            by_order.setdefault(order, []).append((j, rcols))
+            orders[joint.name] = order
+    for order, items in by_order.items():
+        idx = [j for j, _ in items]
+        cols = np.array([c for _, c in items])
+        rots[:, idx] = rot.from_euler(values[:, cols], order, degrees=True)
+
+    size = Skeleton(names, parents, offsets, rot.identity(len(names))).height()
+    if scale is None:
+        unit, scale = detect_unit(size, sum(not j.end_site for j in joints))
+        unit_source = "detected"
+    else:
+        unit, unit_source = f"{scale:g} m", "given"
+    skeleton = Skeleton(names, parents, offsets * scale, rot.identity(len(names)))
+    meta = {
+        "format": "bvh",
+        "source": str(path),
+        "fps": rate,
+        "units": unit,
+        "scale": float(scale),
+        "unit_source": unit_source,
+        "declared_frames": declared,
+        "rotation_orders": orders,
+        "bvh": {
+            "channels": {j.name: list(j.channels) for j in joints if not j.end_site},
+            "end_sites": [j.name for j in joints if j.end_site],
+            "frame_time": ft_text,
+        },
+        "warnings": warnings,
+    }
+    times = np.arange(frames) / rate
+    return Motion(skeleton, times, rots, trans * scale, None, guess_groups(names), meta)
+
+
+# -- writing ------------------------------------------------------------------
+
+
+def _layout(motion: Motion, rotation_order: str | None):
+    """Channels of each joint and which joints are End Sites."""
+    sk = motion.skeleton
+    src = motion.meta.get("bvh", {})
+    src_channels = src.get("channels", {})
+    end_sites = set(src.get("end_sites", []))
+    orders = motion.meta.get("rotation_orders", {}) if src else {}
+    has_children = np.zeros(len(sk), dtype=bool)
+    has_children[sk.parents[sk.parents >= 0]] = True
+    moved = np.any(np.abs(motion.translations - sk.offsets) > 1e-9 * max(sk.height(), 1.0), axis=(0, 2)) \
+        if motion.frames else np.zeros(len(sk), dtype=bool)
+    turned = np.any(rot.angle(motion.rotations) > 1e-9, axis=0) if motion.frames else np.zeros(len(sk), dtype=bool)
+    layout = []
+    for j, name in enumerate(sk.names):
+        if name in end_sites and not has_children[j] and not moved[j] and not turned[j]:
+            layout.append(None)
+            continue
+        old = src_channels.get(name)
+        pos = [c for c in old if c.endswith("position")] if old is not None else []
+        if (sk.parents[j] < 0 or moved[j]) and len(pos) < 3:
+            pos = ["Xposition", "Yposition", "Zposition"]
+        old_rot = "".join(c[0] for c in old if c.endswith("rotation")) if old is not None else None
+        if rotation_order:
+            order = rotation_order
+        elif old_rot is not None:
+            order = old_rot
+        else:
+            order = orders.get(name, "ZXY")
+        if old_rot == "" and not turned[j] and not rotation_order:
+            order = ""
+        layout.append((pos, order))
+    return layout
+
+
+def _angles(q: np.ndarray, order: str) -> tuple[np.ndarray, str]:
+    """Continuous Euler angles in degrees and the order they are in.
+
+    An order of one or two axes (a source joint with fewer rotation
+    channels) is kept when the rotation needs no other axis; otherwise the
+    missing axes are appended.
+    """
+    full = order + "".join(a for a in "XYZ" if a not in order)
+    ang = rot.to_euler(q, full, degrees=True)
+    if len(ang) > 1:
+        ang = np.degrees(np.unwrap(np.radians(ang), axis=0))
+    if len(order) < 3 and np.all(np.abs(ang[:, len(order):]) <= 1e-6):
+        return ang[:, : len(order)], order
+    return ang, full
+
+
+def write(path, motion: Motion, rotation_order: str | None = None, fps: float | None = None,
+          scale: float | None = None, precision: int = 6, **_options) -> None:
+    """Write ``motion`` as BVH.
+
+    ``rotation_order``: one intrinsic order (``"ZXY"``) for every joint;
+    default keeps a BVH source's per-joint orders, ZXY otherwise.
+    ``fps``: resample to this rate (irregular motions are resampled at
+    their median rate anyway). ``scale``: metres per file unit; default the
+    source's unit for BVH sources, centimetres otherwise.
+    """
+    if rotation_order is not None:
+        rotation_order = rotation_order.upper()
+        if sorted(rotation_order) != ["X", "Y", "Z"]:
+            raise FormatError(path, f"expected a rotation order of X, Y and Z (like ZXY), found {rotation_order!r}")
+    if fps is not None:
+        motion = motion.resample(fps)
+    elif not motion.is_regular():
+        motion = motion.resample(round(motion.fps, 6))
+    if scale is None:
+        scale = motion.meta.get("scale", 1.0) if "bvh" in motion.meta else 0.01
+    sk = motion.skeleton
+    layout = _layout(motion, rotation_order)
+    columns, header = [], ["HIERARCHY"]
+    children = [[] for _ in sk.names]
+    for j, p in enumerate(sk.parents):
+        if p >= 0:
+            children[p].append(j)
+
+    def emit(j, depth):
+        pad = "\t" * depth
+        off = sk.offsets[j] / scale
+        offset = f"OFFSET {off[0]:.{precision}f} {off[1]:.{precision}f} {off[2]:.{precision}f}"
+        if layout[j] is None:
+            header.extend([f"{pad}End Site", f"{pad}{{", f"{pad}\t{offset}", f"{pad}}}"])
+            return
+        pos, order = layout[j]
+        kw = "ROOT" if sk.parents[j] < 0 else "JOINT"
+        header.extend([f"{pad}{kw} {sk.names[j]}", f"{pad}{{", f"{pad}\t{offset}"])
+        chans = list(pos)
+        if pos:
+            columns.append(motion.translations[:, j, ["XYZ".index(c[0]) for c in pos]] / scale)
+        if order:
+            angles, order = _angles(motion.rotations[:, j], order)
+            columns.append(angles)
+            chans += [f"{a}rotation" for a in order]
+        header.append(f"{pad}\tCHANNELS {len(chans)}" + "".join(f" {c}" for c in chans))
+        for c in children[j]:
+            emit(c, depth + 1)
+        header.append(f"{pad}}}")
+
+    for root in np.flatnonzero(sk.parents < 0):
+        emit(int(root), 0)
+    values = np.concatenate(columns, axis=1) if columns else np.zeros((motion.frames, 0))
+    values = np.where(np.abs(values) < 0.5 * 10.0 ** -precision, 0.0, values)  # no "-0.000000"
+    rate = motion.fps or 30.0
+    header += ["MOTION", f"Frames: {motion.frames}", f"Frame Time: {1.0 / rate:.10g}"]
+    row = " ".join([f"%.{precision}f"] * values.shape[1])
+    with atomic_open(path, "w", newline="\n") as fh:
+        fh.write("\n".join(header) + "\n")
+        for start in range(0, motion.frames, 4096):
+            block = values[start:start + 4096]
+            fh.write("\n".join(row % tuple(r) for r in block) + "\n")

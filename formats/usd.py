@@ -1,0 +1,345 @@
+"""USD skeletal animation (UsdSkel) through usd-core's ``pxr``: .usda, .usdc, .usd.
+
+Layout written: ``/Root`` SkelRoot (the default prim) holding ``Skeleton``
+(joint paths, ``jointNames`` with the original names, world-space
+``bindTransforms`` = concatenated local ``restTransforms``) and
+``Animation`` (time-sampled joint-local translations, rotations, scales),
+bound through ``SkelBindingAPI`` on both the SkelRoot and the Skeleton. The
+face group is also written as an animated ``Face`` Points prim.
+
+Sample times are time codes (``timeCodesPerSecond`` = the frame rate;
+irregular times stay irregular). Confidence, groups and the double-precision
+samples (``mocap:*`` custom attributes) make USD -> USD lossless; other
+tools ignore them, and the reader uses the precise samples only while they
+still agree with the standard float ones.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import numpy as np
+
+from formats.atomic import atomic_path
+from formats.errors import FormatError
+from mocap_cli import rotations as rot
+from mocap_cli.motion import Motion, Skeleton
+from mocap_cli.skeletons import guess_groups
+
+ROOT = "/Root"
+META_KEY = "mocap:meta"
+FACE_POINT_WIDTH = 0.004  # metres
+
+
+def _pxr():
+    try:
+        from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel, Vt
+    except ImportError as e:  # pragma: no cover - usd-core is a dependency
+        raise FormatError(None, f"USD needs the usd-core package ({e}); pip install usd-core") from None
+    return Gf, Sdf, Usd, UsdGeom, UsdSkel, Vt
+
+
+def prim_name(name: str) -> str:
+    """A valid USD prim name for a joint name (``mixamorig:Hips`` -> ``mixamorig_Hips``)."""
+    s = re.sub(r"[^A-Za-z0-9_]", "_", name)
+    return s if s and not s[0].isdigit() else f"_{s}"
+
+
+def joint_paths(skeleton: Skeleton) -> list[str]:
+    """Unique joint paths (``Hips/Spine/...``) from valid prim names."""
+    paths: list[str] = []
+    used: set[str] = set()
+    for j, name in enumerate(skeleton.names):
+        base = prim_name(name)
+        p = skeleton.parents[j]
+        prefix = paths[p] + "/" if p >= 0 else ""
+        path, k = prefix + base, 0
+        while path in used:
+            k += 1
+            path = f"{prefix}{base}_{k}"
+        used.add(path)
+        paths.append(path)
+    return paths
+
+
+def _matrices(q: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """USD row-vector 4x4 matrices (rotation transposed, translation in the last row)."""
+    m = np.zeros(q.shape[:-1] + (4, 4))
+    m[..., :3, :3] = np.swapaxes(rot.to_matrix(q), -1, -2)
+    m[..., 3, :3] = t
+    m[..., 3, 3] = 1.0
+    return m
+
+
+def _from_matrices(m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Rotations (w, x, y, z) and translations from USD row-vector matrices (scale removed)."""
+    r = np.swapaxes(m[..., :3, :3], -1, -2)
+    r = r / np.linalg.norm(r, axis=-2, keepdims=True)
+    return rot.from_matrix(r), m[..., 3, :3].copy()
+
+
+def _time_codes(motion: Motion) -> tuple[float, np.ndarray]:
+    """Time codes per second and the code of each frame."""
+    tcps = motion.fps or 30.0
+    if motion.is_regular() and abs(motion.times[0] * tcps - round(motion.times[0] * tcps)) < 1e-6:
+        return tcps, np.round(motion.times * tcps)
+    return tcps, motion.times * tcps
+
+
+def _json_safe(value):
+    if isinstance(value, dict):
+        return {str(k): _json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_safe(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, (np.integer, np.floating)):
+        return value.item()
+    return value if isinstance(value, (str, int, float, bool, type(None))) else str(value)
+
+
+def write(path, motion: Motion, precise: bool = True, **_options) -> None:
+    """Write ``motion`` as UsdSkel; the extension picks text (.usda) or crate (.usdc/.usd).
+
+    ``precise``: also store double-precision samples for lossless USD round trips.
+    """
+    Gf, Sdf, Usd, UsdGeom, UsdSkel, Vt = _pxr()
+    sk = motion.skeleton
+    paths = joint_paths(sk)
+    tcps, codes = _time_codes(motion)
+    with atomic_path(path) as tmp:
+        stage = Usd.Stage.CreateNew(str(tmp))
+        UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
+        UsdGeom.SetStageMetersPerUnit(stage, 1.0)
+        stage.SetTimeCodesPerSecond(tcps)
+        stage.SetFramesPerSecond(tcps)
+        if motion.frames:
+            stage.SetStartTimeCode(float(codes[0]))
+            stage.SetEndTimeCode(float(codes[-1]))
+        root = UsdSkel.Root.Define(stage, ROOT)
+        stage.SetDefaultPrim(root.GetPrim())
+        skel = UsdSkel.Skeleton.Define(stage, ROOT + "/Skeleton")
+        anim = UsdSkel.Animation.Define(stage, ROOT + "/Animation")
+        joints = Vt.TokenArray(paths)
+        skel.CreateJointsAttr(joints)
+        skel.CreateJointNamesAttr(Vt.TokenArray(list(sk.names)))
+        rest_wr, rest_wp = sk.rest_world()
+        skel.CreateBindTransformsAttr(Vt.Matrix4dArray.FromNumpy(_matrices(rest_wr, rest_wp)))
+        skel.CreateRestTransformsAttr(Vt.Matrix4dArray.FromNumpy(_matrices(sk.rest, sk.offsets)))
+        for api_prim in (root.GetPrim(), skel.GetPrim()):
+            UsdSkel.BindingAPI.Apply(api_prim).CreateAnimationSourceRel().SetTargets([anim.GetPath()])
+        sprim = skel.GetPrim()
+        for name, idx in motion.groups.items():
+            sprim.CreateAttribute(f"mocap:groups:{prim_name(name)}", Sdf.ValueTypeNames.IntArray, custom=True) \
+                .Set(Vt.IntArray([int(i) for i in idx]))
+        sprim.CreateAttribute("mocap:groupNames", Sdf.ValueTypeNames.StringArray, custom=True) \
+            .Set(Vt.StringArray(list(motion.groups)))
+
+        anim.CreateJointsAttr(joints)
+        t_attr = anim.CreateTranslationsAttr()
+        r_attr = anim.CreateRotationsAttr()
+        s_attr = anim.CreateScalesAttr()
+        aprim = anim.GetPrim()
+        c_attr = aprim.CreateAttribute("mocap:confidence", Sdf.ValueTypeNames.FloatArray, custom=True)
+        if precise:
+            pr_attr = aprim.CreateAttribute("mocap:rotationsDouble", Sdf.ValueTypeNames.QuatdArray, custom=True)
+            pt_attr = aprim.CreateAttribute("mocap:translationsDouble", Sdf.ValueTypeNames.Double3Array, custom=True)
+        xyzw = motion.rotations[..., [1, 2, 3, 0]]
+        ones = Vt.Vec3hArray.FromNumpy(np.ones((len(sk), 3), dtype=np.float16))
+        face = _face_points(stage, motion, UsdGeom, Vt, Sdf)
+        for f, code in enumerate(codes):
+            tc = Usd.TimeCode(float(code))
+            t_attr.Set(Vt.Vec3fArray.FromNumpy(motion.translations[f].astype(np.float32)), tc)
+            r_attr.Set(Vt.QuatfArray.FromNumpy(xyzw[f].astype(np.float32)), tc)
+            s_attr.Set(ones, tc)
+            c_attr.Set(Vt.FloatArray.FromNumpy(motion.confidence[f]), tc)
+            if precise:
+                pr_attr.Set(Vt.QuatdArray.FromNumpy(np.ascontiguousarray(xyzw[f])), tc)
+                pt_attr.Set(Vt.Vec3dArray.FromNumpy(np.ascontiguousarray(motion.translations[f])), tc)
+            if face is not None:
+                face(f, tc)
+        stage.GetRootLayer().customLayerData = {META_KEY: json.dumps(_json_safe(motion.meta))}
+        stage.GetRootLayer().Save()
+
+
+def _face_points(stage, motion: Motion, UsdGeom, Vt, Sdf):
+    """Define the ``Face`` Points prim; returns a per-frame writer, or None without a face group."""
+    idx = motion.groups.get("face")
+    if idx is None or not len(idx):
+        return None
+    sk = motion.skeleton
+    is_parent = np.zeros(len(sk), dtype=bool)
+    is_parent[sk.parents[sk.parents >= 0]] = True
+    points_idx = np.array([i for i in idx if not is_parent[i]], dtype=np.int64)
+    if not len(points_idx):
+        return None
+    _, wp = motion.world()
+    pts = UsdGeom.Points.Define(stage, ROOT + "/Face")
+    pts.CreateIdsAttr(Vt.Int64Array([int(i) for i in range(len(points_idx))]))
+    pts.CreateWidthsAttr(Vt.FloatArray([FACE_POINT_WIDTH] * len(points_idx)))
+    pts.SetWidthsInterpolation(UsdGeom.Tokens.vertex)
+    conf = UsdGeom.PrimvarsAPI(pts).CreatePrimvar("confidence", Sdf.ValueTypeNames.FloatArray,
+                                                  UsdGeom.Tokens.vertex)
+    p_attr = pts.CreatePointsAttr()
+    extent_attr = pts.CreateExtentAttr()
+
+    def write_frame(f, tc):
+        p = wp[f, points_idx].astype(np.float32)
+        p_attr.Set(Vt.Vec3fArray.FromNumpy(p), tc)
+        lo, hi = p.min(axis=0) - FACE_POINT_WIDTH / 2, p.max(axis=0) + FACE_POINT_WIDTH / 2
+        extent_attr.Set(Vt.Vec3fArray.FromNumpy(np.stack([lo, hi])), tc)
+        conf.Set(Vt.FloatArray.FromNumpy(motion.confidence[f, points_idx]), tc)
+
+    return write_frame
+
+
+# -- reading ------------------------------------------------------------------
+
+
+def _open(path):
+    _, _, Usd, _, _, _ = _pxr()
+    if not Path(path).is_file():
+        raise FormatError(path, "no such file")
+    try:
+        stage = Usd.Stage.Open(str(path))
+    except Exception as e:  # pxr raises Tf.ErrorException with a multi-line text
+        first = str(e).strip().splitlines()[-1].strip() if str(e).strip() else "unreadable"
+        raise FormatError(path, f"not a readable USD layer ({first})") from None
+    if stage is None:
+        raise FormatError(path, "not a readable USD layer")
+    return stage
+
+
+def _find_skeleton(stage, path, UsdSkel):
+    for prim in stage.Traverse():
+        if prim.IsA(UsdSkel.Skeleton):
+            return UsdSkel.Skeleton(prim)
+    raise FormatError(path, "expected a UsdSkel Skeleton prim, found none")
+
+
+def _array(value, width: int) -> np.ndarray:
+    return np.array(value, dtype=np.float64).reshape(-1, width) if value is not None else np.zeros((0, width))
+
+
+def read(path, **_options) -> Motion:
+    """Read the first UsdSkel Skeleton of a stage and its animation into a ``Motion``."""
+    Gf, Sdf, Usd, UsdGeom, UsdSkel, Vt = _pxr()
+    stage = _open(path)
+    skel = _find_skeleton(stage, path, UsdSkel)
+    joints = list(skel.GetJointsAttr().Get() or [])
+    if not joints:
+        raise FormatError(path, f"expected joints on {skel.GetPath()}, found none")
+    topo = UsdSkel.Topology(joints)
+    ok, why = topo.Validate()
+    if not ok:
+        raise FormatError(path, f"invalid skeleton topology: {why}")
+    parents = np.array(topo.GetParentIndices(), dtype=np.int64)
+    names = list(skel.GetJointNamesAttr().Get() or [])
+    if len(names) != len(joints):
+        names = [str(j).split("/")[-1] for j in joints]
+    rest_m = skel.GetRestTransformsAttr().Get()
+    if rest_m is None or len(rest_m) != len(joints):
+        bind = np.array(skel.GetBindTransformsAttr().Get(), dtype=np.float64).reshape(-1, 4, 4)
+        if len(bind) != len(joints):
+            raise FormatError(path, "expected restTransforms or bindTransforms for every joint")
+        local = bind.copy()
+        has = parents >= 0
+        # row-vector convention: world = local @ parentWorld  =>  local = world @ inv(parentWorld)
+        local[has] = bind[has] @ np.linalg.inv(bind[parents[has]])
+        rest_m = local
+    rest_q, offsets = _from_matrices(np.array(rest_m, dtype=np.float64).reshape(-1, 4, 4))
+
+    up = UsdGeom.GetStageUpAxis(stage)
+    mpu = UsdGeom.GetStageMetersPerUnit(stage) or 1.0
+    tcps = stage.GetTimeCodesPerSecond() or 24.0
+
+    query = UsdSkel.Cache().GetSkelQuery(skel)
+    anim_query = query.GetAnimQuery() if query else None
+    anim_prim = anim_query.GetPrim() if anim_query else None
+    codes = list(anim_query.GetJointTransformTimeSamples()) if anim_query else []
+    if not codes:
+        codes = [stage.GetStartTimeCode() if stage.HasAuthoredTimeCodeRange() else 0.0]
+    frames, J = len(codes), len(joints)
+    rots = np.broadcast_to(rest_q, (frames, J, 4)).copy()
+    trans = np.broadcast_to(offsets, (frames, J, 3)).copy()
+    conf = np.ones((frames, J), dtype=np.float32)
+    if anim_query:
+        anim = UsdSkel.Animation(anim_prim)
+        anim_joints = list(anim.GetJointsAttr().Get() or [])
+        index = {str(j): i for i, j in enumerate(joints)}
+        cols = np.array([index.get(str(j), -1) for j in anim_joints], dtype=np.int64)
+        sel = cols >= 0
+        precise_r = anim_prim.GetAttribute("mocap:rotationsDouble")
+        precise_t = anim_prim.GetAttribute("mocap:translationsDouble")
+        c_attr = anim_prim.GetAttribute("mocap:confidence")
+        for f, code in enumerate(codes):
+            tc = Usd.TimeCode(code)
+            t, r, s = anim_query.ComputeJointLocalTransformComponents(tc)
+            t = _array(t, 3)
+            r = _array(r, 4)[:, [3, 0, 1, 2]]
+            if precise_r and precise_t:
+                pr = _array(precise_r.Get(tc), 4)
+                pt = _array(precise_t.Get(tc), 3)
+                if pr.shape == r.shape and np.array_equal(pr[:, [3, 0, 1, 2]].astype(np.float32), r.astype(np.float32)) \
+                        and pt.shape == t.shape and np.array_equal(pt.astype(np.float32), t.astype(np.float32)):
+                    r, t = pr[:, [3, 0, 1, 2]], pt
+            if len(r) == len(cols):
+                rots[f, cols[sel]] = rot.normalize(r[sel])
+            if len(t) == len(cols):
+                trans[f, cols[sel]] = t[sel]
+            if c_attr:
+                c = c_attr.Get(tc)
+                if c is not None and len(c) == J:
+                    conf[f] = np.array(c, dtype=np.float32)
+    if str(up).upper() == "Z":
+        to_y = rot.from_euler(np.array([-90.0]), "X", degrees=True)[0]
+        roots = parents < 0
+        rots[:, roots] = rot.mul(to_y, rots[:, roots])
+        trans[:, roots] = rot.apply(to_y, trans[:, roots])
+        rest_q = rest_q.copy()
+        rest_q[roots] = rot.mul(to_y, rest_q[roots])
+        offsets = offsets.copy()
+        offsets[roots] = rot.apply(to_y, offsets[roots])
+    skeleton = Skeleton(tuple(str(n) for n in names), parents, offsets * mpu, rest_q)
+    meta = _read_meta(stage)
+    groups = _read_groups(skel.GetPrim(), names)
+    meta.update({"format": "usd", "source": str(path), "fps": float(tcps), "units": "m",
+                 "meters_per_unit": float(mpu), "up_axis": str(up)})
+    meta.setdefault("warnings", [])
+    times = np.array(codes, dtype=np.float64) / tcps
+    return Motion(skeleton, times, rots, trans * mpu, conf, groups, meta)
+
+
+def _read_meta(stage) -> dict:
+    raw = stage.GetRootLayer().customLayerData.get(META_KEY)
+    try:
+        meta = json.loads(raw) if raw else {}
+    except (TypeError, ValueError):
+        meta = {}
+    meta.pop("warnings", None)
+    return {("source_format" if k == "format" else k): v for k, v in meta.items() if k not in ("source",)}
+
+
+def _read_groups(prim, names) -> dict:
+    order = prim.GetAttribute("mocap:groupNames")
+    group_names = list(order.Get() or []) if order else []
+    groups = {}
+    for g in group_names:
+        attr = prim.GetAttribute(f"mocap:groups:{prim_name(g)}")
+        if attr and attr.Get() is not None:
+            idx = [int(i) for i in attr.Get() if 0 <= int(i) < len(names)]
+            groups[g] = idx
+    return groups or guess_groups(names)
+
+
+def validate(path) -> list[str]:
+    """Errors that ``pxr.UsdValidation`` (all validators, UsdSkel's included) finds in ``path``."""
+    from pxr import UsdValidation
+
+    stage = _open(path)
+    ctx = UsdValidation.ValidationContext(UsdValidation.ValidationRegistry().GetOrLoadAllValidators())
+    errors = ctx.Validate(stage)
+    return [f"{e.GetName()}: {e.GetMessage()}" for e in errors
+            if e.GetType() == UsdValidation.ValidationErrorType.Error]

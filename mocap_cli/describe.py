@@ -1,0 +1,73 @@
+"""What ``mocap info`` says about a motion: a plain dict, and its text form."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mocap_cli.motion import Motion
+
+TRACKED = 0.999  # confidence at or above this counts as tracked (1 = tracked, 0.5 = inferred)
+
+
+def describe(motion: Motion) -> dict:
+    """Facts of a motion: format, joints, frames, duration (s), fps, timing regularity,
+    units, groups with the fraction of tracked samples, warnings."""
+    sk = motion.skeleton
+    dt = motion.intervals()
+    timing = {"regular": motion.is_regular()}
+    if len(dt):
+        mean = float(np.mean(dt))
+        timing.update(min_interval=float(dt.min()), max_interval=float(dt.max()),
+                      interval_sd_percent=float(100.0 * np.std(dt) / mean) if mean > 0 else 0.0)
+    groups = {}
+    for name, idx in motion.groups.items():
+        c = motion.confidence[:, idx]
+        groups[name] = {"joints": int(len(idx)), "tracked": float(np.mean(c >= TRACKED)) if c.size else 0.0}
+    meta = motion.meta
+    return {
+        "format": meta.get("format", "unknown"),
+        "path": meta.get("source"),
+        "frames": int(motion.frames),
+        "joints": int(len(sk)),
+        "roots": [sk.names[j] for j in np.flatnonzero(sk.parents < 0)],
+        "duration": motion.duration,
+        "fps": motion.fps,
+        "timing": timing,
+        "start_time": float(motion.times[0]) if motion.frames else 0.0,
+        "units": meta.get("units", "m"),
+        "scale": meta.get("scale", 1.0),
+        "size_m": sk.height(),
+        "groups": groups,
+        "warnings": list(meta.get("warnings", [])),
+    }
+
+
+def render(info: dict) -> str:
+    """The text form of ``describe()``'s dict, one fact per line."""
+    t = info["timing"]
+    if info["frames"] < 2:
+        rate = "n/a (single frame)"
+    elif t["regular"]:
+        rate = f"{info['fps']:.6g} fps (regular)"
+    else:
+        rate = (f"{info['fps']:.6g} fps median, irregular: intervals {t['min_interval'] * 1e3:.2f}"
+                f"-{t['max_interval'] * 1e3:.2f} ms, sd {t['interval_sd_percent']:.1f} %")
+    units = info["units"]
+    if info.get("scale", 1.0) != 1.0:
+        units += f" ({info['scale']:.6g} m per unit, converted to metres)"
+    lines = [
+        ("file", info["path"] or "-"),
+        ("format", info["format"]),
+        ("joints", f"{info['joints']} (root{'s' if len(info['roots']) > 1 else ''}: {', '.join(info['roots'])})"),
+        ("frames", str(info["frames"])),
+        ("duration", f"{info['duration']:.4f} s from t={info['start_time']:.4f} s"),
+        ("frame rate", rate),
+        ("units", units),
+        ("size", f"{info['size_m']:.3f} m (largest extent of the rest pose)"),
+    ]
+    for name, g in info["groups"].items():
+        lines.append(("group", f"{name}: {g['joints']} joints, {100.0 * g['tracked']:.1f} % tracked"))
+    for w in info["warnings"]:
+        lines.append(("warning", w))
+    width = max(len(k) for k, _ in lines)
+    return "\n".join(f"{k + ':':<{width + 1}} {v}" for k, v in lines)

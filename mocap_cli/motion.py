@@ -1,0 +1,272 @@
+"""The one data model: a ``Skeleton`` and a ``Motion`` over it.
+
+Conventions (see the design document): quaternions ``(w, x, y, z)``, unit;
+joint rotations are local to the parent's frame and *full* (rest included);
+right-handed, Y up, metres, character facing +Z; times in seconds, strictly
+increasing, possibly irregular. A joint's parent always comes before it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Iterable, Sequence
+
+import numpy as np
+
+from mocap_cli import rotations as rot
+
+
+@dataclass(frozen=True, eq=False)
+class Skeleton:
+    """Joint names, parents, rest offsets (metres) and rest rotations (w, x, y, z)."""
+
+    names: tuple[str, ...]
+    parents: np.ndarray
+    offsets: np.ndarray
+    rest: np.ndarray
+
+    def __post_init__(self):
+        names = tuple(str(n) for n in self.names)
+        parents = np.asarray(self.parents, dtype=np.int64).reshape(-1)
+        offsets = np.asarray(self.offsets, dtype=np.float64).reshape(-1, 3)
+        rest = rot.normalize(np.asarray(self.rest, dtype=np.float64).reshape(-1, 4))
+        n = len(names)
+        if not (len(parents) == len(offsets) == len(rest) == n):
+            raise ValueError(
+                f"skeleton arrays disagree: {n} names, {len(parents)} parents, "
+                f"{len(offsets)} offsets, {len(rest)} rest rotations"
+            )
+        if len(set(names)) != n:
+            dupes = sorted({x for x in names if names.count(x) > 1})
+            raise ValueError(f"joint names must be unique; repeated: {', '.join(dupes)}")
+        bad = [names[j] for j in range(n) if not (-1 <= parents[j] < j)]
+        if bad:
+            raise ValueError(f"every parent must come before its joint; not so for {', '.join(bad)}")
+        object.__setattr__(self, "names", names)
+        object.__setattr__(self, "parents", parents)
+        object.__setattr__(self, "offsets", offsets)
+        object.__setattr__(self, "rest", rest)
+
+    def __len__(self) -> int:
+        return len(self.names)
+
+    def index(self, name: str) -> int:
+        """Index of the joint called ``name`` (KeyError when absent)."""
+        try:
+            return self.names.index(name)
+        except ValueError:
+            raise KeyError(f"no joint named {name!r}") from None
+
+    def indices(self, joints: Iterable[str | int]) -> np.ndarray:
+        """Indices for joint names or indices, in the order given."""
+        return np.array([j if isinstance(j, (int, np.integer)) else self.index(j) for j in joints], dtype=np.int64)
+
+    def depths(self) -> np.ndarray:
+        """Number of ancestors of each joint (0 for roots)."""
+        return depths(self.parents)
+
+    def rest_world(self) -> tuple[np.ndarray, np.ndarray]:
+        """World rotations (J, 4) and positions (J, 3) of the rest pose."""
+        wr, wp = forward_kinematics(self.parents, self.rest[None], self.offsets[None])
+        return wr[0], wp[0]
+
+    def height(self) -> float:
+        """Largest extent of the rest pose along any axis, in metres."""
+        _, wp = self.rest_world()
+        return float(np.max(np.ptp(wp, axis=0))) if len(self) else 0.0
+
+    def replace(self, **changes) -> "Skeleton":
+        return dataclasses.replace(self, **changes)
+
+
+def depths(parents: np.ndarray) -> np.ndarray:
+    """Number of ancestors of each joint (0 for roots); parents come first."""
+    depth = np.zeros(len(parents), dtype=np.int64)
+    for j, p in enumerate(parents):
+        if p >= 0:
+            depth[j] = depth[p] + 1
+    return depth
+
+
+def forward_kinematics(parents: np.ndarray, local_rot: np.ndarray, local_pos: np.ndarray):
+    """World rotations and positions from local ones, shapes (F, J, 4) and (F, J, 3).
+
+    Joints of one depth are composed together, so the Python loop runs once
+    per hierarchy level, not once per joint.
+    """
+    parents = np.asarray(parents)
+    wr = np.empty(local_rot.shape)
+    wp = np.empty(local_pos.shape)
+    depth = depths(parents)
+    for d in range(int(depth.max()) + 1 if len(parents) else 0):
+        js = np.flatnonzero(depth == d)
+        if d == 0:
+            wr[:, js] = local_rot[:, js]
+            wp[:, js] = local_pos[:, js]
+            continue
+        ps = parents[js]
+        wr[:, js] = rot.mul(wr[:, ps], local_rot[:, js])
+        wp[:, js] = wp[:, ps] + rot.apply(wr[:, ps], local_pos[:, js])
+    return wr, wp
+
+
+def _as_index_groups(groups) -> dict[str, np.ndarray]:
+    return {str(k): np.asarray(v, dtype=np.int64).reshape(-1) for k, v in (groups or {}).items()}
+
+
+@dataclass(eq=False)
+class Motion:
+    """Animation of a skeleton: per-frame local rotations, translations and confidence.
+
+    ``rotations`` (F, J, 4) local and full (rest included), ``translations``
+    (F, J, 3) local in metres (the offsets where a joint is not translated),
+    ``confidence`` (F, J) float32 (1 tracked, 0.5 inferred, 0 missing),
+    ``groups`` name -> joint indices, ``meta`` free-form facts (source format,
+    units, fps hint, warnings).
+    """
+
+    skeleton: Skeleton
+    times: np.ndarray
+    rotations: np.ndarray
+    translations: np.ndarray | None = None
+    confidence: np.ndarray | None = None
+    groups: dict = field(default_factory=dict)
+    meta: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        sk = self.skeleton
+        j = len(sk)
+        self.times = np.asarray(self.times, dtype=np.float64).reshape(-1)
+        f = len(self.times)
+        self.rotations = np.asarray(self.rotations, dtype=np.float64).reshape(f, j, 4)
+        if self.translations is None:
+            self.translations = np.broadcast_to(sk.offsets, (f, j, 3)).copy()
+        self.translations = np.asarray(self.translations, dtype=np.float64).reshape(f, j, 3)
+        if self.confidence is None:
+            self.confidence = np.ones((f, j), dtype=np.float32)
+        self.confidence = np.asarray(self.confidence, dtype=np.float32).reshape(f, j)
+        if f > 1 and not np.all(np.diff(self.times) > 0):
+            k = int(np.flatnonzero(np.diff(self.times) <= 0)[0]) + 1
+            raise ValueError(f"times must increase strictly; frame {k} is at {self.times[k]} after {self.times[k - 1]}")
+        self.groups = _as_index_groups(self.groups)
+        for name, idx in self.groups.items():
+            if idx.size and (idx.min() < 0 or idx.max() >= j):
+                raise ValueError(f"group {name!r} names joints outside the skeleton")
+        self.meta = dict(self.meta)
+
+    # -- facts ---------------------------------------------------------------
+    @property
+    def frames(self) -> int:
+        return len(self.times)
+
+    @property
+    def duration(self) -> float:
+        """Seconds from the first to the last frame."""
+        return float(self.times[-1] - self.times[0]) if self.frames else 0.0
+
+    @property
+    def fps(self) -> float:
+        """Frame rate: the ``fps`` hint when set, else from the median interval."""
+        if self.meta.get("fps"):
+            return float(self.meta["fps"])
+        if self.frames < 2:
+            return 0.0
+        return float(1.0 / np.median(np.diff(self.times)))
+
+    def intervals(self) -> np.ndarray:
+        """Seconds between consecutive frames."""
+        return np.diff(self.times)
+
+    def is_regular(self, tolerance: float = 1e-6) -> bool:
+        """True when every interval is within ``tolerance`` (relative) of 1/fps."""
+        if self.frames < 3:
+            return True
+        dt = self.intervals()
+        return bool(np.all(np.abs(dt * self.fps - 1.0) <= tolerance))
+
+    def replace(self, **changes) -> "Motion":
+        return dataclasses.replace(self, **changes)
+
+    # -- kinematics ------------------------------------------------------------
+    def world(self) -> tuple[np.ndarray, np.ndarray]:
+        """World rotations (F, J, 4) and positions (F, J, 3) by forward kinematics."""
+        return forward_kinematics(self.skeleton.parents, self.rotations, self.translations)
+
+    # -- selections --------------------------------------------------------------
+    def subset(self, joints: Sequence[str | int]) -> "Motion":
+        """Keep only ``joints`` (names or indices); each is re-parented to its
+        nearest kept ancestor with the dropped joints' transforms composed in,
+        so world poses of the kept joints do not change."""
+        sk = self.skeleton
+        keep = np.unique(sk.indices(joints))
+        kept = set(keep.tolist())
+        new_index = {old: new for new, old in enumerate(keep)}
+        parents = []
+        for j in keep:
+            p = sk.parents[j]
+            while p >= 0 and p not in kept:
+                p = sk.parents[p]
+            parents.append(p)
+        parents = np.array(parents, dtype=np.int64)
+        rest_wr, rest_wp = sk.rest_world()
+        wr, wp = self.world()
+        rest_r, rest_t = _relative(rest_wr[None], rest_wp[None], keep, parents)
+        rots, trans = _relative(wr, wp, keep, parents)
+        new_parents = np.array([new_index[p] if p >= 0 else -1 for p in parents], dtype=np.int64)
+        skeleton = Skeleton(tuple(sk.names[j] for j in keep), new_parents, rest_t[0], rest_r[0])
+        groups = {}
+        for name, idx in self.groups.items():
+            sel = [new_index[i] for i in idx.tolist() if i in kept]
+            if sel:
+                groups[name] = sel
+        return Motion(skeleton, self.times.copy(), rots, trans, self.confidence[:, keep], groups, dict(self.meta))
+
+    def slice(self, t0: float | None = None, t1: float | None = None) -> "Motion":
+        """Frames with ``t0 <= time <= t1`` (seconds; None for open ends), times kept."""
+        lo = -np.inf if t0 is None else t0
+        hi = np.inf if t1 is None else t1
+        sel = (self.times >= lo) & (self.times <= hi)
+        return self.replace(
+            times=self.times[sel], rotations=self.rotations[sel], translations=self.translations[sel],
+            confidence=self.confidence[sel], meta=dict(self.meta),
+        )
+
+    def resample(self, fps: float) -> "Motion":
+        """Uniform timeline at ``fps`` from the first frame: slerp for rotations,
+        linear interpolation for translations and confidence."""
+        if fps <= 0:
+            raise ValueError("fps must be positive")
+        if self.frames == 0:
+            return self.replace(meta={**self.meta, "fps": float(fps)})
+        n = int(np.floor(self.duration * fps + 1e-6)) + 1
+        times = self.times[0] + np.arange(n) / fps
+        times[-1] = min(times[-1], self.times[-1])
+        if self.frames == 1:
+            idx = np.zeros(n, dtype=np.int64)
+            w = np.zeros(n)
+            nxt = idx
+        else:
+            idx = np.clip(np.searchsorted(self.times, times, side="right") - 1, 0, self.frames - 2)
+            nxt = idx + 1
+            w = np.clip((times - self.times[idx]) / (self.times[nxt] - self.times[idx]), 0.0, 1.0)
+        q = rot.continuous(self.rotations, axis=0)
+        rots = rot.slerp(q[idx], q[nxt], np.broadcast_to(w[:, None], (n, len(self.skeleton))))
+        wt = w[:, None, None]
+        trans = (1 - wt) * self.translations[idx] + wt * self.translations[nxt]
+        conf = (1 - w[:, None]) * self.confidence[idx] + w[:, None] * self.confidence[nxt]
+        return self.replace(times=times, rotations=rots, translations=trans, confidence=conf,
+                            meta={**self.meta, "fps": float(fps)})
+
+
+def _relative(wr, wp, joints, parents):
+    """Local rotations/translations of ``joints`` relative to ``parents`` (-1: world)."""
+    r = wr[:, joints].copy()
+    t = wp[:, joints].copy()
+    has = parents >= 0
+    if np.any(has):
+        pj = parents[has]
+        inv = rot.conjugate(wr[:, pj])
+        r[:, has] = rot.mul(inv, wr[:, joints[has]])
+        t[:, has] = rot.apply(inv, wp[:, joints[has]] - wp[:, pj])
+    return r, t

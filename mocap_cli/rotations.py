@@ -1,0 +1,231 @@
+"""Quaternion maths, vectorised over any leading shape.
+
+Conventions: quaternions are ``(w, x, y, z)`` arrays with the scalar first,
+unit length, composing like column-vector rotation matrices
+(``mul(a, b)`` rotates by ``b`` first, then ``a``). Angles are radians unless
+a function says degrees. Euler orders are intrinsic and written as the axes
+in application order of the matrix product, e.g. ``"ZXY"`` means
+``R = Rz @ Rx @ Ry`` (BVH's channel order); scipy's ``Rotation`` does the
+Euler conversions.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])
+
+
+def identity(shape: int | tuple[int, ...] = ()) -> np.ndarray:
+    """Identity quaternions of the given leading shape."""
+    shape = (shape,) if isinstance(shape, int) else tuple(shape)
+    return np.broadcast_to(IDENTITY, shape + (4,)).copy()
+
+
+def normalize(q: np.ndarray) -> np.ndarray:
+    """Unit quaternions; an all-zero quaternion becomes the identity."""
+    q = np.asarray(q, dtype=np.float64)
+    n = np.linalg.norm(q, axis=-1, keepdims=True)
+    return np.where(n > 0, q / np.where(n > 0, n, 1.0), IDENTITY)
+
+
+def conjugate(q: np.ndarray) -> np.ndarray:
+    """Conjugate, which is the inverse of a unit quaternion."""
+    q = np.asarray(q, dtype=np.float64)
+    return q * np.array([1.0, -1.0, -1.0, -1.0])
+
+
+def inverse(q: np.ndarray) -> np.ndarray:
+    """Inverse ``conj(q) / |q|^2``; equal to the conjugate for unit quaternions,
+    and exact for the nearly-unit quaternions read from rounded text."""
+    q = np.asarray(q, dtype=np.float64)
+    return conjugate(q) / np.sum(q * q, axis=-1, keepdims=True)
+
+
+def mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product ``a * b`` (apply ``b`` first, then ``a``), broadcasting."""
+    a = np.asarray(a, dtype=np.float64)
+    b = np.asarray(b, dtype=np.float64)
+    aw, ax, ay, az = np.moveaxis(a, -1, 0)
+    bw, bx, by, bz = np.moveaxis(b, -1, 0)
+    return np.stack(
+        [
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ],
+        axis=-1,
+    )
+
+
+def apply(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Rotate 3-vectors ``v`` by unit quaternions ``q`` (broadcasting)."""
+    q = np.asarray(q, dtype=np.float64)
+    v = np.asarray(v, dtype=np.float64)
+    w = q[..., :1]
+    u = q[..., 1:]
+    t = 2.0 * np.cross(u, v)
+    return v + w * t + np.cross(u, t)
+
+
+def to_matrix(q: np.ndarray) -> np.ndarray:
+    """3x3 rotation matrices (acting on column vectors) from unit quaternions."""
+    q = np.asarray(q, dtype=np.float64)
+    w, x, y, z = np.moveaxis(q, -1, 0)
+    m = np.stack(
+        [
+            1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),
+            2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
+            2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y),
+        ],
+        axis=-1,
+    )
+    return m.reshape(q.shape[:-1] + (3, 3))
+
+
+def _scipy(q: np.ndarray) -> Rotation:
+    return Rotation.from_quat(np.asarray(q, dtype=np.float64).reshape(-1, 4), scalar_first=True)
+
+
+def from_matrix(m: np.ndarray) -> np.ndarray:
+    """Unit quaternions (w >= 0) from 3x3 rotation matrices."""
+    m = np.asarray(m, dtype=np.float64)
+    q = Rotation.from_matrix(m.reshape(-1, 3, 3)).as_quat(scalar_first=True)
+    return q.reshape(m.shape[:-2] + (4,))
+
+
+def axis_angle(axis: str, angles: np.ndarray) -> np.ndarray:
+    """Quaternions for rotations by ``angles`` (radians) about the axis "X", "Y" or "Z"."""
+    half = 0.5 * np.asarray(angles, dtype=np.float64)
+    q = np.zeros(half.shape + (4,))
+    q[..., 0] = np.cos(half)
+    q[..., 1 + "XYZ".index(axis.upper())] = np.sin(half)
+    return q
+
+
+def from_euler(angles: np.ndarray, order: str, degrees: bool = False) -> np.ndarray:
+    """Quaternions from intrinsic Euler angles; ``order`` like ``"ZXY"``.
+
+    ``angles[..., i]`` is the angle about ``order[i]``; one to three axes.
+    Composed as a product of axis rotations (``Rz @ Rx @ Ry`` for "ZXY"),
+    which is several times faster than scipy's ``from_euler`` on the large
+    arrays a BVH file holds; scipy is the oracle in the tests.
+    """
+    angles = np.asarray(angles, dtype=np.float64)
+    if len(order) != angles.shape[-1] or not set(order.upper()) <= set("XYZ"):
+        raise ValueError(f"order {order!r} needs {len(order)} angles about X, Y or Z, got {angles.shape[-1]}")
+    if degrees:
+        angles = np.radians(angles)
+    q = axis_angle(order[0], angles[..., 0])
+    for i, axis in enumerate(order[1:], 1):
+        q = mul(q, axis_angle(axis, angles[..., i]))
+    return q
+
+
+def to_euler(q: np.ndarray, order: str, degrees: bool = False) -> np.ndarray:
+    """Intrinsic Euler angles (three axes, ``order`` like ``"ZXY"``) from quaternions."""
+    q = np.asarray(q, dtype=np.float64)
+    e = _scipy(q).as_euler(order.upper(), degrees=degrees)
+    return e.reshape(q.shape[:-1] + (3,))
+
+
+def log(q: np.ndarray) -> np.ndarray:
+    """Rotation vectors (axis * angle, radians) of unit quaternions, angle in [0, pi]."""
+    q = np.asarray(q, dtype=np.float64)
+    q = np.where(q[..., :1] < 0, -q, q)
+    v = q[..., 1:]
+    s = np.linalg.norm(v, axis=-1, keepdims=True)
+    angle = 2.0 * np.arctan2(s, q[..., :1])
+    # angle / s -> 2 as s -> 0 (first-order series of 2*atan2(s, w)/s with w ~ 1)
+    scale = np.where(s > 1e-12, angle / np.where(s > 1e-12, s, 1.0), 2.0)
+    return v * scale
+
+
+def exp(r: np.ndarray) -> np.ndarray:
+    """Unit quaternions from rotation vectors (axis * angle, radians)."""
+    r = np.asarray(r, dtype=np.float64)
+    angle = np.linalg.norm(r, axis=-1, keepdims=True)
+    half = 0.5 * angle
+    scale = np.where(angle > 1e-12, np.sin(half) / np.where(angle > 1e-12, angle, 1.0), 0.5)
+    return np.concatenate([np.cos(half), r * scale], axis=-1)
+
+
+def angle(q: np.ndarray) -> np.ndarray:
+    """Rotation angle in radians, in [0, pi], of unit quaternions."""
+    q = np.asarray(q, dtype=np.float64)
+    return 2.0 * np.arctan2(np.linalg.norm(q[..., 1:], axis=-1), np.abs(q[..., 0]))
+
+
+def angle_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Angle in radians of the rotation taking ``a`` to ``b``."""
+    return angle(mul(conjugate(a), b))
+
+
+def slerp(a: np.ndarray, b: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Spherical interpolation from ``a`` (t=0) to ``b`` (t=1), shortest arc.
+
+    ``t`` broadcasts against the leading shape of ``a`` and ``b``.
+    """
+    a = np.asarray(a, dtype=np.float64)
+    b = np.asarray(b, dtype=np.float64)
+    t = np.asarray(t, dtype=np.float64)[..., None]
+    d = np.sum(a * b, axis=-1, keepdims=True)
+    b = np.where(d < 0, -b, b)
+    d = np.abs(d)
+    theta = np.arccos(np.clip(d, -1.0, 1.0))
+    sin = np.sin(theta)
+    close = sin < 1e-9
+    safe = np.where(close, 1.0, sin)
+    wa = np.where(close, 1.0 - t, np.sin((1.0 - t) * theta) / safe)
+    wb = np.where(close, t, np.sin(t * theta) / safe)
+    return normalize(wa * a + wb * b)
+
+
+def continuous(q: np.ndarray, axis: int = 0) -> np.ndarray:
+    """Flip signs along ``axis`` so that neighbouring quaternions have dot >= 0.
+
+    ``q`` and ``-q`` are the same rotation; filters and interpolation need
+    the sequence on one hemisphere relative to its predecessor.
+    """
+    q = np.moveaxis(np.asarray(q, dtype=np.float64), axis, 0)
+    if len(q) < 2:
+        return np.moveaxis(q.copy(), 0, axis)
+    dots = np.sum(q[1:] * q[:-1], axis=-1)
+    flips = np.cumsum(dots < 0, axis=0) % 2
+    sign = np.concatenate([np.ones((1,) + flips.shape[1:]), 1.0 - 2.0 * flips], axis=0)
+    return np.moveaxis(q * sign[..., None], 0, axis)
+
+
+def swing_twist(q: np.ndarray, axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Split ``q = swing * twist`` with ``twist`` about the unit ``axis``.
+
+    ``axis`` is in the rotated frame's local coordinates (the bone axis).
+    """
+    q = np.asarray(q, dtype=np.float64)
+    axis = np.asarray(axis, dtype=np.float64)
+    proj = np.sum(q[..., 1:] * axis, axis=-1, keepdims=True) * axis
+    twist = np.concatenate([q[..., :1], np.broadcast_to(proj, q[..., 1:].shape)], axis=-1)
+    twist = normalize(twist)
+    swing = mul(q, conjugate(twist))
+    return swing, twist
+
+
+def between(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Shortest-arc rotation taking direction ``u`` onto direction ``v``."""
+    u = np.asarray(u, dtype=np.float64)
+    v = np.asarray(v, dtype=np.float64)
+    u = u / np.linalg.norm(u, axis=-1, keepdims=True)
+    v = v / np.linalg.norm(v, axis=-1, keepdims=True)
+    d = np.sum(u * v, axis=-1, keepdims=True)
+    c = np.cross(u, v)
+    q = np.concatenate([1.0 + d, c], axis=-1)
+    # opposite directions: any axis perpendicular to u
+    opposite = (1.0 + d)[..., 0] < 1e-12
+    if np.any(opposite):
+        helper = np.where(np.abs(u[..., :1]) < 0.9, [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
+        perp = np.cross(u, helper)
+        perp /= np.linalg.norm(perp, axis=-1, keepdims=True)
+        q = np.where(opposite[..., None], np.concatenate([np.zeros_like(d), perp], axis=-1), q)
+    return normalize(q)

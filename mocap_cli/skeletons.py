@@ -1,0 +1,181 @@
+"""Built-in skeletons: the thesis performer and the Kinect v2 body.
+
+The joint tables live in ``data/skeletons.json`` (offsets as fractions of
+the performer's height, from Winter's segment proportions). Every built-in
+skeleton is in a T-pose facing +Z with Y up and world-aligned joint frames,
+so its rest rotations are the identity; the performer's left is +X.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import re
+from importlib import resources
+
+import numpy as np
+
+from mocap_cli import rotations as rot
+from mocap_cli.motion import Motion, Skeleton
+
+SIDES = (("Left", 1.0), ("Right", -1.0))
+GROUPS = ("body", "hand_left", "hand_right", "face")
+FACE_LANDMARKS = 66
+
+
+@functools.cache
+def _table() -> dict:
+    return json.loads(resources.files("mocap_cli").joinpath("data/skeletons.json").read_text())
+
+
+def _expand(rows) -> list[tuple[str, str | None, np.ndarray]]:
+    """Instantiate ``{S}`` rows once per side, mirroring x for the right."""
+    out = []
+    for name, parent, offset in rows:
+        if "{S}" not in name:
+            out.append((name, parent, np.array(offset, dtype=float)))
+            continue
+        for side, sign in SIDES:
+            off = np.array(offset, dtype=float) * [sign, 1.0, 1.0]
+            out.append((name.format(S=side), parent.format(S=side) if parent else None, off))
+    return out
+
+
+def _topological(rows) -> list[tuple[str, str | None, np.ndarray]]:
+    """Order rows so that every parent precedes its children (stable)."""
+    placed, out, pending = set(), [], list(rows)
+    while pending:
+        rest = []
+        for row in pending:
+            if row[1] is None or row[1] in placed:
+                out.append(row)
+                placed.add(row[0])
+            else:
+                rest.append(row)
+        if len(rest) == len(pending):
+            raise ValueError(f"unresolvable parents in skeleton table: {[r[0] for r in rest]}")
+        pending = rest
+    return out
+
+
+def anim_body_order() -> tuple[str, ...]:
+    """The 28 body joint names in the order of the ``.anim`` ``b`` section."""
+    return tuple(_table()["performer"]["anim_body_order"])
+
+
+def anim_hand_order(side: str) -> tuple[str, ...]:
+    """The 15 hand joint names (wrist first) of the ``.anim`` ``hl``/``hr`` section."""
+    return tuple(n.format(S=side) for n in _table()["performer"]["anim_hand_order"])
+
+
+def face_names() -> tuple[str, ...]:
+    return tuple(f"Face{i:02d}" for i in range(FACE_LANDMARKS))
+
+
+@functools.cache
+def _performer_rows(height: float):
+    t = _table()["performer"]
+    body = _expand(t["body"])
+    hands = _expand(t["hand"])
+    hands = [r for side, _ in SIDES for r in hands if r[0].endswith(side)]
+    root_name, root_parent, root_off = t["face_root"]
+    face = [(root_name, root_parent, np.array(root_off, dtype=float))]
+    face_rows = [(n, root_name, np.array(p, dtype=float) / height) for n, p in zip(face_names(), t["face"])]
+    rows = _topological(body) + hands + face + face_rows
+    groups = {
+        "body": [r[0] for r in body],
+        "hand_left": [r[0] for r in hands if r[0].endswith("Left")],
+        "hand_right": [r[0] for r in hands if r[0].endswith("Right")],
+        "face": [root_name] + [r[0] for r in face_rows],
+    }
+    return rows, groups
+
+
+def _build(rows, height: float) -> Skeleton:
+    names = [r[0] for r in rows]
+    index = {n: i for i, n in enumerate(names)}
+    parents = [index[r[1]] if r[1] is not None else -1 for r in rows]
+    offsets = np.array([r[2] for r in rows]) * height
+    return Skeleton(tuple(names), np.array(parents), offsets, rot.identity(len(names)))
+
+
+def performer(height: float | None = None) -> Skeleton:
+    """The thesis performer: 28 body joints, 14 finger joints per hand, a face
+    root under the head with 66 translation-only landmark joints."""
+    height = float(height or _table()["height"])
+    rows, _ = _performer_rows(height)
+    return _build(rows, height)
+
+
+def performer_groups(skeleton: Skeleton) -> dict[str, np.ndarray]:
+    """Groups ``body``, ``hand_left``, ``hand_right``, ``face`` as indices of ``skeleton``."""
+    _, groups = _performer_rows(float(_table()["height"]))
+    present = set(skeleton.names)
+    return {g: skeleton.indices([n for n in names if n in present]) for g, names in groups.items()
+            if any(n in present for n in names)}
+
+
+def is_performer(skeleton: Skeleton) -> bool:
+    """True when ``skeleton`` has every body joint of the thesis performer."""
+    return set(anim_body_order()) <= set(skeleton.names)
+
+
+def kinect_v2(height: float | None = None) -> Skeleton:
+    """The Kinect v2 25-joint body (SDK joint names), proportions of the performer.
+
+    Joint order is topological, not the SDK's JointType order; see
+    ``kinect_v2_order()`` for that.
+    """
+    perf = performer(height)
+    _, world = perf.rest_world()
+    joints = _table()["kinect_v2"]["joints"]
+    rows = []
+    for name, parent in joints:
+        p = world[perf.index(name)]
+        off = p - world[perf.index(parent)] if parent else p
+        rows.append((name, parent, off))
+    return _build(_topological(rows), 1.0)
+
+
+def kinect_v2_order() -> tuple[str, ...]:
+    """Kinect SDK 2.0 ``JointType`` order, index 0..24."""
+    return tuple(name for name, _ in _table()["kinect_v2"]["joints"])
+
+
+BUILTIN = {"performer": performer, "kinect_v2": kinect_v2}
+
+
+def rest_motion(skeleton: Skeleton, frames: int = 1, fps: float = 30.0) -> Motion:
+    """A motion holding the rest pose for ``frames`` frames."""
+    times = np.arange(frames) / fps
+    rots = np.broadcast_to(skeleton.rest, (frames, len(skeleton), 4)).copy()
+    return Motion(skeleton, times, rots, meta={"fps": fps})
+
+
+_FINGER = re.compile(r"thumb|index|middle|ring|pinky|little|finger|carpal|phalan", re.I)
+_SIDE_PATTERNS = [
+    (re.compile(r"left", re.I), "left"),
+    (re.compile(r"right", re.I), "right"),
+    (re.compile(r"^(?:\w+:)?L(?=[A-Z_.\s])"), "left"),  # LThumb, mixamorig:LThumb
+    (re.compile(r"^(?:\w+:)?R(?=[A-Z_.\s])"), "right"),
+    (re.compile(r"(^|[\s_.:])l([\s_.:\d]|$)", re.I), "left"),  # l_index, Finger.L, Bip01 L Finger0
+    (re.compile(r"(^|[\s_.:])r([\s_.:\d]|$)", re.I), "right"),
+]
+
+
+def side(name: str) -> str | None:
+    """"left", "right" or None, from the naming conventions of common rigs."""
+    for pattern, which in _SIDE_PATTERNS:
+        if pattern.search(name):
+            return which
+    return None
+
+
+def guess_groups(names) -> dict[str, list[int]]:
+    """Groups for a foreign skeleton from its joint names: fingers of each hand
+    in ``hand_left``/``hand_right``, everything else in ``body``."""
+    groups: dict[str, list[int]] = {"body": [], "hand_left": [], "hand_right": []}
+    for j, name in enumerate(names):
+        which = side(name) if _FINGER.search(name) else None
+        groups[f"hand_{which}" if which else "body"].append(j)
+    return {k: v for k, v in groups.items() if v}
