@@ -145,6 +145,8 @@ class _Reader:
         width = WIDTH[name]
         values = np.zeros((count, width))
         present = np.zeros(count, dtype=bool)
+        if content.strip() == b"*":  # the whole source failed in this frame
+            return values, present
         k = 0
         pos = 0
         for m in _ENTRY.finditer(content):
@@ -342,6 +344,7 @@ def write(path, motion: Motion, precision: int = 8, **_options) -> None:
     wr, wp = motion.world()
     conf = motion.confidence
     present = set(sk.names)
+    wrists = {names["hl"][0], names["hr"][0]}
     blocks = {}
     for name in SECTIONS:
         if name == "f":
@@ -354,10 +357,13 @@ def write(path, motion: Motion, precision: int = 8, **_options) -> None:
             q = np.swapaxes(q, 0, 1)
             vals = q[..., [1, 2, 3, 0]] * [1.0, -1.0, -1.0, 1.0]
         ok = np.array([conf[:, j] > 0 if j >= 0 else np.ones(motion.frames, dtype=bool) for j in idx]).T
-        if not any(j >= 0 for j in idx) or not np.any(ok[:, [i for i, j in enumerate(idx) if j >= 0]]):
+        # what makes the section present in a frame: its own joints, not the wrists
+        # it shares with the hand sections (a glove alone must not invent a body)
+        own = np.array([j >= 0 and not (name == "b" and sk.names[j] in wrists) for j in idx])
+        if not np.any(ok[:, own]):
             continue
         vals = np.where(np.abs(vals) < 0.5 * 10.0 ** -precision, 0.0, vals)
-        blocks[name] = (vals, ok, [j >= 0 for j in idx])
+        blocks[name] = (vals, ok, own)
     root = sk.index(ROOT_JOINT)
     root_pos = wp[:, root] * [-1.0, 1.0, 1.0]
     root_pos = np.where(np.abs(root_pos) < 0.5 * 10.0 ** -precision, 0.0, root_pos)

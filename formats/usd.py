@@ -146,6 +146,9 @@ def write(path, motion: Motion, precise: bool = True, **_options) -> None:
         if precise:
             pr_attr = aprim.CreateAttribute("mocap:rotationsDouble", Sdf.ValueTypeNames.QuatdArray, custom=True)
             pt_attr = aprim.CreateAttribute("mocap:translationsDouble", Sdf.ValueTypeNames.Double3Array, custom=True)
+        # seconds exactly, where code / timeCodesPerSecond would round in the last bit
+        aprim.CreateAttribute("mocap:times", Sdf.ValueTypeNames.DoubleArray, custom=True) \
+            .Set(Vt.DoubleArray.FromNumpy(motion.times))
         xyzw = motion.rotations[..., [1, 2, 3, 0]]
         ones = Vt.Vec3hArray.FromNumpy(np.ones((len(sk), 3), dtype=np.float16))
         face = _face_points(stage, motion, UsdGeom, Vt, Sdf)
@@ -278,15 +281,15 @@ def read(path, **_options) -> Motion:
             tc = Usd.TimeCode(code)
             t, r, s = anim_query.ComputeJointLocalTransformComponents(tc)
             t = _array(t, 3)
-            r = _array(r, 4)[:, [3, 0, 1, 2]]
+            r = rot.normalize(_array(r, 4)[:, [3, 0, 1, 2]])
             if precise_r and precise_t:
                 pr = _array(precise_r.Get(tc), 4)
                 pt = _array(precise_t.Get(tc), 3)
-                if pr.shape == r.shape and np.array_equal(pr[:, [3, 0, 1, 2]].astype(np.float32), r.astype(np.float32)) \
+                if pr.shape == r.shape and np.allclose(pr[:, [3, 0, 1, 2]], r, atol=1e-6) \
                         and pt.shape == t.shape and np.array_equal(pt.astype(np.float32), t.astype(np.float32)):
                     r, t = pr[:, [3, 0, 1, 2]], pt
             if len(r) == len(cols):
-                rots[f, cols[sel]] = rot.normalize(r[sel])
+                rots[f, cols[sel]] = r[sel]
             if len(t) == len(cols):
                 trans[f, cols[sel]] = t[sel]
             if c_attr:
@@ -309,6 +312,9 @@ def read(path, **_options) -> Motion:
                  "meters_per_unit": float(mpu), "up_axis": str(up)})
     meta.setdefault("warnings", [])
     times = np.array(codes, dtype=np.float64) / tcps
+    exact = anim_prim.GetAttribute("mocap:times").Get() if anim_prim and anim_prim.GetAttribute("mocap:times") else None
+    if exact is not None and len(exact) == frames and np.allclose(np.array(exact), times, rtol=1e-12, atol=1e-12):
+        times = np.array(exact, dtype=np.float64)
     return Motion(skeleton, times, rots, trans * mpu, conf, groups, meta)
 
 

@@ -127,7 +127,7 @@ def from_euler(angles: np.ndarray, order: str, degrees: bool = False) -> np.ndar
 def to_euler(q: np.ndarray, order: str, degrees: bool = False) -> np.ndarray:
     """Intrinsic Euler angles (three axes, ``order`` like ``"ZXY"``) from quaternions."""
     q = np.asarray(q, dtype=np.float64)
-    e = _scipy(q).as_euler(order.upper(), degrees=degrees)
+    e = _scipy(q).as_euler(order.upper(), degrees=degrees, suppress_warnings=True)
     return e.reshape(q.shape[:-1] + (3,))
 
 

@@ -41,20 +41,22 @@ def _expand(rows) -> list[tuple[str, str | None, np.ndarray]]:
     return out
 
 
-def _topological(rows) -> list[tuple[str, str | None, np.ndarray]]:
-    """Order rows so that every parent precedes its children (stable)."""
-    placed, out, pending = set(), [], list(rows)
-    while pending:
-        rest = []
-        for row in pending:
-            if row[1] is None or row[1] in placed:
-                out.append(row)
-                placed.add(row[0])
-            else:
-                rest.append(row)
-        if len(rest) == len(pending):
-            raise ValueError(f"unresolvable parents in skeleton table: {[r[0] for r in rest]}")
-        pending = rest
+def _depth_first(rows) -> list[tuple[str, str | None, np.ndarray]]:
+    """Order rows depth-first (children in table order), the order BVH writes
+    joints in, so built-in skeletons keep their joint order through BVH."""
+    children: dict[str | None, list] = {}
+    for row in rows:
+        children.setdefault(row[1], []).append(row)
+    known = {r[0] for r in rows}
+    orphans = [r[0] for r in rows if r[1] is not None and r[1] not in known]
+    if orphans:
+        raise ValueError(f"unresolvable parents in skeleton table: {orphans}")
+    out: list = []
+    stack = list(reversed(children.get(None, [])))
+    while stack:
+        row = stack.pop()
+        out.append(row)
+        stack.extend(reversed(children.get(row[0], [])))
     return out
 
 
@@ -77,11 +79,10 @@ def _performer_rows(height: float):
     t = _table()["performer"]
     body = _expand(t["body"])
     hands = _expand(t["hand"])
-    hands = [r for side, _ in SIDES for r in hands if r[0].endswith(side)]
     root_name, root_parent, root_off = t["face_root"]
     face = [(root_name, root_parent, np.array(root_off, dtype=float))]
     face_rows = [(n, root_name, np.array(p, dtype=float) / height) for n, p in zip(face_names(), t["face"])]
-    rows = _topological(body) + hands + face + face_rows
+    rows = _depth_first(body + hands + face + face_rows)
     groups = {
         "body": [r[0] for r in body],
         "hand_left": [r[0] for r in hands if r[0].endswith("Left")],
@@ -134,7 +135,7 @@ def kinect_v2(height: float | None = None) -> Skeleton:
         p = world[perf.index(name)]
         off = p - world[perf.index(parent)] if parent else p
         rows.append((name, parent, off))
-    return _build(_topological(rows), 1.0)
+    return _build(_depth_first(rows), 1.0)
 
 
 def kinect_v2_order() -> tuple[str, ...]:

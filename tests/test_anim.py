@@ -1,0 +1,140 @@
+import numpy as np
+import pytest
+
+import formats
+from mocap_cli import rotations as rot
+from mocap_cli import skeletons
+
+FLAT_RIGHT_HAND = (  # thesis section 4.8.2, verbatim
+    "time:4.59343\n"
+    "hr{(0.00000000, 0.00000000, -0.70710690, 0.70710680);(-0.13360840, 0.39066280, -0.42435270, 0.80588850);"
+    "(-0.57123850, 0.56331650, -0.12396470, 0.58394710);(0.01196110, 0.70700570, -0.01196110, 0.70700570);"
+    "(-0.48917750, 0.51059310, 0.48917760, 0.51059320);(-0.70686930, 0.01832482, 0.70686930, 0.01832481);"
+    "(0.00152866, 0.70710520, -0.00152866, 0.70710520);(-0.46338300, 0.53411270, 0.46338300, 0.53411280);"
+    "(-0.70024610, 0.09826287, 0.70024610, 0.09826288);(0.00082776, 0.70710640, -0.00082776, 0.70710640);"
+    "(-0.49941440, 0.50058510, 0.49941450, 0.50058510);(-0.70710650, 0.00082776, 0.70710650, 0.00082776);"
+    "(0.08160488, 0.70238210, -0.08160488, 0.70238210);(-0.17296770, 0.68562540, 0.17296770, 0.68562540);"
+    "(-0.40502400, 0.57961680, 0.40502400, 0.57961680);}\n"
+)
+BODY_START = "(-0.02991204, 0.94905940, -0.09112739, -0.30014610)"
+FACE_START = ["(0.00531995, -0.02025503, 0.00000000)", "(0.00487498, 0.01646760, 0.00000000)"]
+
+
+def unity_to_ours(x, y, z, w):
+    return np.array([w, x, -y, -z])
+
+
+def world_of(m, name, frame=0):
+    return m.world()[0][frame, m.skeleton.index(name)]
+
+
+def same(a, b, atol=1e-9):
+    return abs(abs(np.dot(a, b)) / (np.linalg.norm(a) * np.linalg.norm(b)) - 1.0) < atol
+
+
+def test_thesis_flat_hand_parses(tmp_path):
+    p = tmp_path / "hand.anim"
+    p.write_text(FLAT_RIGHT_HAND)
+    m = formats.read(p)
+    assert m.frames == 1 and m.times[0] == 4.59343
+    hand = skeletons.anim_hand_order("Right")
+    sk = m.skeleton
+    assert np.all(m.confidence[0, sk.indices(hand)] == 1)
+    assert np.all(m.confidence[0, sk.indices(skeletons.anim_body_order()[:10])] == 0)  # no body section
+    assert same(world_of(m, "HandRight"), unity_to_ours(0.0, 0.0, -0.70710690, 0.70710680))
+    assert same(world_of(m, "IndexPIPRight"), unity_to_ours(-0.48917750, 0.51059310, 0.48917760, 0.51059320))
+    assert same(world_of(m, "LittleDIPRight"), unity_to_ours(-0.40502400, 0.57961680, 0.40502400, 0.57961680))
+    out = tmp_path / "again.anim"
+    formats.write(out, m)
+    assert out.read_text() == FLAT_RIGHT_HAND  # byte for byte at the thesis's precision
+
+
+def test_body_and_face_examples_wrapped_lines_and_any_separator(tmp_path):
+    body = ";\n".join([BODY_START] * 28) + ";"
+    face = ".".join(FACE_START * 33)  # '.' as the thesis table names the separator
+    text = f"time:1.5\nroot:(0.01000000, 0.93000000, 2.10000000)\nf{{{face}}}\nb{{{body}}}\ntime:1.5333e0\nb{{{body}}}\n"
+    p = tmp_path / "b.anim"
+    p.write_text(text)
+    m = formats.read(p)
+    assert m.frames == 2 and np.isclose(m.times[1], 1.5333)
+    assert same(world_of(m, "Head"), unity_to_ours(-0.02991204, 0.94905940, -0.09112739, -0.30014610))
+    pos = m.world()[1][0, m.skeleton.index("SpineBase")]
+    np.testing.assert_allclose(pos, [-0.01, 0.93, 2.10], atol=1e-12)  # x negated into our frame
+    f0 = m.translations[0, m.skeleton.index("Face00")]
+    np.testing.assert_allclose(f0, [-0.00531995, -0.02025503, 0.0])
+    assert np.all(m.confidence[1, m.skeleton.indices(skeletons.face_names())] == 0)  # face missing in frame 2
+
+
+def test_stars_and_zero_quaternions_are_missing_and_hold_the_pose(tmp_path):
+    take = tmp_path / "t.anim"
+    entries = ["(0.00000000, 0.00000000, 0.00000000, 1.00000000)"] * 15
+    entries2 = list(entries)
+    entries2[3] = "*"
+    entries2[4] = "(0, 0, 0, 0)"
+    take.write_text(
+        "time:0.0\nhl{" + ";".join(entries) + ";}\n"
+        "time:0.1\nhl{" + ";".join(entries2) + ";}\n"
+        "time:0.2\nhl{*}\n"
+    )
+    m = formats.read(take)
+    sk = m.skeleton
+    order = skeletons.anim_hand_order("Left")
+    assert m.confidence[1, sk.index(order[3])] == 0 and m.confidence[1, sk.index(order[4])] == 0
+    assert m.confidence[1, sk.index(order[5])] == 1
+    assert np.all(m.confidence[2, sk.indices(order)] == 0)
+    np.testing.assert_allclose(m.rotations[2], m.rotations[1])  # held
+
+
+def test_full_take_survives_anim_usd_anim_exactly(take, tmp_path):
+    a1, usd_path, a2 = tmp_path / "a.anim", tmp_path / "t.usdc", tmp_path / "b.anim"
+    formats.write(a1, take)
+    formats.write(usd_path, formats.read(a1))
+    formats.write(a2, formats.read(usd_path))
+    first, second = a1.read_text(), a2.read_text()
+    assert "*" in first and "hl{" in first and "f{" in first and "b{" in first and "root:" in first
+    assert first == second
+
+
+def test_full_take_through_bvh_within_a_hundredth_degree(take, tmp_path):
+    a1 = tmp_path / "a.anim"
+    formats.write(a1, take)
+    source = formats.read(a1)
+    formats.write(tmp_path / "t.bvh", source)
+    bvh = formats.read(tmp_path / "t.bvh")
+    formats.write(tmp_path / "b.anim", bvh)
+    back = formats.read(tmp_path / "b.anim")
+    expect = source.resample(bvh.fps)
+    assert back.frames == expect.frames
+    np.testing.assert_allclose(back.times, expect.times - expect.times[0], atol=1e-7)  # BVH starts at 0
+    w_expect, p_expect = expect.world()
+    w_back, p_back = back.world()
+    err = np.degrees(rot.angle_between(w_expect, w_back))
+    assert err.max() < 0.01
+    face = back.skeleton.indices(skeletons.face_names())
+    np.testing.assert_allclose(p_back[:, face], p_expect[:, face], atol=1e-6)
+
+
+def test_rest_frame_makes_rotations_relative_to_the_t_pose(tmp_path):
+    # a prototype file: frame 0 is the T-pose with the model's own joint frames
+    rng = np.random.default_rng(1)
+    frames_rest = rot.normalize(rng.normal(size=(28, 4)))
+    turn = rot.from_euler([0.0, 30.0, 0.0], "XYZ", degrees=True)
+
+    def body(qs):
+        return "b{" + "".join("(%.8f, %.8f, %.8f, %.8f);" % (q[1], -q[2], -q[3], q[0]) for q in qs) + "}"
+
+    p = tmp_path / "proto.anim"
+    p.write_text(f"time:0.0\n{body(frames_rest)}\ntime:0.1\n{body(rot.mul(turn, frames_rest))}\n")
+    m = formats.read(p, rest_frame=0)
+    w = m.world()[0]
+    assert np.allclose(np.degrees(rot.angle(w[0, m.skeleton.indices(skeletons.anim_body_order())])), 0, atol=1e-5)
+    assert np.allclose(np.degrees(rot.angle(w[1, m.skeleton.indices(skeletons.anim_body_order())])), 30, atol=1e-5)
+
+
+def test_non_performer_needs_retargeting(tmp_path):
+    from tests.conftest import DATA
+
+    m = formats.read(DATA / "bvh" / "bvhio_example.bvh")
+    with pytest.raises(formats.FormatError, match="retarget"):
+        formats.write(tmp_path / "x.anim", m)
+    assert not (tmp_path / "x.anim").exists()

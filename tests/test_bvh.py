@@ -1,0 +1,179 @@
+import numpy as np
+import pytest
+
+import formats
+from formats.bvh import detect_unit
+from mocap_cli import rotations as rot
+from tests.conftest import BVH_FILES, DATA, reference_bvh_positions
+
+BVH = DATA / "bvh"
+
+
+@pytest.mark.parametrize("path", BVH_FILES, ids=lambda p: p.name)
+def test_every_file_reads_and_matches_independent_fk(path):
+    m = formats.read(path)
+    names, ref, size = reference_bvh_positions(path)
+    assert m.frames == len(ref)
+    _, wp = m.world()
+    idx = m.skeleton.indices(names)
+    scale = m.meta["scale"]
+    np.testing.assert_allclose(wp[:, idx] / scale, ref, atol=1e-9 * size)
+
+
+@pytest.mark.parametrize("path", BVH_FILES, ids=lambda p: p.name)
+@pytest.mark.parametrize("via", ["bvh", "usda", "usdc"])
+def test_round_trips_keep_world_positions(path, via, tmp_path):
+    m = formats.read(path)
+    names, ref, size = reference_bvh_positions(path)
+    if via == "bvh":
+        formats.write(tmp_path / "a.bvh", m)
+        back = formats.read(tmp_path / "a.bvh")
+        tol = 1e-6
+    else:
+        formats.write(tmp_path / f"a.{via}", m, precise=False)  # float32 in the path
+        formats.write(tmp_path / "b.bvh", formats.read(tmp_path / f"a.{via}"))
+        back = formats.read(tmp_path / "b.bvh")
+        tol = 1e-5
+    assert back.skeleton.names == m.skeleton.names
+    _, wp = back.world()
+    got = wp[:, back.skeleton.indices(names)] / m.meta["scale"]
+    assert np.max(np.abs(got - ref)) <= tol * size
+
+
+def test_dialect_facts_of_the_real_files():
+    cmu = formats.read(BVH / "assimp_01_01.bvh")
+    assert cmu.frames == 2752 and cmu.fps == 120.0 and cmu.meta["units"] == "cmu"
+    assert cmu.meta["rotation_orders"]["Hips"] == "ZYX" and cmu.meta["rotation_orders"]["LeftUpLeg"] == "ZYX"
+    assert 1.4 < cmu.skeleton.height() < 1.9
+    walk = formats.read(BVH / "bvhtoolbox_walk01.bvh")
+    assert walk.fps == 24.0 and walk.meta["units"] == "cm"
+    assert np.isclose(walk.skeleton.offsets[0, 1], 1.03511)  # non-zero root OFFSET, in metres
+    sin = formats.read(BVH / "fairmotion_sinusoidal.bvh")  # tabs, no final newline, leaf without End Site
+    assert sin.frames == 120 and sin.fps == 60.0 and "child3" in sin.skeleton.names
+    mixamo = formats.read(BVH / "bvhpy_test_freebvh.bvh")
+    assert "mixamorig:Hips" in mixamo.skeleton.names and len(mixamo.groups["hand_left"]) >= 10
+    crlf = formats.read(BVH / "bvhpy_test_mocapbank.bvh")
+    assert crlf.frames == 455 and crlf.meta["rotation_orders"]["Chest"] == "ZXY"
+    pymo = formats.read(BVH / "pymo_AV_8Walk.bvh")
+    assert pymo.meta["rotation_orders"]["Hips"] == "XYZ" and pymo.frames == 1064
+
+
+HEADER = """HIERARCHY
+ROOT Hips
+{{
+\tOFFSET 0 0 0
+\tCHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
+\tJOINT Spine
+\t{{
+\t\tOFFSET 0 10 0
+\t\tCHANNELS {spine}
+\t\t{end} site
+\t\t{{
+\t\t\tOFFSET 0 5 0
+\t\t}}
+\t}}
+}}
+MOTION
+Frames: {frames}
+Frame Time: 0.0333333
+"""
+
+
+def write_text(tmp_path, text, name="t.bvh", newline="\n"):
+    p = tmp_path / name
+    p.write_bytes(text.replace("\n", newline).encode())
+    return p
+
+
+@pytest.mark.parametrize("newline", ["\n", "\r\n", "\r"])
+def test_line_endings_exponents_and_no_final_newline(tmp_path, newline):
+    text = HEADER.format(spine="3 Zrotation Xrotation Yrotation", end="End", frames=2)
+    text += "1 2 3 10 20 30 1e1 -9.23872e-007 9.27476E-16\n0 0 0 0 0 0 0 0 0"
+    m = formats.read(write_text(tmp_path, text, newline=newline), scale=1.0)
+    assert m.frames == 2 and m.fps == 30.0
+    np.testing.assert_allclose(m.translations[0, 0], [1, 2, 3])
+    expect = rot.from_euler([10.0, -9.23872e-7, 9.27476e-16], "ZXY", degrees=True)
+    assert np.isclose(abs(np.dot(m.rotations[0, 1], expect)), 1.0)
+
+
+def test_lowercase_end_site_zero_and_partial_channels(tmp_path):
+    text = HEADER.format(spine="0", end="End", frames=1) + "1 2 3 0 0 90\n"
+    m = formats.read(write_text(tmp_path, text), scale=1.0)
+    assert np.allclose(m.rotations[0, 1], rot.IDENTITY)
+    text = HEADER.format(spine="2 Zrotation Xrotation", end="End", frames=1) + "0 0 0 0 0 0 30 40\n"
+    m = formats.read(write_text(tmp_path, text), scale=1.0)
+    assert np.isclose(abs(np.dot(m.rotations[0, 1], rot.from_euler([30.0, 40.0], "ZX", degrees=True))), 1.0)
+    formats.write(tmp_path / "o.bvh", m)
+    assert "CHANNELS 2 Zrotation Xrotation" in (tmp_path / "o.bvh").read_text()
+
+
+def test_frame_count_mismatch_is_a_warning_and_data_kept(tmp_path):
+    text = HEADER.format(spine="3 Zrotation Xrotation Yrotation", end="End", frames=1)
+    text += "0 0 0 0 0 0 0 0 0\n1 1 1 0 0 0 0 0 0\n"
+    m = formats.read(write_text(tmp_path, text), scale=1.0)
+    assert m.frames == 2
+    assert any("'Frames: 1' but the file holds 2" in w for w in m.meta["warnings"])
+
+
+def test_several_roots_six_channel_joints_names_with_spaces_and_duplicates(tmp_path):
+    text = """HIERARCHY
+ROOT mixamorig:Hips
+{
+  OFFSET 0 100 0
+  CHANNELS 6 Xposition Yposition Zposition Xrotation Yrotation Zrotation
+      JOINT Left Arm
+  {
+    OFFSET 10 0 0
+    CHANNELS 6 Xposition Yposition Zposition Xrotation Yrotation Zrotation
+  }
+  JOINT Left Arm
+  {
+    OFFSET -10 0 0
+    CHANNELS 3 Xrotation Yrotation Zrotation
+  }
+}
+ROOT Prop
+{
+  OFFSET 0 0 0
+  CHANNELS 3 Zrotation Xrotation Yrotation
+}
+MOTION
+Frames: 1
+Frame Time: 0.01
+0 100 0 0 0 0 12 0 0 0 0 0 0 0 45 0 0 90"""
+    m = formats.read(write_text(tmp_path, text), scale=0.01)
+    assert m.skeleton.names == ("mixamorig:Hips", "Left Arm", "Left Arm.001", "Prop")
+    assert list(m.skeleton.parents) == [-1, 0, 0, -1]
+    assert any("repeats" in w for w in m.meta["warnings"])
+    np.testing.assert_allclose(m.translations[0, 1], [0.12, 0, 0])  # position channel replaces OFFSET
+    formats.write(tmp_path / "o.bvh", m)
+    back = formats.read(tmp_path / "o.bvh", scale=0.01)
+    assert back.skeleton.names == m.skeleton.names
+    np.testing.assert_allclose(back.world()[1], m.world()[1], atol=1e-8)
+
+
+def test_unit_detection():
+    assert detect_unit(170.0, 20)[0] == "cm"
+    assert detect_unit(30.0, 31)[0] == "cmu"
+    assert detect_unit(1.8, 20)[0] == "m"
+    assert detect_unit(1700.0, 20)[0] == "mm"
+    assert detect_unit(67.0, 20)[0] == "in"
+    assert detect_unit(8.0, 4) == ("m", 1.0)  # not human-like: no guess
+
+
+def test_write_rotation_order_and_fps(tmp_path):
+    m = formats.read(BVH / "bvhtoolbox_walk01.bvh")
+    formats.write(tmp_path / "xyz.bvh", m, rotation_order="XYZ", fps=48)
+    text = (tmp_path / "xyz.bvh").read_text()
+    assert "Zrotation" in text and "CHANNELS 3 Xrotation Yrotation Zrotation" in text
+    back = formats.read(tmp_path / "xyz.bvh")
+    assert back.fps == 48.0 and back.frames == 2 * (m.frames - 1) + 1
+    np.testing.assert_allclose(back.world()[1][::2], m.world()[1], atol=1e-6)
+
+
+def test_irregular_motion_is_resampled_for_bvh(take, tmp_path):
+    formats.write(tmp_path / "t.bvh", take)
+    back = formats.read(tmp_path / "t.bvh")
+    assert back.is_regular()
+    assert back.skeleton.names == take.skeleton.names
+    assert abs(back.fps - take.fps) < 1e-3
