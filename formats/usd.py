@@ -207,9 +207,10 @@ def _open(path):
         raise FormatError(path, "no such file")
     try:
         stage = Usd.Stage.Open(str(path))
-    except Exception as e:  # pxr raises Tf.ErrorException with a multi-line text
-        first = str(e).strip().splitlines()[-1].strip() if str(e).strip() else "unreadable"
-        raise FormatError(path, f"not a readable USD layer ({first})") from None
+    except Exception as e:  # pxr raises Tf.ErrorException: "Error in '...' at line N in file ...: 'what'"
+        quoted = re.findall(r"'([^']*)'", str(e))
+        what = re.sub(r"\s*@[^@]*@", "", quoted[-1]).strip() if quoted else ""
+        raise FormatError(path, f"not a readable USD layer{': ' + what if what else ''}") from None
     if stage is None:
         raise FormatError(path, "not a readable USD layer")
     return stage

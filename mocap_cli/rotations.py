@@ -96,32 +96,37 @@ def from_matrix(m: np.ndarray) -> np.ndarray:
     return q.reshape(m.shape[:-2] + (4,))
 
 
-def axis_angle(axis: str, angles: np.ndarray) -> np.ndarray:
-    """Quaternions for rotations by ``angles`` (radians) about the axis "X", "Y" or "Z"."""
-    half = 0.5 * np.asarray(angles, dtype=np.float64)
-    q = np.zeros(half.shape + (4,))
-    q[..., 0] = np.cos(half)
-    q[..., 1 + "XYZ".index(axis.upper())] = np.sin(half)
-    return q
-
-
 def from_euler(angles: np.ndarray, order: str, degrees: bool = False) -> np.ndarray:
     """Quaternions from intrinsic Euler angles; ``order`` like ``"ZXY"``.
 
     ``angles[..., i]`` is the angle about ``order[i]``; one to three axes.
-    Composed as a product of axis rotations (``Rz @ Rx @ Ry`` for "ZXY"),
-    which is several times faster than scipy's ``from_euler`` on the large
-    arrays a BVH file holds; scipy is the oracle in the tests.
+    Composed as the product of the axis rotations (``Rz @ Rx @ Ry`` for
+    "ZXY"), one component array at a time: several times faster than
+    scipy's ``from_euler`` on the large arrays a BVH file holds (scipy is
+    the oracle in the tests).
     """
     angles = np.asarray(angles, dtype=np.float64)
-    if len(order) != angles.shape[-1] or not set(order.upper()) <= set("XYZ"):
+    order = order.upper()
+    if len(order) != angles.shape[-1] or not set(order) <= set("XYZ"):
         raise ValueError(f"order {order!r} needs {len(order)} angles about X, Y or Z, got {angles.shape[-1]}")
-    if degrees:
-        angles = np.radians(angles)
-    q = axis_angle(order[0], angles[..., 0])
+    half = (np.radians(angles) if degrees else angles) * 0.5
+    c, s = np.cos(half), np.sin(half)
+    first = "XYZ".index(order[0])
+    w = c[..., 0]
+    v = [np.zeros_like(w) for _ in range(3)]
+    v[first] = s[..., 0]
     for i, axis in enumerate(order[1:], 1):
-        q = mul(q, axis_angle(axis, angles[..., i]))
-    return q
+        # (w, v) * (ci, si e_k) = (w ci - si v_k, ci v + si (w e_k + v x e_k))
+        k = "XYZ".index(axis)
+        ci, si = c[..., i], s[..., i]
+        k1, k2 = (k + 1) % 3, (k + 2) % 3  # v x e_k has v[k2] at k1 and -v[k1] at k2
+        nw = w * ci - si * v[k]
+        nv = [None, None, None]
+        nv[k] = v[k] * ci + si * w
+        nv[k1] = v[k1] * ci + si * v[k2]
+        nv[k2] = v[k2] * ci - si * v[k1]
+        w, v = nw, nv
+    return np.stack([w, *v], axis=-1)
 
 
 def to_euler(q: np.ndarray, order: str, degrees: bool = False) -> np.ndarray:

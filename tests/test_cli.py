@@ -1,0 +1,105 @@
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+from click.testing import CliRunner
+
+import formats
+from mocap_cli.cli import cli
+from tests.conftest import DATA, performer_take
+
+WALK = DATA / "bvh" / "bvhtoolbox_walk01.bvh"
+
+
+def invoke(*args):
+    return CliRunner().invoke(cli, [str(a) for a in args], catch_exceptions=False)
+
+
+def test_help_shows_examples():
+    for args in ([], ["convert"], ["info"]):
+        r = invoke(*args, "--help")
+        assert r.exit_code == 0 and "Examples:" in r.output
+
+
+def test_convert_and_info_json(tmp_path):
+    out = tmp_path / "walk.usdc"
+    r = invoke("convert", WALK, out)
+    assert r.exit_code == 0, r.output
+    r = invoke("info", out, "--json")
+    facts = json.loads(r.output)
+    for key in ("format", "frames", "joints", "duration", "fps", "groups"):
+        assert key in facts
+    assert facts["format"] == "usd" and facts["frames"] == 101 and facts["fps"] == 24.0
+    assert np.isclose(facts["duration"], 100 / 24)
+    assert facts["groups"]["body"] == {"joints": 24, "tracked": 1.0}
+
+
+def test_info_text_reports_irregular_timing_units_groups_and_warnings(tmp_path):
+    take = performer_take()
+    formats.write(tmp_path / "t.anim", take)
+    r = invoke("info", tmp_path / "t.anim")
+    assert r.exit_code == 0
+    assert "irregular" in r.output
+    assert "hand_left: 14 joints" in r.output and "face: 67 joints" in r.output
+    text = WALK.read_text().replace("Frames:\t101", "Frames:\t100")
+    (tmp_path / "w.bvh").write_text(text)
+    r = invoke("info", tmp_path / "w.bvh")
+    assert "warning:" in r.output and "'Frames: 100' but the file holds 101" in r.output
+    assert "cm (0.01 m per unit" in r.output
+
+
+def test_convert_never_writes_over_its_input(tmp_path):
+    src = tmp_path / "walk.bvh"
+    src.write_bytes(WALK.read_bytes())
+    r = invoke("convert", src, src, "--force")
+    assert r.exit_code == 2 and "refusing to write over" in r.output
+    os.link(src, tmp_path / "alias.bvh")
+    r = invoke("convert", src, tmp_path / "alias.bvh", "--force")
+    assert r.exit_code == 2
+    assert src.read_bytes() == WALK.read_bytes()
+
+
+def test_existing_output_needs_force(tmp_path):
+    out = tmp_path / "o.bvh"
+    out.write_text("keep me")
+    r = invoke("convert", WALK, out)
+    assert r.exit_code == 2 and "--force" in r.output and out.read_text() == "keep me"
+    assert invoke("convert", WALK, out, "--force").exit_code == 0
+    assert formats.read(out).frames == 101
+
+
+def test_convert_options(tmp_path):
+    r = invoke("convert", WALK, tmp_path / "o.bvh", "--fps", 12, "--rotation-order", "yxz", "--scale", 0.01)
+    assert r.exit_code == 0, r.output
+    m = formats.read(tmp_path / "o.bvh")
+    assert m.fps == 12.0 and set(m.meta["rotation_orders"].values()) == {"YXZ"}
+    r = invoke("convert", WALK, tmp_path / "o.anim")
+    assert r.exit_code == 2 and "retarget" in r.output and not (tmp_path / "o.anim").exists()
+
+
+def test_killed_conversion_leaves_the_old_output_intact(tmp_path):
+    big = performer_take(frames=3000, missing=False)
+    src = tmp_path / "big.usdc"
+    formats.write(src, big)
+    out = tmp_path / "out.anim"
+    out.write_text("old output\n")
+    for sig in (signal.SIGKILL, signal.SIGTERM):
+        proc = subprocess.Popen([sys.executable, "-m", "mocap_cli.cli", "convert", str(src), str(out), "--force"],
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        deadline = time.time() + 60
+        while time.time() < deadline and not any(p.name.startswith(".out.anim.") for p in tmp_path.iterdir()):
+            time.sleep(0.005)
+        assert proc.poll() is None, "the conversion finished before it could be interrupted"
+        time.sleep(0.05)  # well inside the write
+        proc.send_signal(sig)
+        proc.wait(30)
+        assert out.read_text() == "old output\n"
+        leftovers = [p.name for p in tmp_path.iterdir() if p.name.startswith(".out.anim.")]
+        if sig == signal.SIGTERM:
+            assert leftovers == []  # a polite stop cleans up after itself
+        for name in leftovers:
+            (tmp_path / name).unlink()
