@@ -7,7 +7,7 @@ from formats.errors import FormatError
 
 def check_text(data: bytes, path) -> None:
     """Raise a FormatError for an empty file or binary data."""
-    if not data.strip():
+    if not data or data.isspace():
         raise FormatError(path, "the file is empty", 1)
     head = data[:65536]
     control = len(head.translate(None, delete=bytes(range(32, 256)) + b"\t\n\r"))

@@ -310,7 +310,7 @@ def read(path, **_options) -> Motion:
     meta = _read_meta(stage)
     groups = _read_groups(skel.GetPrim(), names)
     meta.update({"format": "usd", "source": str(path), "fps": float(tcps), "units": "m",
-                 "meters_per_unit": float(mpu), "up_axis": str(up)})
+                 "scale": float(mpu), "up_axis": str(up)})
     meta.setdefault("warnings", [])
     times = np.array(codes, dtype=np.float64) / tcps
     exact = anim_prim.GetAttribute("mocap:times").Get() if anim_prim and anim_prim.GetAttribute("mocap:times") else None

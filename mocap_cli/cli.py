@@ -56,8 +56,8 @@ def _terminate(signum, frame):
 @click.version_option(package_name="mocap-cli")
 @click.pass_context
 def cli(ctx, debug):
-    """Low-budget performance capture: record, solve, filter, retarget and convert
-    skeletal animation between the thesis .anim format, BVH and USD.
+    """Low-budget performance capture: inspect and convert skeletal animation
+    between the thesis .anim format, BVH and USD.
 
     \b
     Examples:
@@ -80,7 +80,7 @@ def _same_file(a: Path, b: Path) -> bool:
         return a.resolve() == b.resolve()
 
 
-@cli.command()
+@cli.command(short_help="Convert between .anim, BVH and USD.")
 @click.argument("source", type=click.Path(exists=True, dir_okay=False, path_type=Path))
 @click.argument("target", type=click.Path(dir_okay=False, path_type=Path))
 @click.option("--fps", type=click.FloatRange(min=0, min_open=True), help="Resample to this frame rate.")
@@ -117,7 +117,7 @@ def convert(source, target, fps, scale, rest_frame, rotation_order, force):
     click.echo(f"wrote {target}: {len(motion.skeleton)} joints, {motion.frames} frames", err=True)
 
 
-@cli.command()
+@cli.command(short_help="Describe an animation file.")
 @click.argument("path", type=click.Path(exists=True, path_type=Path))
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object instead of text.")
 @click.option("--scale", type=click.FloatRange(min=0, min_open=True), help="Metres per unit of a BVH file.")
