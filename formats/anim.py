@@ -30,7 +30,9 @@ from mocap_cli.motion import Motion
 SECTIONS = ("hl", "hr", "f", "b")  # file order within a frame
 WIDTH = {"hl": 4, "hr": 4, "f": 3, "b": 4}
 ROOT_JOINT = "SpineBase"
-_TOKEN = re.compile(rb"time:|root:|(hl|hr|f|b)\s*\{|\}")
+# Tokens outside sections. The leading character class lets the regex engine
+# skip other bytes fast; inside a section the reader jumps to its '}'.
+_TOKEN = re.compile(rb"[trhfb}](?:(?<=t)ime:|(?<=r)oot:|(?<=h)[lr]\s*\{|(?<=[fb])\s*\{|(?<=\}))")
 _ENTRY = re.compile(rb"\(([^()]*)\)|\*")
 _FAST = bytes.maketrans(b"(),;", b"    ")
 
@@ -63,15 +65,10 @@ class _Reader:
         frames: list[dict] = []
         pos = 0
         value_of = None  # "time" or "root": the text up to the next token is its value
-        open_section = None
-        for m in _TOKEN.finditer(data):
+        open_section = None  # set only when a section is never closed
+        search = _TOKEN.search
+        while (m := search(data, pos)) is not None:
             tok = m.group(0)
-            if open_section is not None:
-                if tok != b"}":
-                    raise self.error(m.start(), f"expected '}}' closing '{open_section[0]}{{', found {tok.decode()!r}")
-                frames[-1][open_section[0]] = (open_section[1], m.start())
-                open_section, pos = None, m.end()
-                continue
             gap = data[pos:m.start()]
             if value_of is not None:
                 frames[-1][value_of] = (pos, m.start())
@@ -79,6 +76,7 @@ class _Reader:
             elif gap.strip():
                 raise self.error(pos + len(gap) - len(gap.lstrip()),
                                  f"expected 'time:', 'root:' or a section, found {gap.strip()[:30].decode('latin-1')!r}")
+            pos = m.end()
             if tok == b"time:":
                 frames.append({"at": m.start()})
                 value_of = "time"
@@ -91,11 +89,17 @@ class _Reader:
             elif tok == b"}":
                 raise self.error(m.start(), "unbalanced '}': no section is open here")
             else:
-                name = m.group(1).decode()
+                name = tok[:-1].strip().decode()
                 if name in frames[-1]:
                     raise self.error(m.start(), f"expected one '{name}{{' section per frame, found a second")
-                open_section = (name, m.end(), m.start())
-            pos = m.end()
+                end = data.find(b"}", pos)
+                stray = min((i for i in (data.find(b"{", pos, end), data.find(b"time:", pos, end)) if i >= 0),
+                            default=-1) if end >= 0 else -1
+                if end < 0 or stray >= 0:
+                    open_section = (name, pos, m.start())
+                    break
+                frames[-1][name] = (pos, end)
+                pos = end + 1
         if open_section is not None:
             raise self.error(open_section[2], f"unbalanced '{{': section '{open_section[0]}{{' is not closed")
         tail = data[pos:]
@@ -301,12 +305,14 @@ def _local_pose(sk, world, valid, root_pos, root_ok, face_pos, face_ok):
     F, J = valid.shape
     rots = np.empty((F, J, 4))
     full = np.empty((F, J, 4))
-    for j in range(J):
-        p = sk.parents[j]
-        parent = full[:, p] if p >= 0 else np.broadcast_to(rot.IDENTITY, (F, 4))
-        local = rot.mul(rot.inverse(parent), world[:, j])
-        rots[:, j] = _hold(local, valid[:, j], sk.rest[j])
-        full[:, j] = np.where(valid[:, j, None], world[:, j], rot.mul(parent, rots[:, j]))
+    depth = sk.depths()
+    for d in range(int(depth.max()) + 1):  # one hierarchy level at a time
+        js = np.flatnonzero(depth == d)
+        ps = sk.parents[js]
+        parent = full[:, ps] if d > 0 else np.broadcast_to(rot.IDENTITY, (F, len(js), 4))
+        local = rot.mul(rot.inverse(parent), world[:, js])
+        rots[:, js] = _hold(local, valid[:, js], sk.rest[js])
+        full[:, js] = np.where(valid[:, js, None], world[:, js], rot.mul(parent, rots[:, js]))
     trans = np.broadcast_to(sk.offsets, (F, J, 3)).copy()
     r = sk.index(ROOT_JOINT)
     p = sk.parents[r]
@@ -329,10 +335,11 @@ def _format_time(t: float, precision: int) -> str:
     return s + "0" if s.endswith(".") else s
 
 
-def write(path, motion: Motion, precision: int = 8, **_options) -> None:
+def write(path, motion: Motion, precision: int = 8, progress=None, **_options) -> None:
     """Write a thesis-performer ``motion`` as ``.anim`` (world rotations, Unity frame).
 
     ``precision``: decimals of every number (8, as the prototype wrote).
+    ``progress``: called with the number of frames written so far.
     Entries with confidence 0 are written as ``*``; a section whose entries
     are all missing in a frame is left out of that frame.
     """
@@ -390,3 +397,5 @@ def write(path, motion: Motion, precision: int = 8, **_options) -> None:
                     parts = [e % tuple(v) if m else "*;" for v, m in zip(vals[f], mask)]
                     out.append(f"{name}{{" + "".join(parts) + "}")
             fh.write("\n".join(out) + "\n")
+            if progress and f % 1000 == 999:
+                progress(f + 1)

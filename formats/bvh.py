@@ -419,14 +419,15 @@ def _angles(q: np.ndarray, order: str) -> tuple[np.ndarray, str]:
 
 
 def write(path, motion: Motion, rotation_order: str | None = None, fps: float | None = None,
-          scale: float | None = None, precision: int = 6, **_options) -> None:
+          scale: float | None = None, precision: int = 6, progress=None, **_options) -> None:
     """Write ``motion`` as BVH.
 
     ``rotation_order``: one intrinsic order (``"ZXY"``) for every joint;
     default keeps a BVH source's per-joint orders, ZXY otherwise.
     ``fps``: resample to this rate (irregular motions are resampled at
     their median rate anyway). ``scale``: metres per file unit; default the
-    source's unit for BVH sources, centimetres otherwise.
+    source's unit for BVH sources, centimetres otherwise. ``progress``:
+    called with the number of frames written so far.
     """
     if rotation_order is not None:
         rotation_order = rotation_order.upper()
@@ -480,3 +481,5 @@ def write(path, motion: Motion, rotation_order: str | None = None, fps: float | 
         for start in range(0, motion.frames, 4096):
             block = values[start:start + 4096]
             fh.write("\n".join(row % tuple(r) for r in block) + "\n")
+            if progress:
+                progress(start + len(block))

@@ -100,10 +100,11 @@ def _json_safe(value):
     return value if isinstance(value, (str, int, float, bool, type(None))) else str(value)
 
 
-def write(path, motion: Motion, precise: bool = True, **_options) -> None:
+def write(path, motion: Motion, precise: bool = True, progress=None, **_options) -> None:
     """Write ``motion`` as UsdSkel; the extension picks text (.usda) or crate (.usdc/.usd).
 
     ``precise``: also store double-precision samples for lossless USD round trips.
+    ``progress``: called with the number of frames written so far.
     """
     Gf, Sdf, Usd, UsdGeom, UsdSkel, Vt = _pxr()
     sk = motion.skeleton
@@ -163,6 +164,8 @@ def write(path, motion: Motion, precise: bool = True, **_options) -> None:
                 pt_attr.Set(Vt.Vec3dArray.FromNumpy(np.ascontiguousarray(motion.translations[f])), tc)
             if face is not None:
                 face(f, tc)
+            if progress and f % 500 == 499:
+                progress(f + 1)
         stage.GetRootLayer().customLayerData = {META_KEY: json.dumps(_json_safe(motion.meta))}
         stage.GetRootLayer().Save()
 

@@ -13,6 +13,7 @@ import click
 
 import formats
 from formats.errors import FormatError
+from mocap_cli.progress import progress
 
 EXIT_BAD_INPUT = 2
 
@@ -113,7 +114,8 @@ def convert(source, target, fps, scale, rest_frame, rotation_order, force):
     if fps:
         motion = motion.resample(fps)
     options = {"rotation_order": rotation_order.upper()} if rotation_order else {}
-    formats.write(target, motion, **options)
+    with progress(f"writing {target.name}", motion.frames) as update:
+        formats.write(target, motion, progress=update, **options)
     click.echo(f"wrote {target}: {len(motion.skeleton)} joints, {motion.frames} frames", err=True)
 
 
