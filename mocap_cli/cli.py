@@ -57,14 +57,16 @@ def _terminate(signum, frame):
 @click.version_option(package_name="mocap-cli")
 @click.pass_context
 def cli(ctx, debug):
-    """Low-budget performance capture: inspect and convert skeletal animation
-    between the thesis .anim format, BVH and USD.
+    """Low-budget performance capture: inspect, convert, filter, limit and
+    retarget skeletal animation in the thesis .anim format, BVH and USD.
 
     \b
     Examples:
       mocap info take.bvh
       mocap convert take.bvh take.usda
-      mocap convert take.anim take.bvh --fps 30 --rotation-order ZXY
+      mocap filter take.anim -o smooth.anim --method one-euro --report
+      mocap limits smooth.anim -o final.anim --report
+      mocap retarget cmu.bvh --to performer -o take.anim
     """
     ctx.obj = {"debug": debug}
 
@@ -81,8 +83,49 @@ def _same_file(a: Path, b: Path) -> bool:
         return a.resolve() == b.resolve()
 
 
+def _check_output(source: Path, target: Path, force: bool) -> None:
+    """Refuse to write over the input, or over an existing file without --force."""
+    if _same_file(source, target) or source.resolve() == target.resolve():
+        raise UserError(f"{target}: is the input; refusing to write over it")
+    if target.exists() and not force:
+        raise UserError(f"{target}: exists; pass --force to replace it")
+    formats.lookup(target)  # an unknown output extension fails before any work
+
+
+def _read(source: Path, **options):
+    motion = formats.read(source, **options)
+    _warn(motion)
+    return motion
+
+
+def _write(target: Path, motion, **options) -> None:
+    with progress(f"writing {target.name}", motion.frames) as update:
+        formats.write(target, motion, progress=update, **options)
+    click.echo(f"wrote {target}: {len(motion.skeleton)} joints, {motion.frames} frames", err=True)
+
+
+def _to_performer_for_anim(target: Path, motion):
+    """``.anim`` holds the thesis performer only: retarget anything else onto it."""
+    from mocap_cli import skeletons
+    from mocap_cli.retarget import retarget
+
+    if formats.lookup(target).name != "anim" or skeletons.is_performer(motion.skeleton):
+        return motion
+    out = retarget(motion, skeletons.performer())
+    info = out.meta["retarget"]
+    click.echo(f"retargeted onto the thesis performer for .anim: {info['mapped']} of "
+               f"{info['source_joints']} joints mapped", err=True)
+    return out
+
+
+output_option = click.option("-o", "--output", "target", required=True,
+                             type=click.Path(dir_okay=False, path_type=Path), help="Output file.")
+force_option = click.option("--force", is_flag=True, help="Replace the output if it exists.")
+source_argument = click.argument("source", type=click.Path(exists=True, dir_okay=False, path_type=Path))
+
+
 @cli.command(short_help="Convert between .anim, BVH and USD.")
-@click.argument("source", type=click.Path(exists=True, dir_okay=False, path_type=Path))
+@source_argument
 @click.argument("target", type=click.Path(dir_okay=False, path_type=Path))
 @click.option("--fps", type=click.FloatRange(min=0, min_open=True), help="Resample to this frame rate.")
 @click.option("--scale", type=click.FloatRange(min=0, min_open=True),
@@ -91,32 +134,159 @@ def _same_file(a: Path, b: Path) -> bool:
               help="Frame of an .anim input that shows the T-pose (files of the original prototype).")
 @click.option("--rotation-order", type=click.Choice(["XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX"], case_sensitive=False),
               help="Euler order of a BVH output (default: the source's per-joint orders, else ZXY).")
-@click.option("--force", is_flag=True, help="Replace TARGET if it exists.")
+@force_option
 def convert(source, target, fps, scale, rest_frame, rotation_order, force):
     """Convert SOURCE to TARGET; formats from the extensions (.anim, .bvh, .usda, .usdc, .usd).
 
-    The output is written atomically: an interrupted conversion leaves any
-    previous TARGET as it was. SOURCE is never written.
+    A skeleton other than the thesis performer is retargeted onto it when
+    TARGET is .anim. The output is written atomically: an interrupted
+    conversion leaves any previous TARGET as it was. SOURCE is never written.
 
     \b
     Examples:
       mocap convert walk.bvh walk.usdc
       mocap convert take.anim take.bvh --fps 60
+      mocap convert cmu_01_01.bvh take.anim
       mocap convert old_take.anim take.usda --rest-frame 0
     """
-    if _same_file(source, target) or source.resolve() == target.resolve():
-        raise UserError(f"{target}: is the input; refusing to write over it")
-    if target.exists() and not force:
-        raise UserError(f"{target}: exists; pass --force to replace it")
-    formats.lookup(target)  # an unknown output extension fails before any reading
-    motion = formats.read(source, scale=scale, rest_frame=rest_frame)
-    _warn(motion)
+    _check_output(source, target, force)
+    motion = _read(source, scale=scale, rest_frame=rest_frame)
     if fps:
         motion = motion.resample(fps)
-    options = {"rotation_order": rotation_order.upper()} if rotation_order else {}
-    with progress(f"writing {target.name}", motion.frames) as update:
-        formats.write(target, motion, progress=update, **options)
-    click.echo(f"wrote {target}: {len(motion.skeleton)} joints, {motion.frames} frames", err=True)
+    motion = _to_performer_for_anim(target, motion)
+    _write(target, motion, **({"rotation_order": rotation_order.upper()} if rotation_order else {}))
+
+
+def _groups(value):
+    return [g.strip() for g in value.split(",") if g.strip()] if value else None
+
+
+@cli.command("filter", short_help="Smooth jitter out of a take.")
+@source_argument
+@output_option
+@click.option("--method", type=click.Choice(["one-euro", "holt", "butterworth", "savgol"]), default="one-euro",
+              show_default=True, help="Causal (one-euro, holt) or zero-phase (butterworth, savgol).")
+@click.option("--min-cutoff", type=float, help="one-euro: cutoff at rest, Hz [1.0].")
+@click.option("--beta", type=float, help="one-euro: cutoff per unit of speed (1/m for positions, 1/rad for rotations) [0].")
+@click.option("--d-cutoff", type=float, help="one-euro: cutoff of the speed estimate, Hz [1.0].")
+@click.option("--preset", type=click.Choice(["default", "somewhat-latent", "very-smooth", "kinect-v2"]),
+              help="holt: the Kinect SDK's parameter sets [kinect-v2].")
+@click.option("--smoothing", type=float, help="holt: smoothing [0.25].")
+@click.option("--correction", type=float, help="holt: trend correction [0.25].")
+@click.option("--prediction", type=float, help="holt: frames of prediction [0.25].")
+@click.option("--jitter-radius", type=float, help="holt: metres (radians for rotations) [0.03].")
+@click.option("--max-deviation-radius", type=float, help="holt: metres (radians for rotations) [0.05].")
+@click.option("--cutoff", help="butterworth: cutoff in Hz, or 'auto' (Winter's residual analysis) [6].")
+@click.option("--order", type=int, help="butterworth: filter order [4]; savgol: polynomial order [2].")
+@click.option("--window", type=int, help="savgol: window in frames, odd [11].")
+@click.option("--groups", help="Comma-separated groups to filter (body,hand_left,hand_right,face); default all.")
+@click.option("--report", is_flag=True, help="Print jitter before/after and the largest change, per group.")
+@force_option
+def filter_command(source, target, method, groups, report, force, **params):
+    """Filter jitter from SOURCE's rotations and translations into the output.
+
+    Missing samples (confidence 0) are bridged, not smeared into their
+    neighbours. The causal filters add little lag and suit live use; the
+    zero-phase ones add none but need the whole take.
+
+    \b
+    Examples:
+      mocap filter take.bvh -o smooth.bvh --method one-euro --min-cutoff 1 --beta 0.5 --report
+      mocap filter take.usdc -o smooth.usdc --method butterworth --cutoff 6
+      mocap filter take.anim -o smooth.anim --method holt --preset kinect-v2 --groups body
+    """
+    from mocap_cli.filters import filter_motion
+    from mocap_cli.report import change_report, render_change
+
+    _check_output(source, target, force)
+    allowed = {"one-euro": ("min_cutoff", "beta", "d_cutoff"),
+               "holt": ("preset", "smoothing", "correction", "prediction", "jitter_radius", "max_deviation_radius"),
+               "butterworth": ("cutoff", "order"), "savgol": ("window", "order")}[method]
+    given = {k: v for k, v in params.items() if v is not None}
+    stray = sorted(set(given) - set(allowed))
+    if stray:
+        raise UserError(f"--{stray[0].replace('_', '-')} does not apply to --method {method}")
+    if "cutoff" in given and given["cutoff"] != "auto":
+        try:
+            given["cutoff"] = float(given["cutoff"])
+        except ValueError:
+            raise UserError(f"--cutoff: expected a number of Hz or 'auto', found {given['cutoff']!r}") from None
+    if method == "holt" and not any(k in given for k in allowed[1:]):
+        given.setdefault("preset", "kinect-v2")
+    motion = _read(source)
+    out = filter_motion(motion, method, _groups(groups), **given)
+    if report:
+        click.echo(render_change(change_report(motion, out)))
+    _write(target, out)
+
+
+@cli.command(short_help="Enforce anatomical joint limits.")
+@source_argument
+@output_option
+@click.option("--table", type=click.Path(exists=True, dir_okay=False, path_type=Path),
+              help="JSON limits replacing the shipped ones joint by joint (same form as limits.json).")
+@click.option("--groups", help="Comma-separated groups to limit; default all.")
+@click.option("--report", is_flag=True, help="List each violation: joint, frames, by how many degrees.")
+@force_option
+def limits(source, target, table, groups, report, force):
+    """Bring every joint of SOURCE within its anatomical limits (thesis performer
+    skeleton). Each rotation outside its limit becomes the nearest allowed one;
+    rotations already inside are left exactly as they were.
+
+    \b
+    Examples:
+      mocap limits take.anim -o limited.anim --report
+      mocap limits take.usdc -o limited.usdc --table my_limits.json
+    """
+    from mocap_cli import limits as lim
+
+    _check_output(source, target, force)
+    motion = _read(source)
+    out, violations = lim.enforce(motion, lim.load_table(table), _groups(groups))
+    if report:
+        click.echo(lim.render_violations(violations))
+    _write(target, out)
+
+
+@cli.command(short_help="Transfer a take onto another skeleton.")
+@source_argument
+@click.option("--to", "to", required=True,
+              help="Target skeleton: performer, kinect_v2, or a .bvh, .usd(a/c), .gltf or .glb file.")
+@output_option
+@click.option("--map", "map_file", type=click.Path(exists=True, dir_okay=False, path_type=Path),
+              help='JSON object of source joint -> target joint names, adding to the automatic matching.')
+@force_option
+def retarget(source, to, target, map_file, force):
+    """Retarget SOURCE onto the skeleton given by --to, through a shared T-pose
+    (a rest that is not a T-pose is corrected); the root path is scaled by the
+    ratio of hip heights, unmapped target joints stay at rest.
+
+    \b
+    Examples:
+      mocap retarget cmu_01_01.bvh --to performer -o take.anim
+      mocap retarget take.anim --to character.glb -o character_take.usdc
+      mocap retarget take.bvh --to rig.bvh -o rig_take.bvh --map names.json
+    """
+    from mocap_cli import retarget as rt
+    from mocap_cli.targets import load_target
+
+    _check_output(source, target, force)
+    user_map = None
+    if map_file:
+        try:
+            user_map = json.loads(map_file.read_text())
+        except json.JSONDecodeError as e:
+            raise UserError(f"{map_file}:{e.lineno}: expected a JSON object of joint names ({e.msg})") from None
+        if not isinstance(user_map, dict) or not all(isinstance(v, str) for v in user_map.values()):
+            raise UserError(f"{map_file}: expected a JSON object of source joint -> target joint names")
+    skeleton, meta = load_target(to)
+    motion = _read(source)
+    out = rt.retarget(motion, skeleton, user_map, meta)
+    info = out.meta["retarget"]
+    rest = "a T-pose" if info["source_tpose"] else f"corrected to a T-pose ({info['source_rest_deviation_deg']:.0f}° off)"
+    click.echo(f"mapped {info['mapped']} of {info['target_joints']} target joints; source rest {rest}; "
+               f"root scaled by {info['hip_ratio']:.3f}", err=True)
+    _write(target, out)
 
 
 @cli.command(short_help="Describe an animation file.")

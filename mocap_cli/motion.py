@@ -178,7 +178,7 @@ class Motion:
         """Seconds between consecutive frames."""
         return np.diff(self.times)
 
-    def is_regular(self, tolerance: float = 1e-6) -> bool:
+    def is_regular(self, tolerance: float = 1e-5) -> bool:
         """True when every interval is within ``tolerance`` (relative) of 1/fps."""
         if self.frames < 3:
             return True

@@ -77,8 +77,8 @@ def test_convert_options(tmp_path):
     assert r.exit_code == 0, r.output
     m = formats.read(tmp_path / "o.bvh")
     assert m.fps == 12.0 and set(m.meta["rotation_orders"].values()) == {"YXZ"}
-    r = invoke("convert", WALK, tmp_path / "o.anim")
-    assert r.exit_code == 2 and "retarget" in r.output and not (tmp_path / "o.anim").exists()
+    r = invoke("convert", WALK, tmp_path / "o.anim")  # .anim holds the performer: retargeted on the way
+    assert r.exit_code == 0 and "retargeted onto the thesis performer" in r.output
 
 
 def test_killed_conversion_leaves_the_old_output_intact(tmp_path):
@@ -103,3 +103,21 @@ def test_killed_conversion_leaves_the_old_output_intact(tmp_path):
             assert leftovers == []  # a polite stop cleans up after itself
         for name in leftovers:
             (tmp_path / name).unlink()
+
+
+def test_filter_and_limits_commands_with_reports(tmp_path):
+    take = performer_take(frames=120, missing=False)
+    src = tmp_path / "t.usdc"
+    formats.write(src, take)
+    r = invoke("filter", src, "-o", tmp_path / "f.usdc", "--method", "butterworth", "--cutoff", "4", "--report")
+    assert r.exit_code == 0, r.output
+    assert "jitter before" in r.output and "hand_left" in r.output
+    r = invoke("filter", src, "-o", tmp_path / "g.usdc", "--method", "one-euro", "--window", "5")
+    assert r.exit_code == 2 and "--window does not apply" in r.output
+    r = invoke("filter", src, "-o", tmp_path / "h.usdc", "--method", "holt", "--groups", "body,hand_left")
+    assert r.exit_code == 0, r.output
+    r = invoke("limits", tmp_path / "f.usdc", "-o", tmp_path / "l.anim", "--report")
+    assert r.exit_code == 0, r.output
+    assert "joint" in r.output or "within its limits" in r.output
+    r = invoke("limits", tmp_path / "l.anim", "-o", tmp_path / "l2.anim", "--report")
+    assert "every joint is within its limits" in r.output

@@ -1,0 +1,271 @@
+"""Anatomical joint limits: swing-twist cones, hinges, and their enforcement.
+
+The table (``limits.json``, overridable per joint) gives limits in degrees
+relative to the rest pose. A joint's rotation relative to rest,
+``delta = rest^-1 * q``, is split into swing (moving the bone axis) and
+twist (about it). Ball joints bound the swing by an elliptical cone with a
+semi-axis per direction (flexion/extension, abduction/adduction) and the
+twist by an interval; hinges keep only the swing about their axis
+(bone x flexion direction), within a range, plus a twist interval.
+Enforcement returns the nearest allowed rotation of that form, leaves
+rotations already inside exactly as they were, and is idempotent.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from mocap_cli import rotations as rot
+from mocap_cli.skeletons import SIDES
+
+TOLERANCE_DEG = 1e-3  # inside if within this of a bound (absorbs float error, keeps idempotence)
+
+
+@dataclass(frozen=True)
+class Limit:
+    """One joint's limit in radians; axes in the joint's rest frame."""
+
+    kind: str  # "ball", "hinge", "fixed", "free"
+    bone: np.ndarray | None = None
+    flexion_dir: np.ndarray | None = None
+    abduction_dir: np.ndarray | None = None
+    cone: tuple[float, float, float, float] = (np.pi, np.pi, np.pi, np.pi)  # +flex, -flex, +abd, -abd
+    hinge: tuple[float, float] = (-np.pi, np.pi)
+    twist: tuple[float, float] = (-np.pi, np.pi)
+    source: str = ""
+
+
+def load_table(path=None) -> dict:
+    """The shipped table, with the joints of the JSON file at ``path`` (same form) replacing theirs."""
+    table = json.loads(resources.files("mocap_cli").joinpath("limits.json").read_text())
+    if path is not None:
+        try:
+            extra = json.loads(Path(path).read_text())
+        except json.JSONDecodeError as e:
+            raise ValueError(f"{path}:{e.lineno}: expected a JSON limits table ({e.msg})") from None
+        joints = extra.get("joints", extra) if isinstance(extra, dict) else None
+        if not isinstance(joints, dict):
+            raise ValueError(f"{path}: expected an object of joints, as in the shipped limits.json")
+        table["joints"].update(joints)
+    return table
+
+
+def _mirror(entry: dict) -> dict:
+    out = dict(entry)
+    for key in ("flexion_dir", "abduction_dir", "bone_axis"):
+        if key in out:
+            out[key] = [-out[key][0], out[key][1], out[key][2]]
+    if "twist" in out:
+        out["twist"] = [-out["twist"][1], -out["twist"][0]]
+    return out
+
+
+def _expand(joints: dict) -> dict[str, dict]:
+    out = {}
+    for name, entry in joints.items():
+        if "{S}" not in name:
+            out[name] = entry
+            continue
+        for side, sign in SIDES:
+            e = entry if sign > 0 else _mirror(entry)
+            e = {k: (v.format(S=side) if isinstance(v, str) and k == "bone" else v) for k, v in e.items()}
+            out[name.format(S=side)] = e
+    return out
+
+
+def _unit(v):
+    v = np.asarray(v, dtype=np.float64)
+    return v / np.linalg.norm(v)
+
+
+def _perpendicular(v, axis):
+    v = np.asarray(v, dtype=np.float64) - np.dot(v, axis) * axis
+    n = np.linalg.norm(v)
+    if n < 1e-9:
+        raise ValueError("a limit direction is parallel to its bone axis")
+    return v / n
+
+
+def build(skeleton, table: dict) -> dict[int, Limit]:
+    """Limits per joint index of ``skeleton`` from ``table`` (joints the table does not name are free)."""
+    entries = _expand(table["joints"])
+    rest_rot, rest_world = skeleton.rest_world()
+    limits = {}
+    for j, name in enumerate(skeleton.names):
+        e = entries.get(name)
+        if e is None or e["type"] == "free":
+            continue
+        kind = e["type"]
+        if kind == "fixed":
+            limits[j] = Limit("fixed", source=e.get("source", ""))
+            continue
+        if "bone_axis" in e:
+            bone = _unit(e["bone_axis"])  # in the T-pose world frame
+        elif e.get("bone") in skeleton.names:
+            bone = _unit(rest_world[skeleton.index(e["bone"])] - rest_world[j])
+        else:
+            raise ValueError(f"limit of {name}: needs 'bone' (a child joint) or 'bone_axis'")
+        # directions are written in the T-pose world frame; bring them into the joint's rest frame
+        to_local = rot.conjugate(rest_rot[j])
+        bone = rot.apply(to_local, bone)
+        flex = _perpendicular(rot.apply(to_local, _unit(e["flexion_dir"])), bone)
+        twist = tuple(np.radians(e.get("twist", [-180, 180])))
+        if kind == "hinge":
+            limits[j] = Limit("hinge", bone, flex, hinge=tuple(np.radians(e["range"])), twist=twist,
+                              source=e.get("source", ""))
+        elif kind == "ball":
+            abd = _perpendicular(_perpendicular(rot.apply(to_local, _unit(e["abduction_dir"])), bone), flex)
+            cone = tuple(np.radians([e["flexion"], e["extension"], e["abduction"], e["adduction"]]))
+            limits[j] = Limit("ball", bone, flex, abd, cone=cone, twist=twist, source=e.get("source", ""))
+        else:
+            raise ValueError(f"limit of {name}: unknown type {kind!r} (ball, hinge, fixed, free)")
+    return limits
+
+
+def _signed_twist(twist_q, axis):
+    """Signed angle (radians, in (-pi, pi]) of a twist quaternion about ``axis``."""
+    s = np.sum(twist_q[..., 1:] * axis, axis=-1)
+    return 2.0 * np.arctan2(s, twist_q[..., 0])
+
+
+def _wrap(a):
+    return (a + np.pi) % (2 * np.pi) - np.pi
+
+
+def _cone_limit(lim: Limit, phi_cos, phi_sin):
+    """Swing bound (radians) in the direction with components (cos, sin) along flexion/abduction."""
+    a = np.where(phi_cos >= 0, lim.cone[0], lim.cone[1])
+    b = np.where(phi_sin >= 0, lim.cone[2], lim.cone[3])
+    a, b = np.maximum(a, 1e-9), np.maximum(b, 1e-9)
+    return 1.0 / np.sqrt(np.maximum((phi_cos / a) ** 2 + (phi_sin / b) ** 2, 1e-30))
+
+
+def measure(delta, lim: Limit):
+    """Excess (radians, >= 0) over the limit, and the nearest allowed rotation, for rotations
+    ``delta`` relative to rest (F, 4)."""
+    if lim.kind == "fixed":
+        return rot.angle(delta), np.broadcast_to(rot.IDENTITY, delta.shape).copy()
+    swing, twist_q = rot.swing_twist(delta, lim.bone)
+    tw = _signed_twist(twist_q, lim.bone)
+    tw_new = np.clip(tw, *lim.twist)
+    excess = np.abs(tw - tw_new)
+    if lim.kind == "hinge":
+        axis = np.cross(lim.bone, lim.flexion_dir)
+        off, about = rot.swing_twist(swing, axis)
+        ang = _wrap(_signed_twist(about, axis))
+        ang_new = np.clip(ang, *lim.hinge)
+        excess = np.maximum(excess, np.maximum(np.abs(ang - ang_new), rot.angle(off)))
+        swing_new = rot.exp(axis * ang_new[..., None])
+    else:
+        d = rot.apply(swing, lim.bone)
+        theta = np.arccos(np.clip(np.sum(d * lim.bone, axis=-1), -1.0, 1.0))
+        c, s = np.sum(d * lim.flexion_dir, axis=-1), np.sum(d * lim.abduction_dir, axis=-1)
+        n = np.hypot(c, s)
+        safe = np.where(n > 1e-12, n, 1.0)
+        bound = np.where(n > 1e-12, _cone_limit(lim, c / safe, s / safe), np.pi)
+        theta_new = np.minimum(theta, bound)
+        excess = np.maximum(excess, theta - theta_new)
+        axis = np.cross(lim.bone, d)
+        an = np.linalg.norm(axis, axis=-1, keepdims=True)
+        axis = np.where(an > 1e-12, axis / np.where(an > 1e-12, an, 1.0), lim.flexion_dir)
+        swing_new = np.where((theta > theta_new)[..., None], rot.exp(axis * theta_new[..., None]), swing)
+    twist_new = rot.exp(lim.bone * tw_new[..., None])
+    return excess, rot.mul(swing_new, twist_new)
+
+
+def enforce(motion, table=None, groups=None):
+    """Return (motion within limits, violations). Rotations already inside stay bit for bit.
+
+    ``violations``: one dict per joint that broke its limit: joint name,
+    number of frames, the first frame and the worst excess in degrees.
+    """
+    table = table or load_table()
+    limits = build(motion.skeleton, table)
+    if groups is not None:
+        allowed = set(np.concatenate([motion.groups[g] for g in groups]).tolist()) if groups else set()
+        limits = {j: lim for j, lim in limits.items() if j in allowed}
+    rots = motion.rotations.copy()
+    violations = []
+    tol = np.radians(TOLERANCE_DEG)
+    for j, lim in limits.items():
+        rest = motion.skeleton.rest[j]
+        delta = rot.mul(rot.conjugate(rest), rots[:, j])
+        excess, fixed = measure(delta, lim)
+        bad = excess > tol
+        if not bad.any():
+            continue
+        rots[bad, j] = rot.mul(rest, fixed[bad])
+        frames = np.flatnonzero(bad)
+        violations.append({"joint": motion.skeleton.names[j], "frames": int(bad.sum()), "first_frame": int(frames[0]),
+                           "worst_frame": int(np.argmax(excess)), "max_degrees": float(np.degrees(excess.max()))})
+    return motion.replace(rotations=rots, meta={**motion.meta, "limits": len(violations)}), violations
+
+
+def render_violations(violations) -> str:
+    if not violations:
+        return "every joint is within its limits"
+    rows = [f"{'joint':16s} {'frames':>7s} {'first':>6s} {'worst':>6s} {'by':>9s}"]
+    for v in violations:
+        rows.append(f"{v['joint']:16s} {v['frames']:7d} {v['first_frame']:6d} {v['worst_frame']:6d} {v['max_degrees']:8.2f}°")
+    return "\n".join(rows)
+
+
+BENT_DEG = 15.0  # a hinge bent less than this does not show its axis
+PARALLEL_DEG = 10.0  # a joint's bone this close to its parent's bone shares the parent's twist axis
+
+
+def _twist_parent(rots, p, k, upper, tau):
+    """Twist joint ``p`` by ``tau`` about ``upper`` (its bone, in its frame) and undo it
+    in child ``k``, so no joint's world pose changes."""
+    twist = rot.exp(upper * tau[:, None])
+    rots[:, p] = rot.mul(rots[:, p], twist)
+    rots[:, k] = rot.mul(rot.conjugate(twist), rots[:, k])
+
+
+def align_anatomy(motion, table=None):
+    """Move twist to where the anatomy has it; no joint's world pose changes.
+
+    A retargeted or solved take copies bone directions exactly but not the
+    twist convention of its source. Two fixes, each a twist of a parent about
+    its own bone undone in the child:
+
+    * hinges (elbow, knee, PIP, thumb IP) under a ball joint: where the hinge
+      is bent by at least ``BENT_DEG``, the parent's twist that turns the
+      observed bend axis onto the hinge axis is measured, and interpolated in
+      between, so the hinge bends about its anatomical axis;
+    * joints allowed no twist (the wrist) whose bone continues the parent's:
+      their twist goes to the parent (the forearm's pronation).
+    """
+    table = table or load_table()
+    sk = motion.skeleton
+    limits = build(sk, table)
+    rots = motion.rotations.copy()
+    frames = np.arange(motion.frames)
+    for k, lim in limits.items():
+        p = sk.parents[k]
+        parent = limits.get(p, Limit("free")) if p >= 0 else Limit("free")
+        if lim.kind not in ("hinge", "ball") or parent.kind not in ("ball", "hinge"):
+            continue
+        upper = sk.offsets[k] / np.linalg.norm(sk.offsets[k])  # the parent's bone, in the parent's frame
+        if lim.kind == "hinge" and parent.kind == "ball":
+            hinge = rot.apply(sk.rest[k], np.cross(lim.bone, lim.flexion_dir))
+            d = rot.apply(rots[:, k], lim.bone)
+            bent = np.arccos(np.clip(d @ upper, -1.0, 1.0)) > np.radians(BENT_DEG)
+            if not bent.any():
+                continue
+            n = np.cross(upper, d)
+            n = n / np.maximum(np.linalg.norm(n, axis=-1, keepdims=True), 1e-12)
+            tau = np.arctan2(np.cross(hinge, n) @ upper, n @ hinge)
+            _twist_parent(rots, p, k, upper, np.interp(frames, frames[bent], np.unwrap(tau[bent])))
+        elif lim.kind == "ball" and lim.twist == (0.0, 0.0) and parent.twist != (0.0, 0.0):
+            bone = rot.apply(sk.rest[k], lim.bone)
+            if np.degrees(np.arccos(np.clip(bone @ upper, -1.0, 1.0))) > PARALLEL_DEG:
+                continue
+            _, tw = rot.swing_twist(rot.mul(rot.conjugate(sk.rest[k]), rots[:, k]), lim.bone)
+            _twist_parent(rots, p, k, upper, _signed_twist(tw, lim.bone))
+    return motion.replace(rotations=rots)

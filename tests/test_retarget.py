@@ -1,0 +1,160 @@
+import json
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+import formats
+from formats import usd
+from mocap_cli import rotations as rot
+from mocap_cli import skeletons
+from mocap_cli.cli import cli
+from mocap_cli.retarget import canonical_names, hip_height, normalise, pairs, retarget, tpose
+from mocap_cli.targets import load_target
+from tests.conftest import DATA
+
+BVH = DATA / "bvh"
+
+
+def bone_directions(motion, joints):
+    """World directions (F, n, 3) from each joint to each of its children."""
+    _, wp = motion.world()
+    sk = motion.skeleton
+    out, names = [], []
+    for j in joints:
+        for c in np.flatnonzero(sk.parents == j):
+            if np.linalg.norm(sk.offsets[c]) > 1e-6:
+                d = wp[:, c] - wp[:, j]
+                out.append(d / np.linalg.norm(d, axis=-1, keepdims=True))
+                names.append((sk.names[j], sk.names[c]))
+    return np.stack(out, 1), names
+
+
+def test_cmu_to_performer_and_back():
+    cmu = formats.read(BVH / "assimp_01_01.bvh")
+    perf = retarget(cmu, skeletons.performer())
+    assert perf.meta["retarget"]["source_tpose"] is False  # CMU's legs are splayed in its rest
+    back = retarget(perf, cmu.skeleton, target_meta=cmu.meta)
+    mapped = list(pairs(perf.skeleton, cmu.skeleton))
+    d0, names = bone_directions(cmu, mapped)
+    d1, _ = bone_directions(back, mapped)
+    err = np.degrees(np.arccos(np.clip(np.sum(d0 * d1, -1), -1, 1)))
+    print(f"CMU -> performer -> CMU: bone direction error mean {err.mean():.2e}, max {err.max():.2e} degrees "
+          f"over {len(names)} bones")
+    assert err.mean() < 5.0 and err.max() < 15.0
+    # the root path through the performer is the CMU path scaled by the leg ratio
+    ratio = hip_height(skeletons.performer(), canonical_names(skeletons.performer())[1]) / \
+        hip_height(cmu.skeleton, canonical_names(cmu.skeleton)[1])
+    hips, base = cmu.skeleton.index("Hips"), perf.skeleton.index("SpineBase")
+    np.testing.assert_allclose(perf.world()[1][:, base], cmu.world()[1][:, hips] * ratio, atol=1e-9)
+    np.testing.assert_allclose(back.world()[1][:, hips], cmu.world()[1][:, hips], atol=1e-9)
+
+
+def test_performer_bones_follow_the_source_bones():
+    cmu = formats.read(BVH / "assimp_01_01.bvh")
+    perf = retarget(cmu, skeletons.performer())
+    pairs_ = [("LeftUpLeg", "LeftLeg", "HipLeft", "KneeLeft"), ("RightArm", "RightForeArm", "ShoulderRight", "ElbowRight"),
+              ("Spine", "Spine1", "SpineMid", "SpineShoulder"), ("LeftFoot", "LeftToeBase", "AnkleLeft", "FootLeft")]
+    _, ps = cmu.world()
+    _, pp = perf.world()
+    for a, b, c, d in pairs_:
+        v0 = ps[:, cmu.skeleton.index(b)] - ps[:, cmu.skeleton.index(a)]
+        v1 = pp[:, perf.skeleton.index(d)] - pp[:, perf.skeleton.index(c)]
+        cos = np.sum(v0 * v1, -1) / np.linalg.norm(v0, axis=-1) / np.linalg.norm(v1, axis=-1)
+        assert np.degrees(np.arccos(np.clip(cos, -1, 1))).max() < 1e-4, a
+
+
+def test_mixamo_onto_the_performer_maps_fingers(tmp_path):
+    mix = formats.read(BVH / "bvhpy_test_freebvh.bvh")
+    conv, mapping = canonical_names(mix.skeleton)
+    assert conv == "mixamo"
+    perf = retarget(mix, skeletons.performer())
+    sk = perf.skeleton
+    for hand in ("hand_left", "hand_right"):
+        assert np.all(perf.confidence[:, perf.groups[hand]] == 1)  # all 14 finger joints of each hand mapped
+    assert perf.meta["retarget"]["mapped"] >= 49
+    for ext in ("anim", "usda", "bvh"):
+        formats.write(tmp_path / f"mix.{ext}", perf)
+    assert usd.validate(tmp_path / "mix.usda") == []
+    r = CliRunner().invoke(cli, ["info", str(tmp_path / "mix.anim"), "--json"])
+    info = json.loads(r.output)
+    assert info["groups"]["hand_left"]["tracked"] == 1.0
+    # the index finger's world bone direction follows the source
+    _, ps = mix.world()
+    _, pp = perf.world()
+    v0 = ps[:, mix.skeleton.index("mixamorig:LeftHandIndex2")] - ps[:, mix.skeleton.index("mixamorig:LeftHandIndex1")]
+    v1 = pp[:, sk.index("IndexPIPLeft")] - pp[:, sk.index("IndexMCPLeft")]
+    cos = np.sum(v0 * v1, -1) / np.linalg.norm(v0, axis=-1) / np.linalg.norm(v1, axis=-1)
+    assert np.degrees(np.arccos(np.clip(cos, -1, 1))).max() < 1e-4
+
+
+@pytest.mark.parametrize("name,convention", [("bvhpy_test_mocapbank.bvh", "biovision"), ("bvhio_example.bvh", "biovision"),
+                                             ("bvhtoolbox_walk01.bvh", "cmu"), ("pymo_AV_8Walk.bvh", "cmu")])
+def test_conventions_are_recognised(name, convention):
+    m = formats.read(BVH / name)
+    conv, mapping = canonical_names(m.skeleton)
+    assert conv == convention
+    names = set(mapping.values())
+    assert {"SpineBase", "HipLeft", "KneeRight", "ShoulderLeft", "ElbowRight", "Head"} <= names
+    out = retarget(m, skeletons.performer())
+    assert np.all(np.isfinite(out.rotations))
+
+
+def test_names_normalise_and_synonyms():
+    assert normalise("mixamorig:LeftArm") == "leftarm" and normalise("Bip01_L_Thigh") == "lthigh"
+    sk = skeletons.kinect_v2()
+    names = ("Bip01 Pelvis", "Bip01 L Thigh", "Bip01 L Calf", "Bip01 R Thigh", "Bip01 R Calf")
+    from mocap_cli.motion import Skeleton
+
+    biped = Skeleton(names, [-1, 0, 1, 0, 3], np.array([[0, 1, 0], [0.1, 0, 0], [0, -0.4, 0], [-0.1, 0, 0], [0, -0.4, 0]]),
+                     rot.identity(5))
+    _, mapping = canonical_names(biped)
+    assert mapping == {0: "SpineBase", 1: "HipLeft", 2: "KneeLeft", 3: "HipRight", 4: "KneeRight"}
+    assert tpose(sk, canonical_names(sk)[1]).is_tpose
+
+
+def test_kinect_and_gltf_targets(tmp_path):
+    cmu = formats.read(BVH / "assimp_01_01.bvh").slice(0, 1.0)
+    k = retarget(cmu, skeletons.kinect_v2())
+    assert len(k.skeleton) == 25 and np.all(np.isfinite(k.rotations))
+    gltf = tmp_path / "rig.gltf"
+    nodes = [
+        {"name": "Armature", "children": [1]},
+        {"name": "Hips", "translation": [0, 0.95, 0], "children": [2, 4, 6]},
+        {"name": "Spine", "translation": [0, 0.25, 0], "children": [3]},
+        {"name": "Head", "translation": [0, 0.45, 0]},
+        {"name": "LeftUpLeg", "translation": [0.1, 0, 0], "children": [5]},
+        {"name": "LeftLeg", "translation": [0, -0.45, 0], "children": [8]},
+        {"name": "RightUpLeg", "translation": [-0.1, 0, 0], "children": [7]},
+        {"name": "RightLeg", "translation": [0, -0.45, 0], "children": [9]},
+        {"name": "LeftFoot", "translation": [0, -0.45, 0]},
+        {"name": "RightFoot", "translation": [0, -0.45, 0]},
+    ]
+    gltf.write_text(json.dumps({"asset": {"version": "2.0"}, "scene": 0, "scenes": [{"nodes": [0]}], "nodes": nodes}))
+    sk, _ = load_target(str(gltf))
+    assert set(sk.names) == {n["name"] for n in nodes}
+    out = retarget(cmu, sk)
+    wp = out.world()[1][0]  # CMU's first frame is its rest: spine straight up
+    np.testing.assert_allclose(wp[sk.index("Head")] - wp[sk.index("Hips")], [0, 0.7, 0], atol=0.05)
+    formats.write(tmp_path / "rig.usda", out)
+    assert usd.validate(tmp_path / "rig.usda") == []
+
+
+def test_cli_retarget_convert_to_anim_and_user_map(tmp_path):
+    runner = CliRunner()
+    r = runner.invoke(cli, ["convert", str(BVH / "bvhtoolbox_walk01.bvh"), str(tmp_path / "w.anim")])
+    assert r.exit_code == 0, r.output
+    assert "retargeted onto the thesis performer" in r.output
+    assert formats.read(tmp_path / "w.anim").frames == 101
+    jmap = tmp_path / "map.json"
+    jmap.write_text(json.dumps({"Hips": "SpineBase", "Nope": "Head"}))
+    r = runner.invoke(cli, ["retarget", str(BVH / "bvhtoolbox_walk01.bvh"), "--to", "performer", "-o",
+                            str(tmp_path / "m.usdc"), "--map", str(jmap)])
+    assert r.exit_code == 2 and "no joint 'Nope'" in r.output
+    r = runner.invoke(cli, ["retarget", str(BVH / "bvhtoolbox_walk01.bvh"), "--to", "nothing", "-o", str(tmp_path / "x.bvh")])
+    assert r.exit_code == 2 and "not a built-in skeleton" in r.output
+    r = runner.invoke(cli, ["retarget", str(tmp_path / "w.anim"), "--to", str(BVH / "assimp_01_01.bvh"), "-o",
+                            str(tmp_path / "cmu.bvh")])
+    assert r.exit_code == 0, r.output
+    back = formats.read(tmp_path / "cmu.bvh")
+    assert back.meta["units"] == "cmu" and len(back.skeleton) == 38  # the target file's layout
