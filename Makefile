@@ -18,8 +18,13 @@ demo: $(STAMP)
 	mkdir -p $(DEMO_OUT)
 	$(BIN)/mocap convert examples/walk01.bvh $(DEMO_OUT)/walk01.usda --force
 	$(BIN)/mocap convert examples/walk01.bvh $(DEMO_OUT)/walk01_xyz.bvh --rotation-order XYZ --force
+	$(BIN)/mocap retarget examples/walk01.bvh --to performer -o $(DEMO_OUT)/walk01_performer.anim --force
+	$(BIN)/mocap filter $(DEMO_OUT)/walk01_performer.anim -o $(DEMO_OUT)/walk01_smooth.anim \
+		--method butterworth --cutoff 6 --report --force
+	$(BIN)/mocap limits $(DEMO_OUT)/walk01_smooth.anim -o $(DEMO_OUT)/walk01_final.usda --report --force
 	$(BIN)/mocap info $(DEMO_OUT)/walk01.usda
 	$(BIN)/mocap info $(DEMO_OUT)/walk01_xyz.bvh
+	$(BIN)/mocap info $(DEMO_OUT)/walk01_final.usda
 
 # pytest exits 5 when it collected no tests: that is a failure here.
 test: $(STAMP)
@@ -28,6 +33,7 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python bench/convert.py
+	$(BIN)/python bench/filters.py
 
 clean:
 	rm -rf $(VENV) $(DEMO_OUT) .pytest_cache

@@ -149,11 +149,16 @@ def tpose(skeleton: Skeleton, mapping: dict[int, str]) -> TPose:
     worst = 0.0
     for j in range(len(skeleton)):
         c = mapping.get(j)
-        child = inverse.get(direction.get(c)) if c else None
         p = skeleton.parents[j]
-        if child is not None and _descendant(skeleton, j, child):
-            d = rot.apply(face, rest_pos[child] - rest_pos[j])
+        d = target = None
+        if c == "SpineBase" and "HipLeft" in inverse and "HipRight" in inverse:
+            # the pelvis is oriented by its hip line, not by the lower spine's lean
+            d = rot.apply(face, rest_pos[inverse["HipLeft"]] - rest_pos[inverse["HipRight"]])
+            target = perf_pos[perf.index("HipLeft")] - perf_pos[perf.index("HipRight")]
+        elif c and inverse.get(direction.get(c)) is not None and _descendant(skeleton, j, inverse[direction[c]]):
+            d = rot.apply(face, rest_pos[inverse[direction[c]]] - rest_pos[j])
             target = perf_pos[perf.index(direction[c])] - perf_pos[perf.index(c)]
+        if d is not None:
             if np.linalg.norm(d) > 1e-9:
                 fix = rot.between(d, target)
                 worst = max(worst, float(np.degrees(rot.angle(fix))))
