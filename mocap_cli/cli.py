@@ -89,6 +89,8 @@ def _check_output(source: Path, target: Path, force: bool) -> None:
         raise UserError(f"{target}: is the input; refusing to write over it")
     if target.exists() and not force:
         raise UserError(f"{target}: exists; pass --force to replace it")
+    if not target.parent.is_dir():
+        raise UserError(f"{target}: the folder {target.parent} does not exist")
     formats.lookup(target)  # an unknown output extension fails before any work
 
 
