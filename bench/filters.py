@@ -1,6 +1,6 @@
 """Filter quality and speed on a simulated noisy Kinect take with known truth.
 
-Truth: CMU 01_01 (walking) retargeted onto the Kinect v2 skeleton and
+Truth: CMU 01_01 (from its second frame) retargeted onto the Kinect v2 skeleton and
 resampled to 30 Hz. Input: its joint positions with Kinect-like noise,
 white Gaussian with a 3-D RMS of 20 mm on the trunk, 28 mm at elbows, wrists,
 knees and ankles, 35 mm at hands, thumbs, hand tips and feet. Each method
@@ -37,6 +37,7 @@ FPS = 30.0
 
 def truth_and_noisy(seed: int):
     cmu = formats.read(ROOT / "tests" / "data" / "bvh" / "assimp_01_01.bvh")
+    cmu = cmu.slice(cmu.times[1])  # frame 0 is the T-pose the capture starts from, a 1 m jump away
     kin = retarget(cmu, skeletons.kinect_v2()).resample(FPS)
     _, truth = kin.world()
     names = kin.skeleton.names

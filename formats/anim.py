@@ -37,7 +37,7 @@ _ENTRY = re.compile(rb"\(([^()]*)\)|\*")
 _FAST = bytes.maketrans(b"(),;", b"    ")
 
 
-def _entries(path) -> dict[str, tuple[str, ...]]:
+def _entries() -> dict[str, tuple[str, ...]]:
     """Joint names of each section's entries, in file order."""
     return {
         "hl": skeletons.anim_hand_order("Left"),
@@ -227,7 +227,7 @@ def read(path, rest_frame: int | None = None, **_options) -> Motion:
     valid = np.zeros((F, J), dtype=bool)
     face_pos = np.zeros((F, skeletons.FACE_LANDMARKS, 3))
     face_ok = np.zeros((F, skeletons.FACE_LANDMARKS), dtype=bool)
-    names = _entries(path)
+    names = _entries()
     present_sections: set[str] = set()
     # body last, so its HandLeft/HandRight win over the hand sections' wrists
     for name in ("hl", "hr", "f", "b"):
@@ -347,7 +347,7 @@ def write(path, motion: Motion, precision: int = 8, progress=None, **_options) -
     if not skeletons.is_performer(sk):
         raise FormatError(path, f"'.anim' holds the thesis performer only; this skeleton ({len(sk)} joints, "
                                 f"root {sk.names[0]!r}) needs retargeting onto it first ('mocap retarget')")
-    names = _entries(path)
+    names = _entries()
     wr, wp = motion.world()
     conf = motion.confidence
     present = set(sk.names)

@@ -30,7 +30,7 @@ def bone_directions(motion, joints):
     return np.stack(out, 1), names
 
 
-def test_cmu_to_performer_and_back():
+def test_cmu_to_performer_and_back(tmp_path):
     cmu = formats.read(BVH / "assimp_01_01.bvh")
     perf = retarget(cmu, skeletons.performer())
     assert perf.meta["retarget"]["source_tpose"] is False  # CMU's legs are splayed in its rest
@@ -48,6 +48,15 @@ def test_cmu_to_performer_and_back():
     hips, base = cmu.skeleton.index("Hips"), perf.skeleton.index("SpineBase")
     np.testing.assert_allclose(perf.world()[1][:, base], cmu.world()[1][:, hips] * ratio, atol=1e-9)
     np.testing.assert_allclose(back.world()[1][:, hips], cmu.world()[1][:, hips], atol=1e-9)
+    # both outputs open: USD validation and mocap info
+    short = [m.slice(0, 2.0) for m in (perf, back)]
+    for name, m in zip(("perf", "back"), short):
+        formats.write(tmp_path / f"{name}.usdc", m)
+        formats.write(tmp_path / f"{name}.bvh", m)
+        assert usd.validate(tmp_path / f"{name}.usdc") == []
+        for ext in ("usdc", "bvh"):
+            r = CliRunner().invoke(cli, ["info", str(tmp_path / f"{name}.{ext}"), "--json"])
+            assert r.exit_code == 0 and json.loads(r.output)["frames"] == m.frames
 
 
 def test_performer_bones_follow_the_source_bones():
