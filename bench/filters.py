@@ -80,6 +80,7 @@ def methods(times):
         "holt very-smooth preset": lambda x: filters.holt(x, None, **filters.HOLT_PRESETS["very-smooth"].__dict__),
         "butterworth 6 Hz": lambda x: filters.butterworth(x, FPS, 6.0),
         "butterworth 4 Hz": lambda x: filters.butterworth(x, FPS, 4.0),
+        "butterworth 3 Hz": lambda x: filters.butterworth(x, FPS, 3.0),
         "butterworth auto": lambda x: filters.butterworth(x, FPS, "auto"),
         "savgol 11/2": lambda x: filters.savgol(x, 11, 2),
         "savgol 21/2": lambda x: filters.savgol(x, 21, 2),
