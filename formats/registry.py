@@ -21,7 +21,6 @@ class Format:
     extensions: tuple[str, ...]
     module: str
     description: str
-    directory: bool = False
 
     def load(self):
         return importlib.import_module(self.module)
@@ -48,9 +47,5 @@ def lookup(path, format: str | None = None) -> Format:
     for fmt in FORMATS.values():
         if ext in fmt.extensions:
             return fmt
-    if p.is_dir():
-        for fmt in FORMATS.values():
-            if fmt.directory:
-                return fmt
     known = ", ".join(e for f in FORMATS.values() for e in f.extensions)
     raise FormatError(path, f"cannot tell the format from the extension {ext or '(none)'!r}; expected one of {known}")

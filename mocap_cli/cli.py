@@ -297,15 +297,23 @@ def retarget(source, to, target, map_file, force):
 @click.option("--scale", type=click.FloatRange(min=0, min_open=True), help="Metres per unit of a BVH file.")
 def info(path, as_json, scale):
     """Describe an animation file: format, joints, frames, duration, frame rate,
-    units, groups with their tracked fraction, and any warnings.
+    units, groups with their tracked fraction, and any warnings; or a raw take
+    directory: each stream's samples, measured rate, gaps, drops and errors.
 
     \b
     Examples:
       mocap info take.bvh
       mocap info take.usda --json
+      mocap info take01/
     """
     from mocap_cli.describe import describe, render
 
+    if path.is_dir():
+        from formats import rawtake
+
+        facts = rawtake.describe_take(rawtake.read_take(path))
+        click.echo(json.dumps(facts, indent=2) if as_json else rawtake.render_take(facts))
+        return
     motion = formats.read(path, scale=scale)
     facts = describe(motion)
     click.echo(json.dumps(facts, indent=2) if as_json else render(facts))

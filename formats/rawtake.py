@@ -1,0 +1,219 @@
+"""Raw take directories: a ``take.json`` manifest and one append-only stream per device.
+
+A stream file is a header (``MOCAPRAW``, a format version, a JSON object
+naming the stream, its device kind and payload layout) followed by framed
+records::
+
+    uint32 body length | uint32 CRC-32 of the body | body
+    body = uint64 host time (ns, monotonic) | float64 device time | uint64 sequence | payload
+
+all little-endian. Writers buffer records and flush (with fsync) at least
+every ``FLUSH_SECONDS``, so a crash loses at most that much; a torn or
+corrupt last record is detected by its length or CRC and dropped.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import struct
+import time
+import zlib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from formats.atomic import atomic_open
+from formats.errors import FormatError
+
+MAGIC = b"MOCAPRAW"
+VERSION = 1
+MANIFEST = "take.json"
+SUFFIX = ".stream"
+FLUSH_SECONDS = 0.5
+_FILE_HEADER = struct.Struct("<8sHI")  # magic, version, JSON length
+_FRAME = struct.Struct("<II")  # body length, CRC-32
+_BODY = struct.Struct("<QdQ")  # host ns, device time, sequence
+GAP_FACTOR = 2.0  # an interval this many times the median is a gap
+
+
+class StreamWriter:
+    """Appends records to one stream file, flushing at least every ``flush_seconds``."""
+
+    def __init__(self, path, name: str, kind: str, layout: dict | None = None,
+                 flush_seconds: float = FLUSH_SECONDS, clock=time.monotonic):
+        self.path = Path(path)
+        self.flush_seconds, self.clock = flush_seconds, clock
+        header = json.dumps({"name": name, "kind": kind, "layout": layout or {}}).encode()
+        self._fh = open(self.path, "xb")
+        self._fh.write(_FILE_HEADER.pack(MAGIC, VERSION, len(header)) + header)
+        self._buffer: list[bytes] = []
+        self._last_flush = clock()
+        self.sequence = 0
+        self.flush()
+
+    def append(self, host_ns: int, device_time: float, payload: bytes, sequence: int | None = None) -> None:
+        """Add one sample; ``sequence`` defaults to one more than the last."""
+        seq = self.sequence if sequence is None else sequence
+        body = _BODY.pack(host_ns, float(device_time), seq) + payload
+        self._buffer.append(_FRAME.pack(len(body), zlib.crc32(body)) + body)
+        self.sequence = seq + 1
+        if self.clock() - self._last_flush >= self.flush_seconds:
+            self.flush()
+
+    def flush(self) -> None:
+        """Write the buffered records and make them durable (fsync)."""
+        if self._buffer:
+            self._fh.write(b"".join(self._buffer))
+            self._buffer.clear()
+        self._fh.flush()
+        os.fsync(self._fh.fileno())
+        self._last_flush = self.clock()
+
+    def close(self) -> None:
+        if not self._fh.closed:
+            self.flush()
+            self._fh.close()
+
+
+@dataclass
+class Stream:
+    """One stream read back: per-sample arrays and the raw payloads."""
+
+    name: str
+    kind: str
+    layout: dict
+    host_ns: np.ndarray
+    device_time: np.ndarray
+    sequence: np.ndarray
+    payloads: list = field(repr=False)
+    dropped_records: int = 0  # torn or corrupt records at the end
+    problem: str | None = None
+
+    def array(self, dtype, shape=()) -> np.ndarray:
+        """Payloads as one array of fixed-size samples, shape (samples, *shape)."""
+        dtype = np.dtype(dtype)
+        return np.frombuffer(b"".join(self.payloads), dtype=dtype).reshape((len(self.payloads),) + tuple(shape))
+
+    def times(self) -> np.ndarray:
+        """Host times in seconds."""
+        return self.host_ns.astype(np.float64) * 1e-9
+
+
+def read_stream(path) -> Stream:
+    """Read a stream file; a torn or corrupt tail is dropped and reported, never raised."""
+    data = Path(path).read_bytes()
+    if len(data) < _FILE_HEADER.size or data[:8] != MAGIC:
+        raise FormatError(path, "expected a mocap raw stream (it starts with MOCAPRAW)")
+    _, version, hlen = _FILE_HEADER.unpack_from(data)
+    if version > VERSION:
+        raise FormatError(path, f"stream format version {version} is newer than this reader ({VERSION})")
+    try:
+        header = json.loads(data[_FILE_HEADER.size:_FILE_HEADER.size + hlen])
+    except ValueError:
+        raise FormatError(path, "the stream header is not valid JSON") from None
+    pos = _FILE_HEADER.size + hlen
+    host, dev, seq, payloads = [], [], [], []
+    dropped, problem = 0, None
+    n = len(data)
+    while pos < n:
+        if n - pos < _FRAME.size:
+            dropped, problem = 1, f"torn record at byte {pos} ({n - pos} bytes of its frame)"
+            break
+        length, crc = _FRAME.unpack_from(data, pos)
+        start, end = pos + _FRAME.size, pos + _FRAME.size + length
+        if length < _BODY.size or end > n:
+            dropped, problem = 1, f"torn record at byte {pos} (needs {length} bytes, {n - start} there)"
+            break
+        body = data[start:end]
+        if zlib.crc32(body) != crc:
+            dropped, problem = 1, f"corrupt record at byte {pos} (CRC mismatch); the rest of the stream is unread"
+            break
+        h, d, s = _BODY.unpack_from(body)
+        host.append(h)
+        dev.append(d)
+        seq.append(s)
+        payloads.append(body[_BODY.size:])
+        pos = end
+    return Stream(header.get("name", Path(path).stem), header.get("kind", "unknown"), header.get("layout", {}),
+                  np.array(host, dtype=np.int64), np.array(dev, dtype=np.float64), np.array(seq, dtype=np.uint64),
+                  payloads, dropped, problem)
+
+
+@dataclass
+class Take:
+    path: Path
+    manifest: dict
+    streams: dict[str, Stream]
+
+
+def read_take(path) -> Take:
+    """A take directory: its manifest and every stream named in it (or found beside it)."""
+    path = Path(path)
+    mpath = path / MANIFEST
+    if not mpath.is_file():
+        raise FormatError(path, f"expected a take directory with {MANIFEST}, found none")
+    try:
+        manifest = json.loads(mpath.read_text())
+    except json.JSONDecodeError as e:
+        raise FormatError(mpath, f"expected a JSON manifest ({e.msg})", e.lineno) from None
+    files = {name: path / s["file"] for name, s in manifest.get("streams", {}).items()}
+    for extra in sorted(path.glob(f"*{SUFFIX}")):
+        files.setdefault(extra.stem, extra)
+    streams = {name: read_stream(f) for name, f in files.items() if f.is_file()}
+    return Take(path, manifest, streams)
+
+
+def write_manifest(path, manifest: dict) -> None:
+    """Write ``take.json`` atomically (the recorder rewrites it with the final counts)."""
+    with atomic_open(Path(path) / MANIFEST, "w") as fh:
+        json.dump(manifest, fh, indent=2)
+
+
+def stream_stats(stream: Stream, counts: dict | None = None) -> dict:
+    """samples, rate (Hz), duration (s), gaps, drops, errors of one stream.
+
+    gaps: host intervals over ``GAP_FACTOR`` x the median; drops: missing
+    sequence numbers plus the recorder's own count; errors: the recorder's
+    count plus a dropped torn or corrupt record.
+    """
+    counts = counts or {}
+    n = len(stream.host_ns)
+    t = stream.times()
+    duration = float(t[-1] - t[0]) if n > 1 else 0.0
+    dt = np.diff(t)
+    gaps = int(np.sum(dt > GAP_FACTOR * np.median(dt))) if n > 2 else 0
+    jumps = np.diff(stream.sequence.astype(np.int64))
+    missing = int(np.sum(jumps[jumps > 1] - 1)) if n > 1 else 0
+    return {
+        "kind": stream.kind,
+        "samples": n,
+        "rate": (n - 1) / duration if duration > 0 else 0.0,
+        "duration": duration,
+        "gaps": gaps,
+        "drops": missing + int(counts.get("drops", 0)),
+        "errors": int(counts.get("errors", 0)) + stream.dropped_records,
+        **({"problem": stream.problem} if stream.problem else {}),
+    }
+
+
+def describe_take(take: Take) -> dict:
+    """``{"format": "take", "duration": s, "streams": {name: stream_stats}}``."""
+    counts = take.manifest.get("counts", {})
+    streams = {name: stream_stats(s, counts.get(name)) for name, s in take.streams.items()}
+    starts = [s.times()[0] for s in take.streams.values() if len(s.host_ns)]
+    ends = [s.times()[-1] for s in take.streams.values() if len(s.host_ns)]
+    return {"format": "take", "path": str(take.path), "duration": float(max(ends) - min(starts)) if starts else 0.0,
+            "devices": take.manifest.get("devices", {}), "streams": streams}
+
+
+def render_take(info: dict) -> str:
+    rows = [f"take:     {info['path']}", f"duration: {info['duration']:.3f} s",
+            f"{'stream':16s} {'kind':10s} {'samples':>8s} {'rate Hz':>8s} {'gaps':>5s} {'drops':>6s} {'errors':>6s}"]
+    for name, s in info["streams"].items():
+        rows.append(f"{name:16s} {s['kind']:10s} {s['samples']:8d} {s['rate']:8.2f} {s['gaps']:5d} {s['drops']:6d} "
+                    f"{s['errors']:6d}")
+        if "problem" in s:
+            rows.append(f"  warning: {s['problem']}")
+    return "\n".join(rows)
