@@ -394,7 +394,7 @@ def write(path, motion: Motion, precision: int = 8, progress=None, **_options) -
                     out.append(fmts[name] % tuple(vals[f].ravel()))
                 else:
                     e = entry[WIDTH[name]]
-                    parts = [e % tuple(v) if m else "*;" for v, m in zip(vals[f], mask)]
+                    parts = [e % tuple(v) if m else "*;" for v, m in zip(vals[f], mask, strict=True)]
                     out.append(f"{name}{{" + "".join(parts) + "}")
             fh.write("\n".join(out) + "\n")
             if progress and f % 1000 == 999:

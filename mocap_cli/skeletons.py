@@ -81,7 +81,7 @@ def _performer_rows(height: float):
     hands = _expand(t["hand"])
     root_name, root_parent, root_off = t["face_root"]
     face = [(root_name, root_parent, np.array(root_off, dtype=float))]
-    face_rows = [(n, root_name, np.array(p, dtype=float) / height) for n, p in zip(face_names(), t["face"])]
+    face_rows = [(n, root_name, np.array(p, dtype=float) / height) for n, p in zip(face_names(), t["face"], strict=True)]
     rows = _depth_first(body + hands + face + face_rows)
     groups = {
         "body": [r[0] for r in body],
