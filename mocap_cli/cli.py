@@ -291,6 +291,113 @@ def retarget(source, to, target, map_file, force):
     _write(target, out)
 
 
+@cli.command(short_help="List the capture devices connected.")
+@click.option("--simulate", is_flag=True, help="List the simulated rig instead.")
+def devices(simulate):
+    """List connected capture devices: kind, model, hand, ids and the option to pass to
+    'mocap record'.
+
+    \b
+    Examples:
+      mocap devices
+      mocap devices --simulate
+    """
+    from mocap_cli.rig import list_devices
+
+    for row in list_devices(simulate):
+        facts = "  ".join(f"{k}: {v}" for k, v in row.items() if k not in ("kind", "problem"))
+        click.echo(f"{row['kind']:20s} {facts}")
+        if "problem" in row:
+            click.echo(f"{'':20s} note: {row['problem']}")
+
+
+def _glove_specs(values):
+    specs = []
+    for v in values:
+        hand, sep, port = v.partition("=")
+        if not sep:
+            hand, port = v, "usb"
+        specs.append((hand.strip().lower(), port.strip() or "usb"))
+    return specs
+
+
+class LiveStatus:
+    """One line per device, redrawn in place on a terminal; silent otherwise."""
+
+    def __init__(self, stream=None):
+        self.stream = stream or sys.stderr
+        self.tty = self.stream.isatty()
+        self.lines = 0
+
+    def __call__(self, statuses):
+        if not self.tty:
+            return
+        if self.lines:
+            self.stream.write(f"\x1b[{self.lines}F")
+        for name, s in statuses.items():
+            self.stream.write(f"\x1b[2K{name:14s} {s.state:12s} {s.rate:7.2f} Hz {s.samples:8d} samples "
+                              f"{s.drops:5d} drops {s.errors:5d} errors\n")
+        self.lines = len(statuses)
+        self.stream.flush()
+
+
+@cli.command(short_help="Record the devices' raw streams to a take directory.")
+@click.option("-o", "--output", "take_dir", required=True, type=click.Path(file_okay=False, path_type=Path),
+              help="New take directory (never overwritten).")
+@click.option("--glove", "gloves", multiple=True, metavar="HAND=PORT",
+              help="A glove: right=usb, left=usb1, right=usb:1:5 or left=serial:/dev/ttyUSB0:ultra.")
+@click.option("--kinect", is_flag=True, help="Record Kinect v2 body frames.")
+@click.option("--webcam", metavar="SOURCE", help="Camera index, device path, video file or URL.")
+@click.option("--size", default="640x480", show_default=True, help="Webcam resolution to ask for.")
+@click.option("--duration", type=click.FloatRange(min=0, min_open=True), help="Seconds to record (default: until Ctrl-C).")
+@click.option("--simulate", is_flag=True,
+              help="Simulated twins: without device options, two gloves, a Kinect and a webcam.")
+def record(take_dir, gloves, kinect, webcam, size, duration, simulate):
+    """Record every device at its own full rate, each on its own thread, stamped with one
+    monotonic clock, into TAKE_DIR: a take.json manifest and one stream per device.
+
+    A device that fails mid-take is logged and the others go on; Ctrl-C or
+    --duration ends the take cleanly.
+
+    \b
+    Examples:
+      mocap record -o take01 --glove right=usb --glove left=usb --kinect --webcam 0
+      mocap record -o sim01 --simulate --duration 60
+      mocap info take01
+    """
+    from formats import rawtake
+    from mocap_cli import rig
+    from mocap_cli.record import record as run
+
+    try:
+        w, h = (int(x) for x in size.lower().split("x"))
+    except ValueError:
+        raise UserError(f"--size: expected WIDTHxHEIGHT like 640x480, found {size!r}") from None
+    specs = _glove_specs(gloves)
+    if simulate and not (specs or kinect or webcam):
+        specs, kinect, webcam = [("right", "usb"), ("left", "usb")], True, "0"
+    if take_dir.exists():
+        raise UserError(f"{take_dir}: exists; a take is never overwritten, choose a new name")
+    import tempfile
+
+    from devices.errors import DeviceError
+
+    with tempfile.TemporaryDirectory(prefix="mocap-rig-") as work:
+        try:
+            rig_devices = rig.build(specs, kinect, webcam, simulate, (w, h), work)
+            click.echo(f"recording {', '.join(d.name for d in rig_devices)} into {take_dir}"
+                       + (f" for {duration:g} s" if duration else "; Ctrl-C ends the take"), err=True)
+            manifest = run(take_dir, rig_devices, duration, on_status=LiveStatus())
+        except DeviceError as e:
+            raise UserError(str(e)) from None
+    for event in manifest["events"]:
+        click.echo(f"warning: {event['device']} {event['event']}: {event['message']}", err=True)
+    facts = rawtake.describe_take(rawtake.read_take(take_dir))
+    click.echo(rawtake.render_take(facts))
+    if manifest["status"] not in ("complete", "interrupted"):
+        click.echo(f"warning: the take stopped early: {manifest['status']}; what was written is kept", err=True)
+
+
 @cli.command(short_help="Describe an animation file.")
 @click.argument("path", type=click.Path(exists=True, path_type=Path))
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object instead of text.")

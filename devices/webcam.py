@@ -1,0 +1,105 @@
+"""Webcams (and video files, URLs) through OpenCV's VideoCapture, recorded as JPEG frames.
+
+Each sample is ``(host_time_ns, device_time, jpeg)``: the device time is the
+capture's own timestamp (``CAP_PROP_POS_MSEC``, in seconds). The requested
+resolution and rate are asked for; what the capture actually delivers is
+in ``actual`` and goes into the take's manifest. A video file is played at
+its nominal rate (``pace``), as a camera would deliver it.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+from devices.errors import DeviceError
+
+
+class Webcam:
+    def __init__(self, source, width: int = 640, height: int = 480, fps: float = 30.0,
+                 jpeg_quality: int = 90, pace: bool | None = None, loop: bool = False):
+        self.source = int(source) if isinstance(source, str) and source.isdigit() else source
+        self.requested = {"width": width, "height": height, "fps": fps}
+        self.jpeg_quality = jpeg_quality
+        self.is_file = isinstance(self.source, (str, Path)) and Path(self.source).is_file()
+        self.pace = self.is_file if pace is None else pace
+        self.loop = loop  # a file starts over at its end (the simulated camera)
+        self.actual: dict = {}
+        self.read_failures = 0
+        self._cap = None
+
+    def open(self) -> None:
+        import cv2
+
+        cap = cv2.VideoCapture(str(self.source) if isinstance(self.source, Path) else self.source)
+        if not cap.isOpened():
+            raise DeviceError(f"webcam {self.source}: cannot open it (is it connected, and free? "
+                              "on Linux your user needs the 'video' group)")
+        if not self.is_file:
+            cap.set(cv2.CAP_PROP_FRAME_WIDTH, self.requested["width"])
+            cap.set(cv2.CAP_PROP_FRAME_HEIGHT, self.requested["height"])
+            cap.set(cv2.CAP_PROP_FPS, self.requested["fps"])
+        self.actual = {"width": int(cap.get(cv2.CAP_PROP_FRAME_WIDTH)),
+                       "height": int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT)),
+                       "fps": float(cap.get(cv2.CAP_PROP_FPS) or 0.0),
+                       "backend": cap.getBackendName()}
+        if self.is_file:
+            self.actual["frames"] = int(cap.get(cv2.CAP_PROP_FRAME_COUNT))
+        self._cap = cap
+
+    def samples(self, stop=None):
+        """JPEG frames until ``stop`` is set (or a file ends)."""
+        import cv2
+
+        cap = self._cap
+        params = [cv2.IMWRITE_JPEG_QUALITY, self.jpeg_quality]
+        period = 1.0 / self.actual["fps"] if self.actual.get("fps") else 1.0 / self.requested["fps"]
+        start = time.monotonic()
+        n = 0
+        while stop is None or not stop.is_set():
+            if self.pace:
+                wait = start + n * period - time.monotonic()
+                if wait > 0:
+                    time.sleep(wait)
+            ok, frame = cap.read()
+            host = time.monotonic_ns()
+            if not ok:
+                if self.is_file and self.loop and n:
+                    cap.set(cv2.CAP_PROP_POS_FRAMES, 0)
+                    continue
+                if self.is_file:
+                    return
+                self.read_failures += 1
+                if self.read_failures > 100 and n == 0:
+                    raise DeviceError(f"webcam {self.source}: opened but delivers no frames")
+                time.sleep(period / 2)
+                continue
+            stamp = cap.get(cv2.CAP_PROP_POS_MSEC) / 1000.0 if not self.loop else n * period
+            ok, jpeg = cv2.imencode(".jpg", frame, params)
+            n += 1
+            yield host, stamp, jpeg.tobytes()
+
+    def close(self) -> None:
+        if self._cap is not None:
+            self._cap.release()
+            self._cap = None
+
+
+def list_cameras(max_index: int = 4) -> list[dict]:
+    """Camera indices that open, with the size they deliver by default (on Linux only the
+    indices with a /dev/videoN are tried)."""
+    import sys
+
+    import cv2
+
+    found = []
+    indices = range(max_index)
+    if sys.platform.startswith("linux"):
+        indices = [i for i in indices if Path(f"/dev/video{i}").exists()]
+    for i in indices:
+        cap = cv2.VideoCapture(i)
+        if cap.isOpened():
+            found.append({"index": i, "width": int(cap.get(cv2.CAP_PROP_FRAME_WIDTH)),
+                          "height": int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT))})
+        cap.release()
+    return found

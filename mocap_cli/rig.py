@@ -1,0 +1,131 @@
+"""The capture rig: which devices a command line names, real or simulated, ready to record.
+
+Glove ports: ``usb`` (the glove of that hand, from its product id),
+``usbN`` (the N-th 5DT glove found), ``usb:BUS:ADDRESS``, or
+``serial:PATH[:PROTOCOL]`` with PROTOCOL ultra (default), dg5, dg5-wireless
+or dg16.
+"""
+
+from __future__ import annotations
+
+from devices import glove5dt, glove5dt_serial, kinect2
+from devices.errors import DeviceError
+from devices.webcam import Webcam, list_cameras
+from mocap_cli.record import Device
+
+
+def _glove_device(hand: str, glove, simulated: bool) -> Device:
+    info = {"model": glove.info.model, "hand": glove.info.hand, "link": glove.info.link,
+            "product_id": glove.info.product_id, "sdk_type": glove.info.sdk_type, "port": glove.port,
+            "simulated": simulated}
+    if glove.info.hand != hand:
+        info["drives_hand"] = hand  # a left glove can drive a right hand
+    layout = {"report": glove5dt.REPORT_SIZE, "model": glove.info.model, "channels": list(glove.info.channels),
+              "device_time": "reports read before this one (the glove has no clock)"}
+    return Device(f"glove-{hand}", "glove5dt", glove, layout, info, glove5dt.RATE_HZ)
+
+
+def pick_usb_glove(hand: str, port: str, gloves: list) -> object:
+    """The glove a ``usb``, ``usbN`` or ``usb:BUS:ADDRESS`` port names."""
+    if not gloves:
+        raise DeviceError("no 5DT glove on USB: is it plugged in (and the wireless kit switched on)? "
+                          "'mocap devices' lists what is connected")
+    if port == "usb":
+        match = [g for g in gloves if g.info.hand == hand]
+        if not match:
+            have = ", ".join(f"{g.info.hand} ({g.port})" for g in gloves)
+            raise DeviceError(f"no {hand} 5DT glove on USB; found {have}: name one with --glove {hand}=usbN")
+        return match[0]
+    if port.startswith("usb:"):
+        match = [g for g in gloves if g.port == port]
+        if not match:
+            raise DeviceError(f"no 5DT glove at {port}; found {', '.join(g.port for g in gloves)}")
+        return match[0]
+    try:
+        return gloves[int(port[3:])]
+    except (ValueError, IndexError):
+        raise DeviceError(f"--glove {hand}={port}: expected usb, usbN (N < {len(gloves)}), usb:BUS:ADDRESS or "
+                          "serial:PATH[:PROTOCOL]") from None
+
+
+def build(gloves: list[tuple[str, str]], kinect: bool, webcam: str | None, simulate: bool,
+          webcam_size=(640, 480), workdir=None, seed: int = 0) -> list[Device]:
+    """Devices for ``record``; with ``simulate`` every device is its simulated twin."""
+    devices: list[Device] = []
+    usb_gloves = None
+    backend = None
+    if simulate:
+        from mocap_cli import simulate as sim
+
+        backend = sim.glove_backend([h for h, _ in gloves] or ["right", "left"])
+    for hand, port in gloves:
+        if hand not in ("left", "right"):
+            raise DeviceError(f"--glove {hand}={port}: the hand must be left or right")
+        if port.startswith("serial:"):
+            if simulate:
+                raise DeviceError("--simulate emulates USB gloves; give --glove HAND=usb")
+            parts = port.split(":")
+            protocol = parts[2] if len(parts) > 2 else "ultra"
+            driver = glove5dt_serial.SerialGlove(parts[1], protocol, hand)
+            devices.append(Device(f"glove-{hand}", "glove5dt-serial", driver,
+                                  {"protocol": protocol, "device_time": "packets read before this one"},
+                                  {"port": parts[1], "protocol": protocol, "hand": hand}, 100.0))
+            continue
+        if usb_gloves is None:
+            usb_gloves = glove5dt.find(backend)
+        devices.append(_glove_device(hand, pick_usb_glove(hand, port, usb_gloves), simulate))
+    if kinect:
+        if simulate:
+            from mocap_cli import simulate as sim
+
+            driver = sim.kinect_twin(seed=seed)
+            info = {"simulated": True, "reference": sim.REFERENCE, "noise": "see devices/sim/kinect.py"}
+        else:
+            kinect2.require()
+            raise DeviceError("the Kinect v2 body-frame reader is not in this version yet; use --simulate")
+        devices.append(Device("kinect-body", "kinect2", driver, dict(kinect2.LAYOUT), info, kinect2.RATE_HZ))
+    if webcam is not None:
+        if simulate:
+            from mocap_cli import simulate as sim
+
+            path, _ = sim.face_video(workdir, size=webcam_size)
+            driver = Webcam(str(path), *webcam_size, loop=True)
+            info = {"simulated": True, "source": "shipped face image under a known head motion"}
+        else:
+            driver = Webcam(webcam, *webcam_size)
+            info = {"source": str(webcam)}
+        devices.append(Device("webcam", "webcam", driver, {"encoding": "jpeg", "device_time": "CAP_PROP_POS_MSEC/1000"},
+                              {**info, "requested": {"width": webcam_size[0], "height": webcam_size[1]}}, 30.0))
+    if not devices:
+        raise DeviceError("no device to record: name some (--glove, --kinect, --webcam) or use --simulate")
+    return devices
+
+
+def list_devices(simulate: bool) -> list[dict]:
+    """What is connected: kind, model, hand, ids and the port to pass to ``record``."""
+    rows = []
+    backend = None
+    if simulate:
+        from mocap_cli import simulate as sim
+
+        backend = sim.glove_backend()
+    try:
+        gloves = glove5dt.find(backend)
+    except DeviceError as e:
+        rows.append({"kind": "glove5dt", "problem": str(e)})
+        gloves = []
+    if not gloves and not any(r["kind"] == "glove5dt" for r in rows):
+        rows.append({"kind": "5DT glove (USB)", "problem": "none connected (vendor id 5d70)"})
+    for i, g in enumerate(gloves):
+        rows.append({"kind": "5DT glove (USB)", "model": f"Data Glove {g.info.model[:-1]} Ultra", "hand": g.info.hand,
+                     "link": g.info.link, "ids": f"{glove5dt.VENDOR_ID:04x}:{g.info.product_id:04x}",
+                     "port": f"--glove {g.info.hand}=usb{i}", "where": g.port})
+    reason = None if simulate else kinect2.available()
+    rows.append({"kind": "Kinect v2", "model": "simulated" if simulate else "-",
+                 "port": "--kinect" if reason is None else "-", **({"problem": reason} if reason else {})})
+    cams = [{"index": 0, "width": 640, "height": 480}] if simulate else list_cameras()
+    for c in cams:
+        rows.append({"kind": "webcam", "model": f"{c['width']}x{c['height']}", "port": f"--webcam {c['index']}"})
+    rows.append({"kind": "5DT glove (serial)", "port": "--glove HAND=serial:/dev/ttyUSB0[:ultra|dg5|dg16]",
+                 "problem": "serial gloves cannot be detected; name the port"})
+    return rows

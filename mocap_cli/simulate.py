@@ -1,0 +1,68 @@
+"""The simulated rig for ``--simulate``: two emulated USB gloves, a Kinect twin playing a
+shipped CMU clip, and a webcam twin playing a video of a moving face.
+
+The gloves run the real USB driver on an emulated pyusb backend; the
+webcam runs the real OpenCV driver on a generated video file.
+"""
+
+from __future__ import annotations
+
+import tempfile
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+import formats
+from devices import kinect2
+from devices.sim.glove_usb import EmulatedGlove, GloveBackend
+from devices.sim.kinect import KinectTwin
+from devices.sim.video import make_head_video
+from mocap_cli import rotations as rot
+from mocap_cli import skeletons
+from mocap_cli.retarget import retarget
+
+REFERENCE = "data/cmu_01_01_30fps.bvh"  # CMU subject 01 trial 01 (cgspeed BVH), from its second frame, 30 Hz
+FACE_IMAGE = "data/astronaut.jpg"  # NASA portrait (public domain), as shipped in scikit-image
+GLOVE_IDS = {"right": 0x0000, "left": 0x0001}  # 14 Ultra, wired
+
+
+def data_path(name: str) -> Path:
+    return Path(str(resources.files("mocap_cli").joinpath(name)))
+
+
+def glove_backend(hands=("right", "left"), **glove_options) -> GloveBackend:
+    """A pyusb backend with an emulated 14 Ultra per hand."""
+    gloves = [EmulatedGlove(GLOVE_IDS[h], address=2 + i, **glove_options) for i, h in enumerate(hands)]
+    return GloveBackend(gloves)
+
+
+def reference_kinect_arrays():
+    """World positions (F, 25, 3) and SDK-convention orientations (F, 25, 4, x y z w) of the
+    reference clip retarget onto the Kinect skeleton, in SDK joint order, and its rate."""
+    motion = formats.read(data_path(REFERENCE))
+    kin = retarget(motion, skeletons.kinect_v2())
+    wr, wp = kin.world()
+    sk = kin.skeleton
+    order = sk.indices(kinect2.JOINT_TYPES)
+    _, rest = sk.rest_world()
+    children = {j: np.flatnonzero(sk.parents == j) for j in range(len(sk))}
+    align = np.tile(rot.IDENTITY, (len(sk), 1))
+    for j, kids in children.items():  # the SDK's joint +Y runs along the bone toward the child
+        if len(kids):
+            align[j] = rot.between(np.array([0.0, 1.0, 0.0]), rest[kids[0]] - rest[j])
+    sdk = rot.mul(wr, align)[:, order]
+    return wp[:, order], sdk[..., [1, 2, 3, 0]], kin.fps
+
+
+def kinect_twin(seed: int = 0, **options) -> KinectTwin:
+    positions, orientations, fps = reference_kinect_arrays()
+    return KinectTwin(positions, orientations, fps, seed=seed, **options)
+
+
+def face_video(folder=None, seconds: float = 20.0, fps: float = 30.0, size=(640, 480)) -> tuple[Path, np.ndarray]:
+    """A video of the shipped face image under a known head motion; returns (path, matrices)."""
+    folder = Path(folder or tempfile.mkdtemp(prefix="mocap-sim-"))
+    path = folder / "face.avi"
+    motion = make_head_video(data_path(FACE_IMAGE), path, seconds, fps, size)
+    return path, motion
