@@ -34,6 +34,7 @@ test: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python bench/convert.py
 	$(BIN)/python bench/filters.py
+	$(BIN)/python bench/record.py
 
 clean:
 	rm -rf $(VENV) $(DEMO_OUT) .pytest_cache

@@ -7,7 +7,8 @@ IN endpoint that delivers a 64-byte report every 1/75 s of its own clock
 (offset and drift configurable) from a scripted hand motion. Faults can be
 scheduled by report index: ``"short"`` (a 32-byte read), ``"stall"`` (EPIPE
 until the halt is cleared), ``"timeout"`` (a report never sent) and
-``"unplug"`` (ENODEV from then on, and gone from enumeration).
+``"unplug"`` (ENODEV from then on, and gone from enumeration); a glove can
+also prefix a report-id byte or refuse access.
 """
 
 from __future__ import annotations
@@ -62,6 +63,8 @@ class EmulatedGlove:
     drift_ppm: float = 0.0  # how much faster the glove's clock runs
     faults: dict = field(default_factory=dict)
     kernel_driver: bool = True
+    report_id: bool = False  # prefix every report with a report-id byte (65-byte reads)
+    access_denied: bool = False  # the host user lacks permission (no udev rule)
     start: float | None = None  # host monotonic seconds of report 0; set when first read
     sent: int = 0
     stalled: bool = False
@@ -125,6 +128,8 @@ class GloveBackend(usb.backend.IBackend):
     # handles
     def open_device(self, dev):
         self._check(dev)
+        if dev.access_denied:
+            raise usb.core.USBError("Access denied (insufficient permissions)", errno=errno.EACCES)
         return dev
 
     def close_device(self, dev_handle):
@@ -208,7 +213,7 @@ class GloveBackend(usb.backend.IBackend):
             if fault == "timeout":  # this report was lost on the wire
                 time.sleep(min(timeout / 1000.0, 1.0 / g.rate))
                 raise usb.core.USBTimeoutError("Operation timed out", errno=errno.ETIMEDOUT)
-            data = report(index, g.product_id)
+            data = (b"\x01" if g.report_id else b"") + report(index, g.product_id)
             if fault == "short":
                 data = data[:32]
         n = min(len(data), len(buff))
