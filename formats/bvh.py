@@ -53,22 +53,19 @@ def _tokens(lines, path):
         toks = line.split()
         if not toks:
             continue
-        head = toks[0]
-        if head == "MOTION":
+        if toks[0] == "MOTION":
             return out, i
-        if head in ("ROOT", "JOINT"):
-            name = line.strip()[len(head):].strip()
-            brace = name.endswith("{")
-            if brace:
-                name = name[:-1].rstrip()
-            if not name:
-                raise FormatError(path, f"expected a joint name after {head}", i + 1)
-            out.append((i + 1, head))
-            out.append((i + 1, ("NAME", name)))
-            if brace:
-                out.append((i + 1, "{"))
-            continue
-        out.extend((i + 1, t) for t in toks)
+        for k, tok in enumerate(toks):
+            if tok in ("ROOT", "JOINT"):
+                # the name is the rest of the line (names may hold spaces), less a trailing '{'
+                rest = line.split(tok, 1)[1].strip() if k == 0 else " ".join(toks[k + 1:])
+                brace = rest.endswith("{")
+                name = rest[:-1].rstrip() if brace else rest
+                if not name:
+                    raise FormatError(path, f"expected a joint name after {tok}", i + 1)
+                out.extend([(i + 1, tok), (i + 1, ("NAME", name))] + ([(i + 1, "{")] if brace else []))
+                break
+            out.append((i + 1, tok))
     raise FormatError(path, "expected 'MOTION' after the hierarchy, found the end of the file", len(lines) or None)
 
 
@@ -114,8 +111,10 @@ def _parse_hierarchy(tokens, path, motion_line):
                 raise FormatError(path, "expected 'ROOT', found 'JOINT' outside any joint", lineno)
             if stack and joints[stack[-1]].end_site:
                 raise FormatError(path, "expected '}' closing End Site, found a joint inside it", lineno)
-            _, (_, name) = take()
-            joints.append(_Joint(name, stack[-1] if stack else -1, lineno))
+            _, named = take()
+            if not isinstance(named, tuple):
+                raise FormatError(path, f"expected a joint name after {tok}, found {named!r}", lineno)
+            joints.append(_Joint(named[1], stack[-1] if stack else -1, lineno))
             expect("{")
             stack.append(len(joints) - 1)
         elif tok in ("End", "end"):
