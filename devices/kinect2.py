@@ -8,8 +8,8 @@ in metres, orientation quaternion (x, y, z, w) as the SDK gives it, and
 tracking state 0 not tracked / 1 inferred / 2 tracked), in the SDK's
 ``JointType`` order.
 
-Body tracking exists only in the Kinect for Windows SDK 2.0 runtime; on
-other systems ``available()`` says so plainly.
+Body tracking exists only in the Kinect for Windows SDK 2.0 runtime (read by
+``devices.kinect2_com``); on other systems ``available()`` says so plainly.
 """
 
 from __future__ import annotations

@@ -81,8 +81,11 @@ def build(gloves: list[tuple[str, str]], kinect: bool, webcam: str | None, simul
             driver = sim.kinect_twin(seed=seed)
             info = {"simulated": True, "reference": sim.REFERENCE, "noise": "see devices/sim/kinect.py"}
         else:
+            from devices.kinect2_com import KinectBodyReader
+
             kinect2.require()
-            raise DeviceError("the Kinect v2 body-frame reader is not in this version yet; use --simulate")
+            driver = KinectBodyReader()
+            info = {"runtime": "Kinect for Windows SDK 2.0"}
         devices.append(Device("kinect-body", "kinect2", driver, dict(kinect2.LAYOUT), info, kinect2.RATE_HZ))
     if webcam is not None:
         if simulate:

@@ -1,0 +1,255 @@
+"""A small ctypes binding of the Kinect for Windows SDK 2.0 body-frame COM interfaces.
+
+Only what body recording needs, called through each interface's vtable in
+the order of the SDK's type library (after IUnknown's QueryInterface,
+AddRef, Release). Frames are read on the reader's frame-arrived event (so
+none is skipped by polling late) and packed into ``kinect2.FRAME_DTYPE``
+records. The platform calls (``GetDefaultKinectSensor`` in Kinect20.dll and
+``WaitForSingleObject`` in kernel32) come from a ``WindowsApi``; tests give a
+fake one and fake COM objects with the same vtables.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import time
+from ctypes import POINTER, byref, c_bool, c_float, c_int, c_int64, c_uint, c_uint64, c_ulong, c_void_p
+
+import numpy as np
+
+from devices import kinect2
+from devices.errors import DeviceError, DeviceGone
+
+HRESULT = ctypes.c_long
+COMFUNCTYPE = getattr(ctypes, "WINFUNCTYPE", ctypes.CFUNCTYPE)  # stdcall on 32-bit Windows
+IUNKNOWN = ("QueryInterface", "AddRef", "Release")
+
+# Method order of each interface (type library order), IUnknown's three first.
+VTABLES = {
+    "IKinectSensor": IUNKNOWN + (
+        "SubscribeIsAvailableChanged", "UnsubscribeIsAvailableChanged", "GetIsAvailableChangedEventData", "Open",
+        "Close", "get_IsOpen", "get_IsAvailable", "get_ColorFrameSource", "get_DepthFrameSource",
+        "get_BodyFrameSource", "get_BodyIndexFrameSource", "get_InfraredFrameSource",
+        "get_LongExposureInfraredFrameSource", "get_AudioSource", "OpenMultiSourceFrameReader",
+        "get_CoordinateMapper", "get_UniqueKinectId", "get_KinectCapabilities"),
+    "IBodyFrameSource": IUNKNOWN + (
+        "SubscribeFrameCaptured", "UnsubscribeFrameCaptured", "GetFrameCapturedEventData", "get_IsActive",
+        "get_BodyCount", "OpenReader", "get_KinectSensor"),
+    "IBodyFrameReader": IUNKNOWN + (
+        "SubscribeFrameArrived", "UnsubscribeFrameArrived", "GetFrameArrivedEventData", "AcquireLatestFrame",
+        "get_IsPaused", "put_IsPaused", "get_BodyFrameSource"),
+    "IBodyFrameArrivedEventArgs": IUNKNOWN + ("get_FrameReference",),
+    "IBodyFrameReference": IUNKNOWN + ("AcquireFrame", "get_RelativeTime"),
+    "IBodyFrame": IUNKNOWN + ("GetAndRefreshBodyData", "get_FloorClipPlane", "get_RelativeTime",
+                              "get_BodyFrameSource"),
+    "IBody": IUNKNOWN + (
+        "GetJoints", "GetJointOrientations", "get_Engaged", "GetExpressionDetectionResults",
+        "GetActivityDetectionResults", "GetAppearanceDetectionResults", "get_HandLeftState",
+        "get_HandLeftConfidence", "get_HandRightState", "get_HandRightConfidence", "get_ClippedEdges",
+        "get_TrackingId", "get_IsTracked", "get_IsRestricted", "get_Lean", "get_LeanTrackingState"),
+}
+
+
+class CameraSpacePoint(ctypes.Structure):
+    _fields_ = [("x", c_float), ("y", c_float), ("z", c_float)]
+
+
+class Vector4(ctypes.Structure):
+    _fields_ = [("x", c_float), ("y", c_float), ("z", c_float), ("w", c_float)]
+
+
+class PointF(ctypes.Structure):
+    _fields_ = [("x", c_float), ("y", c_float)]
+
+
+class Joint(ctypes.Structure):
+    _fields_ = [("joint_type", c_int), ("position", CameraSpacePoint), ("tracking_state", c_int)]
+
+
+class JointOrientation(ctypes.Structure):
+    _fields_ = [("joint_type", c_int), ("orientation", Vector4)]
+
+
+# Argument types of the methods used (after the object pointer).
+SIGNATURES = {
+    "AddRef": (), "Release": (),
+    "Open": (), "Close": (),
+    "get_BodyFrameSource": (POINTER(c_void_p),),
+    "OpenReader": (POINTER(c_void_p),),
+    "SubscribeFrameArrived": (POINTER(c_void_p),),
+    "UnsubscribeFrameArrived": (c_void_p,),
+    "GetFrameArrivedEventData": (c_void_p, POINTER(c_void_p)),
+    "get_FrameReference": (POINTER(c_void_p),),
+    "AcquireFrame": (POINTER(c_void_p),),
+    "GetAndRefreshBodyData": (c_uint, POINTER(c_void_p)),
+    "get_FloorClipPlane": (POINTER(Vector4),),
+    "get_RelativeTime": (POINTER(c_int64),),
+    "GetJoints": (c_uint, POINTER(Joint)),
+    "GetJointOrientations": (c_uint, POINTER(JointOrientation)),
+    "get_HandLeftState": (POINTER(c_int),), "get_HandLeftConfidence": (POINTER(c_int),),
+    "get_HandRightState": (POINTER(c_int),), "get_HandRightConfidence": (POINTER(c_int),),
+    "get_ClippedEdges": (POINTER(c_ulong),),
+    "get_TrackingId": (POINTER(c_uint64),),
+    "get_IsTracked": (POINTER(c_bool),),
+    "get_Lean": (POINTER(PointF),),
+    "get_LeanTrackingState": (POINTER(c_int),),
+}
+E_PENDING = -2147483638  # 0x8000000A: no frame yet
+WAIT_OBJECT_0, WAIT_TIMEOUT = 0, 0x102
+
+
+def call(obj: c_void_p, interface: str, method: str, *args) -> int:
+    """Call ``method`` of the COM object ``obj`` through its vtable; returns the HRESULT."""
+    index = VTABLES[interface].index(method)
+    vtable = ctypes.cast(obj, POINTER(POINTER(c_void_p)))[0]
+    fn = COMFUNCTYPE(HRESULT, c_void_p, *SIGNATURES[method])(vtable[index])
+    return fn(obj, *args)
+
+
+def check(hr: int, what: str) -> None:
+    if hr < 0:
+        raise DeviceError(f"Kinect: {what} failed (HRESULT 0x{hr & 0xFFFFFFFF:08X})")
+
+
+class WindowsApi:
+    """The two platform calls, from Kinect20.dll and kernel32."""
+
+    def __init__(self):
+        kinect2.require()
+        self._kinect = ctypes.WinDLL("Kinect20.dll")
+        self._kernel = ctypes.WinDLL("kernel32")
+        self._kernel.WaitForSingleObject.argtypes = [c_void_p, ctypes.c_uint32]
+        self._kernel.WaitForSingleObject.restype = ctypes.c_uint32
+
+    def get_default_sensor(self, out: POINTER(c_void_p)) -> int:
+        return self._kinect.GetDefaultKinectSensor(out)
+
+    def wait(self, handle, milliseconds: int) -> int:
+        return self._kernel.WaitForSingleObject(handle, milliseconds)
+
+
+def _release(obj: c_void_p, interface: str) -> None:
+    if obj:
+        call(obj, interface, "Release")
+
+
+class KinectBodyReader:
+    """Body frames of the default sensor as ``(host_time_ns, device_time_s, record)``."""
+
+    def __init__(self, api=None, timeout_s: float = 2.0):
+        self.api = api
+        self.timeout_ms = int(timeout_s * 1000)
+        self.sensor = c_void_p()
+        self.source = c_void_p()
+        self.reader = c_void_p()
+        self.event = c_void_p()
+        self.frames = 0
+        self.relative_gaps = 0  # frames the runtime produced that we did not get (RelativeTime jumps)
+
+    def open(self) -> None:
+        self.api = self.api or WindowsApi()
+        check(self.api.get_default_sensor(byref(self.sensor)), "GetDefaultKinectSensor")
+        check(call(self.sensor, "IKinectSensor", "Open"), "IKinectSensor.Open")
+        check(call(self.sensor, "IKinectSensor", "get_BodyFrameSource", byref(self.source)), "get_BodyFrameSource")
+        check(call(self.source, "IBodyFrameSource", "OpenReader", byref(self.reader)), "OpenReader")
+        check(call(self.reader, "IBodyFrameReader", "SubscribeFrameArrived", byref(self.event)),
+              "SubscribeFrameArrived")
+
+    def _frame(self) -> tuple[int, np.ndarray] | None:
+        args, ref, frame = c_void_p(), c_void_p(), c_void_p()
+        hr = call(self.reader, "IBodyFrameReader", "GetFrameArrivedEventData", self.event, byref(args))
+        if hr < 0:
+            return None
+        try:
+            check(call(args, "IBodyFrameArrivedEventArgs", "get_FrameReference", byref(ref)), "get_FrameReference")
+            hr = call(ref, "IBodyFrameReference", "AcquireFrame", byref(frame))
+            if hr < 0:  # the frame expired before we got to it
+                return None
+            return self._decode(frame)
+        finally:
+            _release(frame, "IBodyFrame")
+            _release(ref, "IBodyFrameReference")
+            _release(args, "IBodyFrameArrivedEventArgs")
+
+    def _decode(self, frame: c_void_p) -> tuple[int, np.ndarray]:
+        rec = kinect2.empty_frame()
+        t = c_int64()
+        check(call(frame, "IBodyFrame", "get_RelativeTime", byref(t)), "get_RelativeTime")
+        plane = Vector4()
+        check(call(frame, "IBodyFrame", "get_FloorClipPlane", byref(plane)), "get_FloorClipPlane")
+        rec["relative_time"] = t.value
+        rec["floor_plane"] = [plane.x, plane.y, plane.z, plane.w]
+        bodies = (c_void_p * kinect2.BODIES)()
+        check(call(frame, "IBodyFrame", "GetAndRefreshBodyData", kinect2.BODIES, bodies), "GetAndRefreshBodyData")
+        for i, body in enumerate(bodies):
+            if not body:
+                continue
+            try:
+                self._decode_body(c_void_p(body), rec["bodies"][i])
+            finally:
+                _release(c_void_p(body), "IBody")
+        return t.value, rec
+
+    @staticmethod
+    def _decode_body(body: c_void_p, out) -> None:
+        tracked = c_bool()
+        call(body, "IBody", "get_IsTracked", byref(tracked))
+        out["tracked"] = int(tracked.value)
+        if not tracked.value:
+            return
+        tid = c_uint64()
+        call(body, "IBody", "get_TrackingId", byref(tid))
+        out["tracking_id"] = tid.value
+        for key, method in (("hand_left_state", "get_HandLeftState"), ("hand_left_confidence", "get_HandLeftConfidence"),
+                            ("hand_right_state", "get_HandRightState"),
+                            ("hand_right_confidence", "get_HandRightConfidence"), ("lean_state", "get_LeanTrackingState")):
+            v = c_int()
+            call(body, "IBody", method, byref(v))
+            out[key] = v.value
+        edges = c_ulong()
+        call(body, "IBody", "get_ClippedEdges", byref(edges))
+        out["clipped_edges"] = edges.value
+        lean = PointF()
+        call(body, "IBody", "get_Lean", byref(lean))
+        out["lean"] = [lean.x, lean.y]
+        joints = (Joint * kinect2.JOINTS)()
+        check(call(body, "IBody", "GetJoints", kinect2.JOINTS, joints), "GetJoints")
+        orients = (JointOrientation * kinect2.JOINTS)()
+        check(call(body, "IBody", "GetJointOrientations", kinect2.JOINTS, orients), "GetJointOrientations")
+        for j in joints:
+            out["joints"][j.joint_type]["position"] = [j.position.x, j.position.y, j.position.z]
+            out["joints"][j.joint_type]["state"] = j.tracking_state
+        for o in orients:
+            q = o.orientation
+            out["joints"][o.joint_type]["orientation"] = [q.x, q.y, q.z, q.w]
+
+    def samples(self, stop=None):
+        last = None
+        period = kinect2.TICKS_PER_SECOND / kinect2.RATE_HZ
+        idle_since = time.monotonic()
+        while stop is None or not stop.is_set():
+            r = self.api.wait(self.event, 100)
+            if r == WAIT_TIMEOUT:
+                if time.monotonic() - idle_since > self.timeout_ms / 1000:
+                    raise DeviceGone("Kinect: no body frame for a while; is the sensor still connected?")
+                continue
+            got = self._frame()
+            if got is None:
+                continue
+            idle_since = time.monotonic()
+            ticks, rec = got
+            if last is not None and ticks - last > 1.5 * period:
+                self.relative_gaps += int(round((ticks - last) / period)) - 1
+            last = ticks
+            self.frames += 1
+            yield time.monotonic_ns(), ticks / kinect2.TICKS_PER_SECOND, kinect2.encode(rec)
+
+    def close(self) -> None:
+        if self.reader and self.event:
+            call(self.reader, "IBodyFrameReader", "UnsubscribeFrameArrived", self.event)
+        _release(self.reader, "IBodyFrameReader")
+        _release(self.source, "IBodyFrameSource")
+        if self.sensor:
+            call(self.sensor, "IKinectSensor", "Close")
+            _release(self.sensor, "IKinectSensor")
+        self.reader = self.source = self.sensor = c_void_p()

@@ -1,0 +1,196 @@
+"""The Kinect COM binding against fake COM objects built with ctypes.
+
+The fakes' vtables follow the SDK 2.0 type library's method order, written
+out here independently of the binding: a method at the wrong slot in the
+binding would call the wrong fake function and fail.
+"""
+
+import ctypes
+import threading
+from ctypes import c_void_p
+
+import numpy as np
+import pytest
+
+from devices import kinect2
+from devices import kinect2_com as com
+from devices.errors import DeviceGone
+
+TYPELIB_ORDER = {  # Kinect for Windows SDK 2.0 type library, after QueryInterface, AddRef, Release
+    "IKinectSensor": ["SubscribeIsAvailableChanged", "UnsubscribeIsAvailableChanged",
+                      "GetIsAvailableChangedEventData", "Open", "Close", "get_IsOpen", "get_IsAvailable",
+                      "get_ColorFrameSource", "get_DepthFrameSource", "get_BodyFrameSource",
+                      "get_BodyIndexFrameSource", "get_InfraredFrameSource", "get_LongExposureInfraredFrameSource",
+                      "get_AudioSource", "OpenMultiSourceFrameReader", "get_CoordinateMapper",
+                      "get_UniqueKinectId", "get_KinectCapabilities"],
+    "IBodyFrameSource": ["SubscribeFrameCaptured", "UnsubscribeFrameCaptured", "GetFrameCapturedEventData",
+                         "get_IsActive", "get_BodyCount", "OpenReader", "get_KinectSensor"],
+    "IBodyFrameReader": ["SubscribeFrameArrived", "UnsubscribeFrameArrived", "GetFrameArrivedEventData",
+                         "AcquireLatestFrame", "get_IsPaused", "put_IsPaused", "get_BodyFrameSource"],
+    "IBodyFrameArrivedEventArgs": ["get_FrameReference"],
+    "IBodyFrameReference": ["AcquireFrame", "get_RelativeTime"],
+    "IBodyFrame": ["GetAndRefreshBodyData", "get_FloorClipPlane", "get_RelativeTime", "get_BodyFrameSource"],
+    "IBody": ["GetJoints", "GetJointOrientations", "get_Engaged", "GetExpressionDetectionResults",
+              "GetActivityDetectionResults", "GetAppearanceDetectionResults", "get_HandLeftState",
+              "get_HandLeftConfidence", "get_HandRightState", "get_HandRightConfidence", "get_ClippedEdges",
+              "get_TrackingId", "get_IsTracked", "get_IsRestricted", "get_Lean", "get_LeanTrackingState"],
+}
+E_NOTIMPL = -2147467263
+
+
+class Fake:
+    """A COM object: a pointer to a vtable of ctypes callbacks in TYPELIB_ORDER."""
+
+    def __init__(self, interface, **methods):
+        self.refs = 1
+        self.calls = []
+        names = ["QueryInterface", "AddRef", "Release"] + TYPELIB_ORDER[interface]
+        methods.setdefault("AddRef", lambda this: self._ref(+1))
+        methods.setdefault("Release", lambda this: self._ref(-1))
+        self._fns = []
+        for name in names:
+            proto = com.COMFUNCTYPE(com.HRESULT, c_void_p, *com.SIGNATURES.get(name, ()))
+            self._fns.append(proto(self._tracked(name, methods.get(name, lambda this, *a: E_NOTIMPL))))
+        self._vtable = (c_void_p * len(names))(*[ctypes.cast(f, c_void_p).value for f in self._fns])
+        self._object = (c_void_p * 1)(ctypes.cast(self._vtable, c_void_p).value)
+        self.ptr = ctypes.addressof(self._object)
+
+    def _tracked(self, name, fn):
+        def wrapper(this, *args):
+            self.calls.append(name)
+            return fn(this, *args)
+        return wrapper
+
+    def _ref(self, d):
+        self.refs += d
+        return self.refs
+
+
+def put(out, value):
+    out[0] = value
+    return 0
+
+
+def known_body(k):
+    """Joint positions, states and orientations of a body for frame k."""
+    pos = np.arange(75, dtype=np.float32).reshape(25, 3) / 100 + k
+    state = np.array([2] * 20 + [1, 0, 2, 2, 1], dtype=np.int32)
+    quat = np.tile(np.array([0.1, 0.2, 0.3, 0.9], dtype=np.float32), (25, 1)) * (1 + k / 10)
+    return pos, state, quat
+
+
+def make_rig(frames=3):
+    objects = []
+
+    def keep(o):
+        objects.append(o)
+        return o
+
+    def body_for(k, tracked):
+        pos, state, quat = known_body(k)
+
+        def joints(this, n, arr):
+            for j in range(n):
+                arr[j].joint_type = j
+                arr[j].position.x, arr[j].position.y, arr[j].position.z = pos[j]
+                arr[j].tracking_state = int(state[j])
+            return 0
+
+        def orients(this, n, arr):
+            for j in range(n):
+                arr[j].joint_type = j
+                q = arr[j].orientation
+                q.x, q.y, q.z, q.w = quat[j]
+            return 0
+
+        def lean(this, out):
+            out[0].x, out[0].y = 0.25, -0.5
+            return 0
+
+        return keep(Fake("IBody", get_IsTracked=lambda this, out: put(out, tracked),
+                         get_TrackingId=lambda this, out: put(out, 1000 + k),
+                         get_HandLeftState=lambda this, out: put(out, 3), get_HandLeftConfidence=lambda this, out: put(out, 1),
+                         get_HandRightState=lambda this, out: put(out, 2), get_HandRightConfidence=lambda this, out: put(out, 0),
+                         get_ClippedEdges=lambda this, out: put(out, 8), get_Lean=lean,
+                         get_LeanTrackingState=lambda this, out: put(out, 2), GetJoints=joints,
+                         GetJointOrientations=orients))
+
+    def frame_for(k):
+        bodies = [body_for(k, i == 4) for i in range(6)]
+
+        def refresh(this, n, arr):
+            for i in range(n):
+                arr[i] = bodies[i].ptr
+            return 0
+
+        def plane(this, out):
+            out[0].x, out[0].y, out[0].z, out[0].w = 0.0, 0.99, 0.1, 0.8
+            return 0
+
+        return keep(Fake("IBodyFrame", GetAndRefreshBodyData=refresh, get_FloorClipPlane=plane,
+                         get_RelativeTime=lambda this, out: put(out, 5_000_000 + 333_333 * (0, 1, 3)[k])))
+
+    state = {"k": 0}
+
+    def event_data(this, handle, out):
+        k = state["k"]
+        state["k"] += 1
+        frame = frame_for(k)
+        ref = keep(Fake("IBodyFrameReference", AcquireFrame=lambda this, o: put(o, frame.ptr)))
+        args = keep(Fake("IBodyFrameArrivedEventArgs", get_FrameReference=lambda this, o: put(o, ref.ptr)))
+        return put(out, args.ptr)
+
+    reader = keep(Fake("IBodyFrameReader", SubscribeFrameArrived=lambda this, out: put(out, 0x1234),
+                       UnsubscribeFrameArrived=lambda this, h: 0, GetFrameArrivedEventData=event_data))
+    source = keep(Fake("IBodyFrameSource", OpenReader=lambda this, out: put(out, reader.ptr)))
+    sensor = keep(Fake("IKinectSensor", Open=lambda this: 0, Close=lambda this: 0,
+                       get_BodyFrameSource=lambda this, out: put(out, source.ptr)))
+
+    class Api:
+        waits = 0
+
+        def get_default_sensor(self, out):
+            out._obj.value = sensor.ptr
+            return 0
+
+        def wait(self, handle, ms):
+            assert getattr(handle, "value", handle) == 0x1234
+            Api.waits += 1
+            return com.WAIT_OBJECT_0 if state["k"] < frames else com.WAIT_TIMEOUT
+
+    return Api(), sensor, objects
+
+
+def test_vtable_order_matches_the_type_library():
+    for interface, names in TYPELIB_ORDER.items():
+        assert list(com.VTABLES[interface][3:]) == names, interface
+
+
+def test_body_frames_are_read_on_the_event_and_decoded():
+    api, sensor, objects = make_rig(frames=3)
+    reader = com.KinectBodyReader(api, timeout_s=0.3)
+    reader.open()
+    got = []
+    with pytest.raises(DeviceGone):
+        for host_ns, device_time, payload in reader.samples(threading.Event()):
+            got.append((device_time, payload))
+    reader.close()
+    assert len(got) == 3
+    recs = kinect2.decode([p for _, p in got])
+    assert recs["relative_time"][0] == 5_000_000 and got[0][0] == pytest.approx(0.5)
+    assert reader.relative_gaps == 1  # frame 2 came two periods after frame 1
+    np.testing.assert_allclose(recs["floor_plane"][0], [0, 0.99, 0.1, 0.8], atol=1e-6)
+    for k, rec in enumerate(recs):
+        tracked = np.flatnonzero(rec["bodies"]["tracked"])
+        assert list(tracked) == [4]
+        body = rec["bodies"][4]
+        pos, state, quat = known_body(k)
+        np.testing.assert_allclose(body["joints"]["position"], pos, atol=1e-6)
+        np.testing.assert_array_equal(body["joints"]["state"], state)
+        np.testing.assert_allclose(body["joints"]["orientation"], quat, atol=1e-6)
+        assert body["tracking_id"] == 1000 + k and body["hand_left_state"] == 3 and body["clipped_edges"] == 8
+        np.testing.assert_allclose(body["lean"], [0.25, -0.5])
+        assert rec["bodies"][0]["tracked"] == 0 and rec["bodies"][0]["tracking_id"] == 0
+    assert "Close" in sensor.calls and "Open" in sensor.calls
+    # every frame, reference, event and body the binding got was released again
+    assert all(o.refs == 0 for o in objects if o is not sensor and o.calls and "Release" in o.calls)
