@@ -135,7 +135,8 @@ class DG5Parser(_Parser):
 
 class DG16Parser(_Parser):
     """Data Glove 16: 36-byte data packets ``<D`` + 16 big-endian words + 2 bytes; the
-    interleaved 7-byte ``<I`` info packets are skipped."""
+    interleaved 7-byte ``<I`` info packets are skipped. Having no checksum, a packet is
+    taken once the next one is seen to start right after it (one packet of latency)."""
 
     def feed(self, data: bytes) -> list[bytes]:
         self.buffer += data
@@ -153,10 +154,9 @@ class DG16Parser(_Parser):
                 self.stats.bad_packets += 1
                 del self.buffer[:1]
                 continue
-            if len(self.buffer) < DG16_SIZE:
-                break
-            nxt = self.buffer[DG16_SIZE] if len(self.buffer) > DG16_SIZE else None
-            if nxt is not None and nxt != ord("<"):
+            if len(self.buffer) < DG16_SIZE + 1:
+                break  # a packet is whole only when the next one starts right after it
+            if self.buffer[DG16_SIZE] != ord("<"):
                 self.stats.bad_packets += 1  # a byte was lost or added: this packet is not whole
                 del self.buffer[:1]
                 continue

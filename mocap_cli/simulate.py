@@ -55,9 +55,12 @@ def reference_kinect_arrays():
     return wp[:, order], sdk[..., [1, 2, 3, 0]], kin.fps
 
 
+KINECT_CLOCK = {"drift_ppm": 60.0, "clock_offset": 1234.5}  # its own clock: no epoch, not the host's rate
+
+
 def kinect_twin(seed: int = 0, **options) -> KinectTwin:
     positions, orientations, fps = reference_kinect_arrays()
-    return KinectTwin(positions, orientations, fps, seed=seed, **options)
+    return KinectTwin(positions, orientations, fps, seed=seed, **{**KINECT_CLOCK, **options})
 
 
 def face_video(folder=None, seconds: float = 20.0, fps: float = 30.0, size=(640, 480)) -> tuple[Path, np.ndarray]:

@@ -56,7 +56,7 @@ def test_dg16_skips_info_packets_and_drops_broken_ones():
     broken = pkt(2)[:20] + pkt(2)[21:]
     p = gs.DG16Parser()
     out = p.feed(pkt(0) + info + pkt(1) + broken + pkt(3) + pkt(4))
-    assert out == [pkt(0), pkt(1), pkt(3), pkt(4)]
+    assert out == [pkt(0), pkt(1), pkt(3)]  # pkt(4) waits for its successor to prove it whole
     np.testing.assert_array_equal(gs.decode_packet(pkt(1), "dg16"), (np.arange(16) + 1) * 100)
 
 
@@ -81,3 +81,25 @@ def test_serial_glove_reads_a_pyserial_port():
             stop.set()
     writer.join()
     assert got == [p for i, p in enumerate(packets) if i != 20][:48]
+
+
+def test_serial_twin_with_faults_through_the_real_driver():
+    from devices.sim.glove_serial import SerialGloveTwin, packet
+
+    for protocol in ("ultra", "dg5", "dg16"):
+        twin = SerialGloveTwin(protocol, rate=400.0, faults={5: "garbage", 9: "drop-byte", 14: "bad"}).start()
+        glove = gs.SerialGlove(twin.port, protocol, "right")
+        glove.open()
+        stop = threading.Event()
+        got = []
+        for _, _, pk in glove.samples(stop):
+            got.append(pk)
+            if len(got) == 30:
+                stop.set()
+        twin.stop()
+        # DG16 has no checksum: a packet counts as whole only if the next one follows at once,
+        # so the packet just before the garbage is given up too
+        sent = [i for i in twin.sent if not (protocol == "dg16" and i == 4)]
+        expect = [packet(i, protocol) for i in sent][:30]
+        assert got == expect, protocol
+        assert glove.parser.stats.bad_packets >= 1 or protocol == "dg5", protocol
