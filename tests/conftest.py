@@ -116,3 +116,17 @@ def performer_take(frames: int = 40, seed: int = 0, missing: bool = True) -> Mot
 @pytest.fixture
 def take():
     return performer_take()
+
+
+def take_samples(driver, n: int) -> list:
+    """The first ``n`` samples ``(host_ns, device_time, payload)`` of a started driver,
+    then its ``samples`` loop is asked to stop."""
+    import threading
+
+    stop = threading.Event()
+    got = []
+    for sample in driver.samples(stop):
+        got.append(sample)
+        if len(got) == n:
+            stop.set()
+    return got

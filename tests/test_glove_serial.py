@@ -5,6 +5,7 @@ import numpy as np
 import serial
 
 from devices import glove5dt_serial as gs
+from tests.conftest import take_samples
 
 
 def ultra(k, type_byte=0x02):
@@ -73,12 +74,7 @@ def test_serial_glove_reads_a_pyserial_port():
     glove = gs.SerialGlove(port, "ultra", "right")
     glove.open()
     writer.start()
-    stop = threading.Event()
-    got = []
-    for host_ns, device_time, packet in glove.samples(stop):
-        got.append(packet)
-        if len(got) == 48:
-            stop.set()
+    got = [packet for _, _, packet in take_samples(glove, 48)]
     writer.join()
     assert got == [p for i, p in enumerate(packets) if i != 20][:48]
 
@@ -90,12 +86,7 @@ def test_serial_twin_with_faults_through_the_real_driver():
         twin = SerialGloveTwin(protocol, rate=400.0, faults={5: "garbage", 9: "drop-byte", 14: "bad"}).start()
         glove = gs.SerialGlove(twin.port, protocol, "right")
         glove.open()
-        stop = threading.Event()
-        got = []
-        for _, _, pk in glove.samples(stop):
-            got.append(pk)
-            if len(got) == 30:
-                stop.set()
+        got = [pk for _, _, pk in take_samples(glove, 30)]
         twin.stop()
         # DG16 has no checksum: a packet counts as whole only if the next one follows at once,
         # so the packet just before the garbage is given up too

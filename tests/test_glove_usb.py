@@ -1,11 +1,10 @@
-import threading
-
 import numpy as np
 import pytest
 
 from devices import glove5dt
 from devices.errors import DeviceError, DeviceGone
 from devices.sim.glove_usb import EmulatedGlove, GloveBackend, scripted_values
+from tests.conftest import take_samples
 
 PRODUCT_IDS = {
     0x0000: ("14U", "right", "wired"), 0x0001: ("14U", "left", "wired"),
@@ -18,12 +17,7 @@ PRODUCT_IDS = {
 
 
 def read_n(glove, n):
-    out = []
-    for _, device_time, report in glove.samples():
-        out.append((device_time, report))
-        if len(out) == n:
-            return out
-    return out
+    return [(device_time, report) for _, device_time, report in take_samples(glove, n)]
 
 
 @pytest.mark.parametrize("pid", sorted(PRODUCT_IDS))
@@ -96,11 +90,6 @@ def test_the_emulated_glove_runs_at_75_hz_and_stops_on_request():
     g = EmulatedGlove(0x0000)
     (glove,) = glove5dt.find(GloveBackend([g]))
     glove.open()
-    stop = threading.Event()
-    times = []
-    for host_ns, _, _ in glove.samples(stop):
-        times.append(host_ns)
-        if len(times) == 40:
-            stop.set()
+    times = [host_ns for host_ns, _, _ in take_samples(glove, 40)]
     rate = (len(times) - 1) / ((times[-1] - times[0]) * 1e-9)
     assert 70 < rate < 80
