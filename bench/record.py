@@ -3,7 +3,8 @@ with the CPU the simulators spend measured apart from the recorder's own.
 
 The simulators' share is the thread CPU time spent inside them: the
 emulated USB backend's reads, the Kinect twin's frame synthesis and the
-decoding of the webcam twin's video file (what a real camera does for us).
+simulated runtime's COM methods (what Kinect20.dll does for us), and the
+decoding of the webcam twin's video file (what a real camera does).
 Everything else in the process (drivers, JPEG encoding, queues, stream
 writing, fsync) is the recorder's. Also reports each stream's rate, gaps and
 drops as ``mocap info`` measures them from the take.
@@ -23,7 +24,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from devices.sim import glove_usb, kinect  # noqa: E402
+from devices.sim import glove_usb, kinect, kinect_com  # noqa: E402
 from formats import rawtake  # noqa: E402
 from mocap_cli import rig  # noqa: E402
 from mocap_cli.record import record  # noqa: E402
@@ -61,6 +62,8 @@ def main():
     args = ap.parse_args()
     glove_usb.GloveBackend.intr_read = charged(glove_usb.GloveBackend.intr_read)
     kinect.KinectTwin.frame = charged(kinect.KinectTwin.frame)
+    logged = kinect_com.ComObject._logged
+    kinect_com.ComObject._logged = lambda self, name, fn: charged(logged(self, name, fn))
     with tempfile.TemporaryDirectory() as d:
         devices = rig.build([("right", "usb"), ("left", "usb")], True, "0", True, (640, 480), d)
         cam = next(x.driver for x in devices if x.name == "webcam")

@@ -70,6 +70,11 @@ class JointOrientation(ctypes.Structure):
     _fields_ = [("joint_type", c_int), ("orientation", Vector4)]
 
 
+# The same two structures as numpy records, to read a whole array at once.
+JOINT_RECORD = np.dtype([("joint_type", "<i4"), ("position", "<f4", 3), ("tracking_state", "<i4")])
+ORIENTATION_RECORD = np.dtype([("joint_type", "<i4"), ("orientation", "<f4", 4)])
+
+
 # Argument types of the methods used (after the object pointer).
 SIGNATURES = {
     "AddRef": (), "Release": (),
@@ -216,12 +221,11 @@ class KinectBodyReader:
         check(call(body, "IBody", "GetJoints", kinect2.JOINTS, joints), "GetJoints")
         orients = (JointOrientation * kinect2.JOINTS)()
         check(call(body, "IBody", "GetJointOrientations", kinect2.JOINTS, orients), "GetJointOrientations")
-        for j in joints:
-            out["joints"][j.joint_type]["position"] = [j.position.x, j.position.y, j.position.z]
-            out["joints"][j.joint_type]["state"] = j.tracking_state
-        for o in orients:
-            q = o.orientation
-            out["joints"][o.joint_type]["orientation"] = [q.x, q.y, q.z, q.w]
+        j = np.frombuffer(joints, dtype=JOINT_RECORD)
+        o = np.frombuffer(orients, dtype=ORIENTATION_RECORD)
+        out["joints"]["position"][j["joint_type"]] = j["position"]
+        out["joints"]["state"][j["joint_type"]] = j["tracking_state"]
+        out["joints"]["orientation"][o["joint_type"]] = o["orientation"]
 
     def samples(self, stop=None):
         last = None

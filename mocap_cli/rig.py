@@ -78,7 +78,9 @@ def build(gloves: list[tuple[str, str]], kinect: bool, webcam: str | None, simul
         if simulate:
             from mocap_cli import simulate as sim
 
-            driver = sim.kinect_twin(seed=seed)
+            from devices.sim.kinect_com import simulated_reader
+
+            driver = simulated_reader(sim.kinect_twin(seed=seed))
             info = {"simulated": True, "reference": sim.REFERENCE, "noise": "see devices/sim/kinect.py"}
         else:
             from devices.kinect2_com import KinectBodyReader

@@ -5,9 +5,7 @@ out here independently of the binding: a method at the wrong slot in the
 binding would call the wrong fake function and fail.
 """
 
-import ctypes
 import threading
-from ctypes import c_void_p
 
 import numpy as np
 import pytest
@@ -15,6 +13,7 @@ import pytest
 from devices import kinect2
 from devices import kinect2_com as com
 from devices.errors import DeviceGone
+from devices.sim.kinect_com import ComObject, SimulatedRuntime, put
 
 TYPELIB_ORDER = {  # Kinect for Windows SDK 2.0 type library, after QueryInterface, AddRef, Release
     "IKinectSensor": ["SubscribeIsAvailableChanged", "UnsubscribeIsAvailableChanged",
@@ -35,40 +34,12 @@ TYPELIB_ORDER = {  # Kinect for Windows SDK 2.0 type library, after QueryInterfa
               "get_HandLeftConfidence", "get_HandRightState", "get_HandRightConfidence", "get_ClippedEdges",
               "get_TrackingId", "get_IsTracked", "get_IsRestricted", "get_Lean", "get_LeanTrackingState"],
 }
-E_NOTIMPL = -2147467263
 
 
-class Fake:
-    """A COM object: a pointer to a vtable of ctypes callbacks in TYPELIB_ORDER."""
-
-    def __init__(self, interface, **methods):
-        self.refs = 1
-        self.calls = []
-        names = ["QueryInterface", "AddRef", "Release"] + TYPELIB_ORDER[interface]
-        methods.setdefault("AddRef", lambda this: self._ref(+1))
-        methods.setdefault("Release", lambda this: self._ref(-1))
-        self._fns = []
-        for name in names:
-            proto = com.COMFUNCTYPE(com.HRESULT, c_void_p, *com.SIGNATURES.get(name, ()))
-            self._fns.append(proto(self._tracked(name, methods.get(name, lambda this, *a: E_NOTIMPL))))
-        self._vtable = (c_void_p * len(names))(*[ctypes.cast(f, c_void_p).value for f in self._fns])
-        self._object = (c_void_p * 1)(ctypes.cast(self._vtable, c_void_p).value)
-        self.ptr = ctypes.addressof(self._object)
-
-    def _tracked(self, name, fn):
-        def wrapper(this, *args):
-            self.calls.append(name)
-            return fn(this, *args)
-        return wrapper
-
-    def _ref(self, d):
-        self.refs += d
-        return self.refs
-
-
-def put(out, value):
-    out[0] = value
-    return 0
+def Fake(interface, **methods):
+    """A fake COM object whose vtable follows TYPELIB_ORDER (not the binding's table)."""
+    order = {k: ["QueryInterface", "AddRef", "Release"] + v for k, v in TYPELIB_ORDER.items()}
+    return ComObject(interface, methods, order)
 
 
 def known_body(k):
@@ -194,3 +165,26 @@ def test_body_frames_are_read_on_the_event_and_decoded():
     assert "Close" in sensor.calls and "Open" in sensor.calls
     # every frame, reference, event and body the binding got was released again
     assert all(o.refs == 0 for o in objects if o is not sensor and o.calls and "Release" in o.calls)
+
+
+def test_the_simulated_runtime_serves_the_twin_to_the_real_reader():
+    from devices.sim.kinect import KinectTwin
+    from tests.conftest import take_samples
+
+    F = 60
+    pos = np.random.default_rng(0).normal(0, 0.3, (F, 25, 3)) + [0, 1, 0]
+    quat = np.tile([0.0, 0.0, 0.0, 1.0], (F, 25, 1))
+    twin = KinectTwin(pos, quat, 30.0, rate=300.0, drift_ppm=100.0)
+    order = {k: ["QueryInterface", "AddRef", "Release"] + v for k, v in TYPELIB_ORDER.items()}
+    runtime = SimulatedRuntime(twin, order)
+    reader = com.KinectBodyReader(api=runtime)
+    reader.open()
+    got = take_samples(reader, 40)
+    reader.close()
+    recs = kinect2.decode([p for _, _, p in got])
+    again = KinectTwin(pos, quat, 30.0, rate=300.0, drift_ppm=100.0)  # same seed: the same frames
+    expect = np.array([again.frame(n) for n in range(40)])
+    np.testing.assert_array_equal(recs["bodies"]["joints"]["state"], expect["bodies"]["joints"]["state"])
+    np.testing.assert_allclose(recs["bodies"]["joints"]["position"], expect["bodies"]["joints"]["position"])
+    np.testing.assert_array_equal(recs["relative_time"], expect["relative_time"])
+    assert len(runtime.live) <= 4  # every per-frame object was released (sensor, source, reader remain)

@@ -19,12 +19,13 @@ twin plays them looping at 30 Hz of its own clock (``drift_ppm`` fast,
 * left/right confusion: with probability ``p_swap`` per frame the left and
   right limbs swap for 5-15 frames (as when the actor turns);
 * end joints (head, hand tips, thumbs, feet) have all-zero quaternions;
-* one tracked body in slot 2, tracking id 72057594037930000 + n.
+* one tracked body in slot 2, tracking id 72057594037930001.
+
+The real COM reader gets these frames through ``devices.sim.kinect_com``.
 """
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -147,20 +148,3 @@ class KinectTwin:
         body["joints"]["orientation"] = q.astype(np.float32)
         body["joints"]["state"] = state
         return rec
-
-    # the driver interface, as the SDK reader delivers frames
-    def open(self) -> None:
-        self._start = time.monotonic()
-
-    def samples(self, stop=None):
-        while stop is None or not stop.is_set():
-            due = self._start + self.sent / (self.rate * (1.0 + self.drift_ppm * 1e-6))
-            wait = due - time.monotonic()
-            if wait > 0:
-                time.sleep(wait)
-            rec = self.frame(self.sent)
-            self.sent += 1
-            yield time.monotonic_ns(), float(rec["relative_time"]) / kinect2.TICKS_PER_SECOND, kinect2.encode(rec)
-
-    def close(self) -> None:
-        pass
