@@ -82,13 +82,19 @@ def build(gloves: list[tuple[str, str]], kinect: bool, webcam: str | None, simul
 
             driver = simulated_reader(sim.kinect_twin(seed=seed))
             info = {"simulated": True, "reference": sim.REFERENCE, "noise": "see devices/sim/kinect.py"}
-        else:
+        elif kinect2.available() is None:
             from devices.kinect2_com import KinectBodyReader
 
-            kinect2.require()
             driver = KinectBodyReader()
             info = {"runtime": "Kinect for Windows SDK 2.0"}
-        devices.append(Device("kinect-body", "kinect2", driver, dict(kinect2.LAYOUT), info, kinect2.RATE_HZ))
+        else:  # no body tracking here: raw colour and depth through libfreenect2
+            from devices import freenect2
+
+            devices.append(Device("kinect-raw", "kinect2-raw", freenect2.Freenect2Kinect(), dict(freenect2.LAYOUT),
+                                  {"runtime": "libfreenect2", "why": kinect2.available()}, kinect2.RATE_HZ))
+            driver = None
+        if driver is not None:
+            devices.append(Device("kinect-body", "kinect2", driver, dict(kinect2.LAYOUT), info, kinect2.RATE_HZ))
     if webcam is not None:
         if simulate:
             from mocap_cli import simulate as sim

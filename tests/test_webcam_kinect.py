@@ -81,3 +81,91 @@ def test_twin_faults_inferred_lost_and_swapped():
     x = frames["bodies"][:, 2]["joints"]["position"][:, left, 0]
     swapped = x > 0  # the performer's left is at camera -x (mirrored view), so +x means swapped
     assert 0 < swapped.sum() < 150
+
+
+class FakeFreenect2Module:
+    """The pylibfreenect2 API surface the driver uses, standing in for a library that needs
+    hardware and a hand-built libfreenect2."""
+
+    class FrameType:
+        Color, Ir, Depth = 1, 2, 4
+
+    class Frame:
+        def __init__(self, array, timestamp):
+            self.array, self.timestamp = array, timestamp
+
+        def asarray(self, dtype=None):
+            return self.array.astype(dtype) if dtype is not None else self.array
+
+    class SyncMultiFrameListener:
+        def __init__(self, types):
+            self.types, self.k, self.released = types, 0, 0
+
+        def waitForNewFrame(self):
+            self.k += 1
+            color = np.full((1080, 1920, 4), self.k % 255, dtype=np.uint8)
+            depth = np.full((424, 512), 1000.0 + self.k, dtype=np.float32)
+            T = FakeFreenect2Module.FrameType
+            return {T.Color: FakeFreenect2Module.Frame(color, 8000 * self.k),
+                    T.Depth: FakeFreenect2Module.Frame(depth, 267 * self.k)}
+
+        def release(self, frames):
+            self.released += 1
+
+    class Freenect2:
+        def enumerateDevices(self):
+            return 1
+
+        def getDefaultDeviceSerialNumber(self):
+            return "000123"
+
+        def openDevice(self, serial):
+            class Device:
+                started = stopped = closed = False
+
+                def setColorFrameListener(self, listener):
+                    self.listener = listener
+
+                def setIrAndDepthFrameListener(self, listener):
+                    assert listener is self.listener
+
+                def start(self):
+                    self.started = True
+
+                def stop(self):
+                    self.stopped = True
+
+                def close(self):
+                    self.closed = True
+            return Device()
+
+
+def test_freenect2_driver_records_colour_and_depth(monkeypatch):
+    import sys
+
+    from devices import freenect2
+    from tests.conftest import take_samples
+
+    monkeypatch.setitem(sys.modules, "pylibfreenect2", FakeFreenect2Module)
+    k = freenect2.Freenect2Kinect()
+    k.open()
+    got = take_samples(k, 3)
+    k.close()
+    assert k.listener.released == 3
+    jpeg, depth = freenect2.split(got[1][2])
+    assert depth.shape == (424, 512) and depth[0, 0] == 1002
+    assert got[1][1] == pytest.approx(2 * 267 * 0.000125)
+    import cv2
+
+    assert cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_COLOR).shape == (1080, 1920, 3)
+
+
+def test_freenect2_missing_says_what_to_install(monkeypatch):
+    import sys
+
+    from devices import freenect2
+    from devices.errors import DeviceError
+
+    monkeypatch.setitem(sys.modules, "pylibfreenect2", None)
+    with pytest.raises(DeviceError, match="pylibfreenect2"):
+        freenect2.Freenect2Kinect().open()
