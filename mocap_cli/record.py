@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import datetime as dt
 import errno
+import gc
 import queue
 import threading
 import time
@@ -150,6 +151,7 @@ def record(take_dir, devices: list[Device], duration: float | None = None, stop:
                                         name=f"read-{d.name}", daemon=True))
         threads.append(threading.Thread(target=_writer, args=(writer, statuses[d.name], q, stop, take_state),
                                         name=f"write-{d.name}", daemon=True))
+    gc.freeze()  # what exists now is long-lived: keep the collector's pauses out of the device threads
     for t in threads:
         t.start()
     interrupted = False
@@ -169,6 +171,7 @@ def record(take_dir, devices: list[Device], duration: float | None = None, stop:
     stop.set()
     for t in threads:
         t.join(timeout=10.0)
+    gc.unfreeze()
     if on_status:
         on_status(statuses)
     end_ns = time.monotonic_ns()
