@@ -11,20 +11,11 @@ DEMO_OUT ?= demo-out
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[dev]'
+	$(BIN)/python -m pip install --quiet -e '.[dev,face]'
 	touch $(STAMP)
 
 demo: $(STAMP)
-	mkdir -p $(DEMO_OUT)
-	$(BIN)/mocap convert examples/walk01.bvh $(DEMO_OUT)/walk01.usda --force
-	$(BIN)/mocap convert examples/walk01.bvh $(DEMO_OUT)/walk01_xyz.bvh --rotation-order XYZ --force
-	$(BIN)/mocap retarget examples/walk01.bvh --to performer -o $(DEMO_OUT)/walk01_performer.anim --force
-	$(BIN)/mocap filter $(DEMO_OUT)/walk01_performer.anim -o $(DEMO_OUT)/walk01_smooth.anim \
-		--method butterworth --cutoff 6 --report --force
-	$(BIN)/mocap limits $(DEMO_OUT)/walk01_smooth.anim -o $(DEMO_OUT)/walk01_final.usda --report --force
-	$(BIN)/mocap info $(DEMO_OUT)/walk01.usda
-	$(BIN)/mocap info $(DEMO_OUT)/walk01_xyz.bvh
-	$(BIN)/mocap info $(DEMO_OUT)/walk01_final.usda
+	$(BIN)/mocap demo -o $(DEMO_OUT) --force
 
 # pytest exits 5 when it collected no tests: that is a failure here.
 test: $(STAMP)

@@ -10,6 +10,7 @@ import traceback
 from pathlib import Path
 
 import click
+import numpy as np
 
 import formats
 from formats.errors import FormatError
@@ -398,6 +399,170 @@ def record(take_dir, gloves, kinect, webcam, size, duration, simulate):
         click.echo(f"warning: the take stopped early: {manifest['status']}; what was written is kept", err=True)
 
 
+def _offsets(values):
+    out = {}
+    for v in values:
+        name, sep, secs = v.partition("=")
+        try:
+            out[name.strip()] = float(secs)
+        except ValueError:
+            raise UserError(f"--offset {v}: expected NAME=SECONDS, like glove=-0.012") from None
+        if not sep:
+            raise UserError(f"--offset {v}: expected NAME=SECONDS, like glove=-0.012")
+    return out
+
+
+def solve_and_process(take_dir: Path, fps=None, offsets=None, calibration=None, hand_model=None,
+                      filter_method=None, limits=False, face_model=None):
+    """Solve a take, then filter and limit it as asked; returns the Motion."""
+    from mocap_cli.solve.glove import Calibration, HandModel
+    from mocap_cli.solve.take import solve_take
+
+    cal = Calibration.load(calibration) if calibration else None
+    hm = None
+    if hand_model:
+        try:
+            hm = HandModel(**json.loads(Path(hand_model).read_text()))
+        except (ValueError, TypeError) as e:
+            raise UserError(f"{hand_model}: expected a JSON hand model (bend, spread, thumb_spread): {e}") from None
+    with progress("solving face", 10**9) as update:  # a bar only on long takes, on a terminal
+        motion = solve_take(take_dir, fps, offsets, cal, hm, face=True, progress=update)
+    _warn(motion)
+    if filter_method:
+        from mocap_cli.filters import filter_motion
+
+        params = {"butterworth": {"cutoff": 6.0}, "one-euro": {"min_cutoff": 1.0, "beta": 0.5},
+                  "holt": {"preset": "kinect-v2"}, "savgol": {"window": 11, "order": 2}}[filter_method]
+        motion = filter_motion(motion, filter_method, None, **params)
+    if limits:
+        from mocap_cli import limits as lim
+
+        motion, _ = lim.enforce(lim.align_anatomy(motion))
+    return motion
+
+
+@cli.command(short_help="Solve a raw take into animation of the thesis performer.")
+@click.argument("take_dir", type=click.Path(exists=True, file_okay=False, path_type=Path))
+@output_option
+@click.option("--fps", type=click.FloatRange(min=0, min_open=True), help="Output rate (default: the body stream's).")
+@click.option("--filter", "filter_method", type=click.Choice(["one-euro", "holt", "butterworth", "savgol"]),
+              help="Filter the solved take (default parameters; use 'mocap filter' for others).")
+@click.option("--limits", is_flag=True, help="Enforce the anatomical joint limits.")
+@click.option("--calibration", type=click.Path(exists=True, dir_okay=False, path_type=Path),
+              help="Glove calibration JSON (default: each glove's own range in the take).")
+@click.option("--save-calibration", type=click.Path(dir_okay=False, path_type=Path),
+              help="Write the gloves' calibration from this take (a take of fists and flat hands).")
+@click.option("--hand-model", type=click.Path(exists=True, dir_okay=False, path_type=Path),
+              help='JSON {"bend": {"MCP": 90, ...}, "spread": 45, "thumb_spread": 60} in degrees.')
+@click.option("--offset", "offsets", multiple=True, metavar="NAME=SECONDS",
+              help="Latency offset of a stream or kind, e.g. glove=-0.012 or webcam=0.03.")
+@force_option
+def solve(take_dir, target, fps, filter_method, limits, calibration, save_calibration, hand_model, offsets, force):
+    """Turn TAKE_DIR's raw streams into joints of the thesis performer on one timeline:
+    Kinect body frames to the body, glove reports to the fingers, webcam frames to the
+    66 face landmarks (the 'face' extra). Device clocks are aligned to the host clock by
+    a linear fit, so USB scheduling jitter does not become motion jitter.
+
+    \b
+    Examples:
+      mocap solve take01 -o take01.anim
+      mocap solve take01 -o take01.usdc --filter butterworth --limits
+      mocap solve calib01 -o calib.bvh --save-calibration gloves.json
+      mocap solve take01 -o take01.bvh --calibration gloves.json --offset glove=-0.012
+    """
+    if target.exists() and not force:
+        raise UserError(f"{target}: exists; pass --force to replace it")
+    formats.lookup(target)
+    if save_calibration:
+        from formats import rawtake
+        from mocap_cli.solve.glove import Calibration
+        from devices import glove5dt
+
+        take = rawtake.read_take(take_dir)
+        gloves = [s for s in take.streams.values() if s.kind == "glove5dt" and s.payloads]
+        if not gloves:
+            raise UserError(f"{take_dir}: no glove stream to calibrate from")
+        model = gloves[0].layout.get("model", "14U")
+        raw = np.concatenate([glove5dt.decode(b"".join(s.payloads), model) for s in gloves]).astype(float)
+        Calibration.from_values(raw, model).save(save_calibration)
+        click.echo(f"wrote the glove calibration {save_calibration}", err=True)
+    motion = solve_and_process(take_dir, fps, _offsets(offsets), calibration, hand_model, filter_method, limits)
+    _write(target, motion)
+
+
+@cli.command(short_help="Draw a stick-figure preview (PNG contact sheet or MP4).")
+@source_argument
+@output_option
+@click.option("--frames", default=12, show_default=True, help="Frames on a PNG contact sheet.")
+@click.option("--fps", type=click.FloatRange(min=0, min_open=True), help="Frame rate of an MP4 (default: the take's).")
+@force_option
+def preview(source, target, frames, fps, force):
+    """Draw SOURCE as a stick figure seen from the front: a contact sheet of frames for
+    .png, a video for .mp4.
+
+    \b
+    Examples:
+      mocap preview take.anim -o take.png
+      mocap preview take.usdc -o take.mp4 --fps 30
+    """
+    from mocap_cli import preview as pv
+
+    if target.exists() and not force:
+        raise UserError(f"{target}: exists; pass --force to replace it")
+    ext = target.suffix.lower()
+    if ext not in (".png", ".mp4"):
+        raise UserError(f"{target}: expected a .png (contact sheet) or .mp4 (video) output")
+    motion = _read(source)
+    (pv.contact_sheet(motion, target, frames) if ext == ".png" else pv.video(motion, target, fps))
+    click.echo(f"wrote {target}", err=True)
+
+
+@cli.command(short_help="The embedded default: simulate, record, solve, filter, limit, write.")
+@click.option("-o", "--output", "out_dir", default="demo-out", show_default=True,
+              type=click.Path(file_okay=False, path_type=Path), help="Folder for the take and the results.")
+@click.option("--seconds", default=10.0, show_default=True, type=click.FloatRange(min=1), help="Length of the take.")
+@click.option("--force", is_flag=True, help="Replace an earlier demo in the folder.")
+def demo(out_dir, seconds, force):
+    """Record a take of simulated gloves, Kinect and webcam (a shipped CMU clip and a moving
+    face), solve it, filter and limit it, and write .anim, BVH, USD and a preview PNG.
+
+    \b
+    Examples:
+      mocap demo
+      mocap demo -o /tmp/demo --seconds 20 --force
+    """
+    import shutil
+    import tempfile
+
+    from formats import rawtake
+    from mocap_cli import preview as pv
+    from mocap_cli import rig
+    from mocap_cli.describe import describe, render
+    from mocap_cli.record import record as run
+
+    take = out_dir / "take"
+    if take.exists():
+        if not force:
+            raise UserError(f"{take}: exists; pass --force to replace the earlier demo")
+        shutil.rmtree(take)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="mocap-demo-") as work:
+        devices = rig.build([("right", "usb"), ("left", "usb")], True, "0", True, (640, 480), work)
+        click.echo(f"recording {seconds:g} s of simulated gloves, Kinect and webcam into {take} ...", err=True)
+        run(take, devices, seconds, on_status=LiveStatus())
+    click.echo(rawtake.render_take(rawtake.describe_take(rawtake.read_take(take))))
+    click.echo("solving (body, hands, face), filtering (Butterworth 6 Hz), enforcing joint limits ...", err=True)
+    motion = solve_and_process(take, filter_method="butterworth", limits=True)
+    written = []
+    for name in ("take.anim", "take.bvh", "take.usda"):
+        formats.write(out_dir / name, motion)
+        written.append(out_dir / name)
+    written.append(pv.contact_sheet(motion, out_dir / "preview.png"))
+    for p in written:
+        click.echo(f"wrote {p}")
+    click.echo(render(describe(formats.read(out_dir / "take.usda"))))
+
+
 @cli.command(short_help="Describe an animation file.")
 @click.argument("path", type=click.Path(exists=True, path_type=Path))
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object instead of text.")
@@ -418,8 +583,18 @@ def info(path, as_json, scale):
     if path.is_dir():
         from formats import rawtake
 
-        facts = rawtake.describe_take(rawtake.read_take(path))
-        click.echo(json.dumps(facts, indent=2) if as_json else rawtake.render_take(facts))
+        from mocap_cli.solve.glove import stream_gestures
+
+        take = rawtake.read_take(path)
+        facts = rawtake.describe_take(take)
+        lines = []
+        for name, stream in take.streams.items():
+            if stream.kind == "glove5dt" and stream.payloads and stream.layout.get("report") == 64:
+                g = stream_gestures(stream)
+                facts["streams"][name]["gestures"] = g
+                lines.append(f"{name} gestures (SDK numbers, -1 none): "
+                             + ", ".join(f"{k}: {v}" for k, v in sorted(g.items())))
+        click.echo(json.dumps(facts, indent=2) if as_json else "\n".join([rawtake.render_take(facts), *lines]))
         return
     motion = formats.read(path, scale=scale)
     facts = describe(motion)

@@ -242,21 +242,36 @@ class Motion:
         n = int(np.floor(self.duration * fps + 1e-6)) + 1
         times = self.times[0] + np.arange(n) / fps
         times[-1] = min(times[-1], self.times[-1])
-        if self.frames == 1:
-            idx = np.zeros(n, dtype=np.int64)
-            w = np.zeros(n)
-            nxt = idx
-        else:
-            idx = np.clip(np.searchsorted(self.times, times, side="right") - 1, 0, self.frames - 2)
-            nxt = idx + 1
-            w = np.clip((times - self.times[idx]) / (self.times[nxt] - self.times[idx]), 0.0, 1.0)
-        q = rot.continuous(self.rotations, axis=0)
-        rots = rot.slerp(q[idx], q[nxt], np.broadcast_to(w[:, None], (n, len(self.skeleton))))
-        wt = w[:, None, None]
-        trans = (1 - wt) * self.translations[idx] + wt * self.translations[nxt]
-        conf = (1 - w[:, None]) * self.confidence[idx] + w[:, None] * self.confidence[nxt]
+        rots, trans, conf = interpolate(self.times, times, self.rotations, self.translations, self.confidence)
         return self.replace(times=times, rotations=rots, translations=trans, confidence=conf,
                             meta={**self.meta, "fps": float(fps)})
+
+
+def interpolate(times: np.ndarray, at: np.ndarray, rotations=None, translations=None, confidence=None):
+    """Samples at times ``at`` (seconds, clamped to the recorded span) of per-frame arrays
+    with the time axis first: slerp for rotations (..., 4), linear for translations and
+    confidence. Arrays given as None come back as None."""
+    times = np.asarray(times, dtype=np.float64)
+    at = np.asarray(at, dtype=np.float64)
+    if len(times) == 1:
+        idx = nxt = np.zeros(len(at), dtype=np.int64)
+        w = np.zeros(len(at))
+    else:
+        idx = np.clip(np.searchsorted(times, at, side="right") - 1, 0, len(times) - 2)
+        nxt = idx + 1
+        w = np.clip((at - times[idx]) / (times[nxt] - times[idx]), 0.0, 1.0)
+
+    def linear(v):
+        if v is None:
+            return None
+        ww = w.reshape((-1,) + (1,) * (v.ndim - 1))
+        return (1 - ww) * v[idx] + ww * v[nxt]
+
+    rots = None
+    if rotations is not None:
+        q = rot.continuous(rotations, axis=0)
+        rots = rot.slerp(q[idx], q[nxt], w.reshape((-1,) + (1,) * (q.ndim - 2)) * np.ones(q.shape[1:-1]))
+    return rots, linear(translations), linear(confidence)
 
 
 def _relative(wr, wp, joints, parents):

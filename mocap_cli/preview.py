@@ -1,0 +1,118 @@
+"""Stick-figure previews of a Motion with OpenCV: a contact sheet (PNG) or a video (MP4).
+
+The view is from the front (the performer facing the viewer, its left on
+the viewer's right), orthographic, framed on the whole take. Bones are
+lines (left side blue, right side red, trunk white), joints dots scaled by
+confidence, face landmarks small green dots with an enlarged inset of the
+face in the corner.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from mocap_cli.motion import Motion
+
+BACKGROUND = (32, 32, 32)
+COLOURS = {"left": (230, 150, 60), "right": (70, 80, 230), "centre": (235, 235, 235), "face": (90, 220, 120)}
+TILE = (360, 480)  # width, height of one figure
+
+
+def _side(name: str) -> str:
+    return "left" if name.endswith("Left") else "right" if name.endswith("Right") else "centre"
+
+
+class Painter:
+    """Draws frames of ``motion`` into images of ``size`` (w, h), framed on the whole take."""
+
+    def __init__(self, motion: Motion, size=TILE):
+        self.motion, self.size = motion, size
+        _, self.world = motion.world()
+        sk = motion.skeleton
+        face = set(motion.groups.get("face", []))
+        self.face = np.array(sorted(j for j in face if sk.names[j].startswith("Face")), dtype=int)
+        self.bones = [(j, int(sk.parents[j]), _side(sk.names[j])) for j in range(len(sk))
+                      if sk.parents[j] >= 0 and j not in face and sk.names[sk.parents[j]] != "Root"]
+        body = [j for j in range(len(sk)) if j not in face]
+        pts = self.world[:, body, :2].reshape(-1, 2)
+        lo, hi = np.percentile(pts, 0.5, axis=0), np.percentile(pts, 99.5, axis=0)
+        w, h = size
+        self.scale = 0.9 * min(w / max(hi[0] - lo[0], 1e-6), h / max(hi[1] - lo[1], 1e-6))
+        self.centre = (lo + hi) / 2
+
+    def _xy(self, p: np.ndarray) -> np.ndarray:
+        w, h = self.size
+        x = w / 2 + (p[..., 0] - self.centre[0]) * self.scale
+        y = h / 2 - (p[..., 1] - self.centre[1]) * self.scale
+        return np.stack([x, y], -1).round().astype(np.int32)
+
+    def frame(self, f: int) -> np.ndarray:
+        import cv2
+
+        w, h = self.size
+        img = np.full((h, w, 3), BACKGROUND, dtype=np.uint8)
+        xy = self._xy(self.world[f])
+        conf = self.motion.confidence[f]
+        for j, p, side in self.bones:
+            colour = COLOURS[side] if min(conf[j], conf[p]) > 0 else (90, 90, 90)
+            cv2.line(img, tuple(map(int, xy[p])), tuple(map(int, xy[j])), colour, 2, cv2.LINE_AA)
+        for j in {b[0] for b in self.bones}:
+            cv2.circle(img, tuple(map(int, xy[j])), 2 + int(2 * conf[j]), COLOURS[_side(self.motion.skeleton.names[j])],
+                       -1, cv2.LINE_AA)
+        if len(self.face) and conf[self.face].max() > 0:
+            for j in self.face:
+                cv2.circle(img, tuple(map(int, xy[j])), 1, COLOURS["face"], -1, cv2.LINE_AA)
+            self._face_inset(img, f)
+        t = self.motion.times[f] - self.motion.times[0]
+        cv2.putText(img, f"{t:6.2f} s", (8, h - 10), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (200, 200, 200), 1, cv2.LINE_AA)
+        return img
+
+    def _face_inset(self, img, f):
+        import cv2
+
+        pts = self.world[f, self.face, :2]
+        size = 110
+        lo, hi = pts.min(0), pts.max(0)
+        s = 0.8 * size / max(float(np.max(hi - lo)), 1e-6)
+        c = (lo + hi) / 2
+        x0, y0 = img.shape[1] - size - 6, 6
+        cv2.rectangle(img, (x0, y0), (x0 + size, y0 + size), (60, 60, 60), -1)
+        for p, ok in zip(pts, self.motion.confidence[f, self.face] > 0, strict=True):
+            q = (int(x0 + size / 2 + (p[0] - c[0]) * s), int(y0 + size / 2 - (p[1] - c[1]) * s))
+            cv2.circle(img, q, 2, COLOURS["face"] if ok else (90, 90, 90), -1, cv2.LINE_AA)
+
+
+def contact_sheet(motion: Motion, path, count: int = 12, columns: int = 4) -> Path:
+    """A PNG grid of ``count`` frames spread over the take."""
+    import cv2
+
+    painter = Painter(motion)
+    frames = np.unique(np.linspace(0, motion.frames - 1, min(count, motion.frames)).round().astype(int))
+    tiles = [painter.frame(f) for f in frames]
+    rows = -(-len(tiles) // columns)
+    blank = np.full_like(tiles[0], BACKGROUND)
+    tiles += [blank] * (rows * columns - len(tiles))
+    sheet = np.vstack([np.hstack(tiles[r * columns:(r + 1) * columns]) for r in range(rows)])
+    if not cv2.imwrite(str(path), sheet):
+        raise OSError(f"{path}: OpenCV could not write the image")
+    return Path(path)
+
+
+def video(motion: Motion, path, fps: float | None = None) -> Path:
+    """An MP4 of every frame (resampled to ``fps`` when given)."""
+    import cv2
+
+    if fps:
+        motion = motion.resample(fps)
+    painter = Painter(motion)
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), motion.fps or 30.0, painter.size)
+    if not writer.isOpened():
+        raise OSError(f"{path}: OpenCV cannot write an MP4 video here")
+    try:
+        for f in range(motion.frames):
+            writer.write(painter.frame(f))
+    finally:
+        writer.release()
+    return Path(path)

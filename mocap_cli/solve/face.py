@@ -1,0 +1,198 @@
+"""Webcam frames to the performer's 66 face landmarks.
+
+Landmarks come from dlib's 68-point shape predictor (the ``face`` extra: its
+model ships in face-recognition-models; the model's training data, iBUG
+300-W, is for non-commercial use) or from OpenCV contrib's FacemarkLBF with
+a model file the user gives. The face is detected once; after that each
+frame's box is the previous landmarks' box, and detection runs again only
+when the landmarks are lost (the box leaves the image, or the eyes' distance
+jumps); the box is placed around the landmarks as dlib's detector frames a
+face.
+The 68 points become the thesis's 66 (inner-mouth corners 60 and 64
+dropped); positions are taken relative to the eyes' midpoint, normalised by
+the interocular distance (outer eye corners) and scaled to the performer's
+face, image y up; confidence 1 where found, 0 where lost.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mocap_cli import skeletons
+from mocap_cli.solve.track import Track
+
+DROP_68 = (60, 64)
+KEEP = np.array([i for i in range(68) if i not in DROP_68])
+OUTER_EYES = (36, 45)  # outer eye corners in the 68-point set
+BOX = (np.array([-0.04, -0.09]), np.array([1.4, 1.4]))  # centre offset and size in eye distances
+PARALLEL_MIN_FRAMES = 240  # shorter takes are solved in-process (starting workers costs about a second)
+JUMP = 0.35  # a frame whose eye distance changes by more than this fraction counts as lost
+
+
+class DlibLandmarker:
+    """dlib's 68-point shape predictor; faces found by OpenCV's Haar cascade (it loads in
+    milliseconds), dlib's HOG detector only when that finds none."""
+
+    def __init__(self):
+        try:
+            import dlib
+            import face_recognition_models
+        except ImportError:
+            raise ImportError("face landmarks need the face extra: pip install 'mocap-cli[face]' (dlib-bin and "
+                              "face-recognition-models), or give an OpenCV LBF model with --face-model") from None
+        import cv2
+
+        self._dlib = dlib
+        self.predictor = dlib.shape_predictor(face_recognition_models.pose_predictor_model_location())
+        self.cascade = cv2.CascadeClassifier(cv2.data.haarcascades + "haarcascade_frontalface_default.xml")
+        self._hog = None
+
+    def detect(self, gray):
+        found = self.cascade.detectMultiScale(gray, 1.1, 5)
+        if len(found):
+            x, y, w, h = max(found, key=lambda r: r[2] * r[3])
+            return (x, y, x + w, y + h)
+        if self._hog is None:
+            self._hog = self._dlib.get_frontal_face_detector()
+        found = self._hog(gray, 1)
+        if not len(found):
+            return None
+        r = max(found, key=lambda r: r.width() * r.height())
+        return (r.left(), r.top(), r.right(), r.bottom())
+
+    def fit(self, gray, box) -> np.ndarray:
+        shape = self.predictor(gray, self._dlib.rectangle(*[int(v) for v in box]))
+        return np.array([(p.x, p.y) for p in shape.parts()], dtype=np.float64)
+
+
+class LBFLandmarker:
+    """OpenCV contrib's FacemarkLBF with a user-supplied model, Haar cascade detection."""
+
+    def __init__(self, model_path):
+        import cv2
+
+        self.cv2 = cv2
+        self.facemark = cv2.face.createFacemarkLBF()
+        self.facemark.loadModel(str(model_path))
+        self.cascade = cv2.CascadeClassifier(cv2.data.haarcascades + "haarcascade_frontalface_default.xml")
+
+    def detect(self, gray):
+        found = self.cascade.detectMultiScale(gray, 1.1, 5)
+        if not len(found):
+            return None
+        x, y, w, h = max(found, key=lambda r: r[2] * r[3])
+        return (x, y, x + w, y + h)
+
+    def fit(self, gray, box) -> np.ndarray:
+        x0, y0, x1, y1 = box
+        ok, shapes = self.facemark.fit(gray, np.array([[x0, y0, x1 - x0, y1 - y0]], dtype=np.int32))
+        return shapes[0][0].astype(np.float64) if ok else None
+
+
+def box_around(pts: np.ndarray) -> tuple:
+    """The box the predictor expects around a face with landmarks ``pts``: centred on them,
+    ``BOX`` eye distances wide (dlib's detector frames faces about so)."""
+    d = np.linalg.norm(pts[OUTER_EYES[0]] - pts[OUTER_EYES[1]])
+    c = (pts.min(0) + pts.max(0)) / 2 + BOX[0] * d
+    half = BOX[1] * d / 2
+    return (*(c - half), *(c + half))
+
+
+def landmarks(frames, landmarker, progress=None) -> tuple[np.ndarray, np.ndarray, int]:
+    """68 image points (F, 68, 2) per JPEG frame, found mask (F,), and detections run."""
+    import cv2
+
+    n = len(frames)
+    out = np.zeros((n, 68, 2))
+    found = np.zeros(n, dtype=bool)
+    box, iod, detections = None, None, 0
+    for f, jpeg in enumerate(frames):
+        gray = cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_GRAYSCALE)
+        if gray is None:
+            continue
+        h, w = gray.shape
+        for _ in (0, 1):
+            fresh = box is None
+            if fresh:
+                box = landmarker.detect(gray)
+                detections += 1
+                if box is None:
+                    break
+            pts = landmarker.fit(gray, box)
+            if fresh and pts is not None:  # fit again in the predictor's own framing of the face
+                pts = landmarker.fit(gray, box_around(pts))
+            d = np.linalg.norm(pts[OUTER_EYES[0]] - pts[OUTER_EYES[1]]) if pts is not None else 0.0
+            inside = pts is not None and (pts.min(0) >= -0.1 * w).all() and (pts.max(0) <= 1.1 * np.array([w, h])).all()
+            if inside and d > 5 and (iod is None or abs(d - iod) <= JUMP * iod):
+                out[f], found[f], iod = pts, True, d
+                box = box_around(pts)  # the next frame's box
+                break
+            box, iod = None, None  # lost: detect again (once) in this frame
+        if progress and f % 50 == 49:
+            progress(f + 1)
+    return out, found, detections
+
+
+def _landmarks_of_chunk(frames, model_path):
+    landmarker = LBFLandmarker(model_path) if model_path else DlibLandmarker()
+    return landmarks(frames, landmarker)
+
+
+def landmarks_parallel(frames, model_path=None, workers: int | None = None, progress=None):
+    """``landmarks`` over contiguous chunks of the take in worker processes (each detects
+    the face once at its start), for takes long enough to pay for starting them."""
+    import multiprocessing
+    import os
+    from concurrent.futures import ProcessPoolExecutor
+
+    workers = workers or min(4, os.cpu_count() or 1)
+    if workers < 2 or len(frames) < PARALLEL_MIN_FRAMES or "fork" not in multiprocessing.get_all_start_methods():
+        landmarker = LBFLandmarker(model_path) if model_path else DlibLandmarker()
+        return landmarks(frames, landmarker, progress)
+    bounds = np.linspace(0, len(frames), workers + 1).round().astype(int)
+    chunks = [frames[a:b] for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
+    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork")) as pool:
+        parts = list(pool.map(_landmarks_of_chunk, chunks, [model_path] * len(chunks)))
+    if progress:
+        progress(len(frames))
+    return (np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts]),
+            sum(p[2] for p in parts))
+
+
+def to_face_frame(points68: np.ndarray, skeleton) -> np.ndarray:
+    """66 landmark positions (F, 66, 3) in the face root's frame (metres): relative to the eyes'
+    midpoint, normalised by the interocular distance, at the performer's face's scale."""
+    sk = skeleton
+    face = sk.indices(skeletons.face_names())
+    rest = sk.offsets[face]
+    rest_eyes = rest[list(OUTER_EYES)]  # the same indices in the 66-point set (only 60 and 64 go)
+    rest_mid = rest_eyes.mean(0)
+    rest_iod = float(np.linalg.norm(rest_eyes[0] - rest_eyes[1]))
+    p = points68[:, KEEP]
+    eyes = points68[:, list(OUTER_EYES)]
+    mid = eyes.mean(1, keepdims=True)
+    iod = np.linalg.norm(eyes[:, 0] - eyes[:, 1], axis=-1)[:, None, None]
+    norm = (p - mid) / np.where(iod > 0, iod, 1.0)
+    out = np.zeros(p.shape[:2] + (3,))
+    out[..., 0] = norm[..., 0]  # image right is the performer's left (+X), seen from the front
+    out[..., 1] = -norm[..., 1]  # image y runs down
+    return rest_mid + out * rest_iod
+
+
+def solve(stream, times: np.ndarray, skeleton, model_path=None, progress=None) -> Track:
+    """The face track of a webcam stream (``model_path``: an LBF model for OpenCV instead of dlib)."""
+    pts, found, detections = landmarks_parallel(stream.payloads, model_path, progress=progress)
+    face = skeleton.indices(skeletons.face_names())
+    trans = to_face_frame(pts, skeleton)
+    trans[~found] = skeleton.offsets[face]
+    rots = np.broadcast_to(skeleton.rest[face], (len(pts), len(face), 4)).copy()
+    conf = np.repeat(found[:, None], len(face), axis=1).astype(np.float32)
+    root = skeleton.index("FaceRoot")
+    joints = np.concatenate([[root], face])
+    rots = np.concatenate([np.broadcast_to(skeleton.rest[root], (len(pts), 1, 4)), rots], axis=1)
+    trans = np.concatenate([np.broadcast_to(skeleton.offsets[root], (len(pts), 1, 3)), trans], axis=1)
+    conf = np.concatenate([found[:, None].astype(np.float32), conf], axis=1)
+    return Track(stream.name, times, joints, rots, conf, trans,
+                 {"found_fraction": float(found.mean()) if len(found) else 0.0, "detections": detections,
+                  "landmarker": "OpenCV FacemarkLBF" if model_path else "dlib 68-point", "pixels": pts,
+                  "found": found})

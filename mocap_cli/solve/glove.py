@@ -1,0 +1,153 @@
+"""5DT glove reports to the performer's finger joints: calibration, the thesis hand model,
+and the SDK's gestures.
+
+Calibration per sensor is a raw lower/upper bound (from the take's own range,
+or from a calibration take of fists and flat hands, saved as JSON); scaled =
+(raw - lower) / (upper - lower), clipped to 0..1. The thesis hand model:
+flexure x bend angle (default 90 degrees) curls a joint toward the palm about
+its hinge axis; abduction x spread angle (default 45 degrees, 60 for the
+thumb) turns the MCP about the palm normal; the DIP takes the PIP's angle;
+the 5 Ultra's one sensor per finger drives every joint of that finger. A
+left glove can drive a right hand: the same angles, mirrored by the
+skeleton's own frames. Angles per joint are configurable.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from devices import glove5dt
+from mocap_cli import rotations as rot
+from mocap_cli import skeletons
+from mocap_cli.solve.track import Track
+
+FINGERS = ("Index", "Middle", "Ring", "Little")
+GESTURE_OPEN, GESTURE_CLOSED = 0.35, 0.65  # the known driver's defaults
+# sensor index (SDK order) of each joint's flexure on the 14 Ultra
+FLEX_14 = {"ThumbMCP": 0, "ThumbIP": 1, "IndexMCP": 3, "IndexPIP": 4, "MiddleMCP": 6, "MiddlePIP": 7,
+           "RingMCP": 9, "RingPIP": 10, "LittleMCP": 12, "LittlePIP": 13}
+FINGER_OF_5 = {"Thumb": 0, "Index": 1, "Middle": 2, "Ring": 3, "Little": 4}  # channel of the 5 Ultra
+
+
+@dataclass
+class HandModel:
+    """Degrees of bend at full flexure per joint kind, and of spread at full abduction."""
+
+    bend: dict = field(default_factory=lambda: {"MCP": 90.0, "PIP": 100.0, "DIP": 70.0, "ThumbMCP": 60.0,
+                                                "ThumbIP": 80.0})
+    spread: float = 45.0
+    thumb_spread: float = 60.0
+
+
+@dataclass
+class Calibration:
+    """Raw lower and upper bounds per sensor channel."""
+
+    lower: np.ndarray
+    upper: np.ndarray
+    model: str
+
+    @classmethod
+    def from_values(cls, raw: np.ndarray, model: str, percentile: float = 0.5) -> "Calibration":
+        """Bounds from a take's own range (the percentiles keep a glitch from widening them)."""
+        return cls(np.percentile(raw, percentile, axis=0), np.percentile(raw, 100 - percentile, axis=0), model)
+
+    def scale(self, raw: np.ndarray) -> np.ndarray:
+        span = np.maximum(self.upper - self.lower, 1.0)
+        return np.clip((raw - self.lower) / span, 0.0, 1.0)
+
+    def save(self, path) -> None:
+        Path(path).write_text(json.dumps({"model": self.model, "lower": self.lower.tolist(),
+                                          "upper": self.upper.tolist()}, indent=1))
+
+    @classmethod
+    def load(cls, path) -> "Calibration":
+        try:
+            d = json.loads(Path(path).read_text())
+            return cls(np.array(d["lower"], dtype=float), np.array(d["upper"], dtype=float), d["model"])
+        except (OSError, ValueError, KeyError) as e:
+            raise ValueError(f"{path}: expected a glove calibration (JSON with model, lower, upper): {e}") from None
+
+
+def gestures(scaled: np.ndarray, model: str) -> np.ndarray:
+    """The SDK's gesture number per sample: bits of the open fingers (index 1, middle 2,
+    ring 4, little 8), 0 a fist, 15 a flat hand, -1 when a finger is in between.
+    Two-sensor fingers: the larger value decides closed, the smaller open."""
+    if model == "5U":
+        near = far = scaled[:, 1:5]
+    else:
+        near = scaled[:, [3, 6, 9, 12]]
+        far = scaled[:, [4, 7, 10, 13]]
+    closed = np.maximum(near, far) > GESTURE_CLOSED
+    opened = np.minimum(near, far) < GESTURE_OPEN
+    number = (opened * np.array([1, 2, 4, 8])).sum(axis=1)
+    return np.where((closed | opened).all(axis=1), number, -1)
+
+
+def joint_angles(scaled: np.ndarray, model: str, hand: HandModel) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Per finger joint (side-less name): (flexion, abduction) in radians per sample."""
+    n = len(scaled)
+    zero = np.zeros(n)
+    out = {}
+    b = {k: np.radians(v) for k, v in hand.bend.items()}
+    for name in ("ThumbMCP", "ThumbIP") + tuple(f"{f}{j}" for f in FINGERS for j in ("MCP", "PIP", "DIP")):
+        finger = "Thumb" if name.startswith("Thumb") else name[:-3]
+        kind = name if finger == "Thumb" else name[-3:]
+        if model == "5U":
+            flex = scaled[:, FINGER_OF_5[finger]]
+        else:
+            flex = scaled[:, FLEX_14[name if kind != "DIP" else f"{finger}PIP"]]  # no DIP sensor: DIP from PIP
+        out[name] = [flex * b[kind], zero]
+    if model != "5U":  # abduction sensors sit between fingers: thumb-index, index-middle, middle-ring, ring-little
+        s = np.radians(hand.spread)
+        out["ThumbMCP"][1] = scaled[:, 2] * np.radians(hand.thumb_spread)
+        out["IndexMCP"][1] = 0.5 * scaled[:, 5] * s
+        out["RingMCP"][1] = -0.5 * scaled[:, 8] * s
+        out["LittleMCP"][1] = -(0.5 * scaled[:, 8] + scaled[:, 11]) * s
+    return {k: (v[0], v[1]) for k, v in out.items()}
+
+
+def _axes(hand_side: str):
+    """The hinge (curl toward the palm) and spread axes of a hand in its T-pose frames."""
+    sign = 1.0 if hand_side == "Left" else -1.0
+    bone = np.array([sign, 0.0, 0.0])
+    palm = np.array([0.0, -1.0, 0.0])
+    return np.cross(bone, palm), np.array([0.0, sign, 0.0])
+
+
+def solve(stream, times: np.ndarray, drives: str | None = None, calibration: Calibration | None = None,
+          hand: HandModel | None = None, skeleton=None) -> Track:
+    """The finger track of a ``glove5dt`` stream; ``drives`` the hand it animates
+    (default: the glove's own hand, from its model layout)."""
+    model = stream.layout.get("model", "14U")
+    raw = glove5dt.decode(b"".join(stream.payloads), model).astype(np.float64)
+    calibration = calibration or Calibration.from_values(raw, model)
+    if calibration.model != model:
+        raise ValueError(f"calibration is for a {calibration.model} glove, this one is a {model}")
+    scaled = calibration.scale(raw)
+    side = (drives or stream.name.split("-")[-1]).capitalize()
+    hinge, spread = _axes(side)
+    sk = skeleton or skeletons.performer()
+    angles = joint_angles(scaled, model, hand or HandModel())
+    names = [f"{k}{side}" for k in angles]
+    rots = np.empty((len(raw), len(names), 4))
+    for k, (flex, abd) in enumerate(angles.values()):
+        rots[:, k] = rot.mul(rot.exp(spread * abd[:, None]), rot.exp(hinge * flex[:, None]))
+    joints = sk.indices(names)
+    conf = np.ones((len(raw), len(names)), dtype=np.float32)
+    return Track(stream.name, times, np.asarray(joints), rots, conf, None,
+                 {"calibration": {"lower": calibration.lower.tolist(), "upper": calibration.upper.tolist()},
+                  "model": model, "drives": side.lower(), "gestures": gestures(scaled, model)})
+
+
+def stream_gestures(stream, calibration: Calibration | None = None) -> dict[int, int]:
+    """How many samples of a glove stream show each SDK gesture number (-1: none)."""
+    model = stream.layout.get("model", "14U")
+    raw = glove5dt.decode(b"".join(stream.payloads), model).astype(np.float64)
+    cal = calibration or Calibration.from_values(raw, model)
+    values, counts = np.unique(gestures(cal.scale(raw), model), return_counts=True)
+    return {int(v): int(c) for v, c in zip(values, counts, strict=True)}

@@ -1,0 +1,215 @@
+"""Kinect v2 body frames to the thesis performer's body.
+
+Steps: pick the performer (the tracking id tracked longest, handed over to
+the nearest body when it is lost); camera space to the world (levelled by
+the median floor clip plane, turned to face +Z, floor at y = 0; this also
+undoes the sensor's mirrored view); left/right swaps undone by continuity;
+bone lengths measured (median over tracked frames) into the skeleton's rest
+offsets; local rotations from positions: each bone points exactly at its
+measured child, the pelvis, chest and hands take their second axis from the
+hip line, the shoulder line and the thumb, and ``limits.align_anatomy``
+gives elbows and knees their hinge twist. Tracking states become
+confidence (tracked 1, inferred 0.5, not tracked 0).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from devices import kinect2
+from mocap_cli import rotations as rot
+from mocap_cli import skeletons
+from mocap_cli.limits import align_anatomy
+from mocap_cli.motion import Motion, Skeleton
+from mocap_cli.solve.track import Track
+
+CONFIDENCE = {kinect2.NOT_TRACKED: 0.0, kinect2.INFERRED: 0.5, kinect2.TRACKED: 1.0}
+# joint -> (child it points at, second axis as (from, to) joints or None)
+AIM = {
+    "SpineBase": ("SpineMid", ("HipRight", "HipLeft")),
+    "SpineMid": ("SpineShoulder", None),
+    "SpineShoulder": ("Neck", ("ShoulderRight", "ShoulderLeft")),
+    "Neck": ("Head", None),
+}
+for _side in ("Left", "Right"):
+    AIM.update({
+        f"Clavicle{_side}": (f"Shoulder{_side}", None), f"Shoulder{_side}": (f"Elbow{_side}", None),
+        f"Elbow{_side}": (f"Wrist{_side}", None), f"Wrist{_side}": (f"Hand{_side}", None),
+        f"Hand{_side}": (f"HandTip{_side}", (f"Hand{_side}", f"Thumb{_side}")),
+        f"Hip{_side}": (f"Knee{_side}", None), f"Knee{_side}": (f"Ankle{_side}", None),
+        f"Ankle{_side}": (f"Foot{_side}", None),
+    })
+SWAP_MARGIN = 0.6  # swap when the mirrored assignment is this much closer to the last frame
+
+
+def pick_bodies(recs: np.ndarray) -> np.ndarray:
+    """Body slot per frame (-1 none): the id tracked in most frames, handed over to the
+    tracked body nearest to the last position when that id is gone."""
+    tracked = recs["bodies"]["tracked"].astype(bool)
+    ids = recs["bodies"]["tracking_id"]
+    pos = recs["bodies"]["joints"]["position"][:, :, 0]  # SpineBase
+    if not tracked.any():
+        return np.full(len(recs), -1)
+    values, counts = np.unique(ids[tracked], return_counts=True)
+    current = values[np.argmax(counts)]
+    last = None
+    out = np.full(len(recs), -1)
+    for f in range(len(recs)):
+        slots = np.flatnonzero(tracked[f])
+        if not len(slots):
+            continue
+        match = slots[ids[f, slots] == current]
+        if len(match):
+            s = match[0]
+        else:
+            ref = last if last is not None else np.zeros(3)
+            s = slots[np.argmin(np.linalg.norm(pos[f, slots] - ref, axis=-1))]
+            current = ids[f, s]
+        out[f] = s
+        last = pos[f, s]
+    return out
+
+
+def camera_to_world(recs: np.ndarray) -> np.ndarray:
+    """4x4 (column-vector) transform from camera space to the world: levelled with the
+    median floor plane, turned to face the performer along +Z, floor at y = 0."""
+    planes = recs["floor_plane"].astype(np.float64)
+    planes = planes[np.linalg.norm(planes[:, :3], axis=1) > 0.5]
+    normal, height = (np.array([0.0, 1.0, 0.0]), 0.0) if not len(planes) else \
+        (np.median(planes[:, :3], axis=0), float(np.median(planes[:, 3])))
+    normal /= np.linalg.norm(normal)
+    level = rot.to_matrix(rot.between(normal, np.array([0.0, 1.0, 0.0])))
+    turn = np.diag([-1.0, 1.0, -1.0])  # the sensor looks at the performer: turn round to face +Z
+    m = np.eye(4)
+    m[:3, :3] = turn @ level
+    m[1, 3] = height
+    return m
+
+
+def unswap(pos: np.ndarray, ok: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+    """Undo left/right confusions by continuity: a frame whose mirrored assignment sits much
+    closer to the previous frame is swapped back. Returns positions, states mask, swaps."""
+    names = list(kinect2.JOINT_TYPES)
+    mirror = np.array([names.index(n.replace("Left", "#").replace("Right", "Left").replace("#", "Right"))
+                       for n in names])
+    sided = np.array([("Left" in n or "Right" in n) for n in names])
+    pos, ok = pos.copy(), ok.copy()
+    swaps = 0
+    for f in range(1, len(pos)):
+        keep = np.linalg.norm(pos[f, sided] - pos[f - 1, sided], axis=-1).sum()
+        swap = np.linalg.norm(pos[f, mirror][sided] - pos[f - 1, sided], axis=-1).sum()
+        if swap < SWAP_MARGIN * keep:
+            pos[f], ok[f] = pos[f, mirror], ok[f, mirror]
+            swaps += 1
+    return pos, ok, swaps
+
+
+def measured_skeleton(pos: np.ndarray, state: np.ndarray, base: Skeleton | None = None) -> tuple[Skeleton, dict]:
+    """The performer with its body bones set to the median measured Kinect bone lengths
+    (fingers scaled with the hand, the face with the head)."""
+    sk = base or skeletons.performer()
+    names = list(kinect2.JOINT_TYPES)
+    parent = dict(skeletons._table()["kinect_v2"]["joints"])
+    offsets = sk.offsets.copy()
+    _, rest = sk.rest_world()
+    lengths, ratios = {}, {}
+    for child, par in parent.items():
+        if par is None:
+            continue
+        a, b = names.index(par), names.index(child)
+        both = (state[:, a] == kinect2.TRACKED) & (state[:, b] == kinect2.TRACKED)
+        if both.sum() < 5:
+            continue
+        length = float(np.median(np.linalg.norm(pos[both, b] - pos[both, a], axis=-1)))
+        default = float(np.linalg.norm(rest[sk.index(child)] - rest[sk.index(par)]))
+        lengths[f"{par}-{child}"] = length
+        ratios[child] = length / default
+        j = sk.index(child)  # scale every performer offset on the path from the Kinect parent
+        while j >= 0 and sk.names[j] != par:
+            offsets[j] = sk.offsets[j] * ratios[child]
+            j = sk.parents[j]
+    for j, name in enumerate(sk.names):  # fingers follow the hand, the face the head
+        if name.startswith(("Thumb", "Index", "Middle", "Ring", "Little")) and name not in names:
+            side = "Left" if name.endswith("Left") else "Right"
+            offsets[j] = sk.offsets[j] * ratios.get(f"Hand{side}", 1.0)
+        elif name.startswith("Face"):
+            offsets[j] = sk.offsets[j] * ratios.get("Head", 1.0)
+    return sk.replace(offsets=offsets), lengths
+
+
+def _frame_rotation(a0, b0, a, b):
+    """Rotations taking rest axes (a0, b0) onto (a, b): a exactly, b as closely as possible."""
+    def basis(u, v):
+        u = u / np.linalg.norm(u, axis=-1, keepdims=True)
+        w = v - np.sum(v * u, axis=-1, keepdims=True) * u
+        w = w / np.maximum(np.linalg.norm(w, axis=-1, keepdims=True), 1e-12)
+        return np.stack([u, w, np.cross(u, w)], axis=-1)  # columns
+
+    m = basis(a, b) @ np.swapaxes(basis(np.broadcast_to(a0, a.shape), np.broadcast_to(b0, b.shape)), -1, -2)
+    return rot.from_matrix(m)
+
+
+def body_rotations(sk: Skeleton, world: np.ndarray) -> np.ndarray:
+    """Local rotations (F, J, 4) pointing ``sk``'s body bones at the world positions
+    ``world`` (F, 25, 3, SDK order), with SpineBase placed at its measured position."""
+    names = list(kinect2.JOINT_TYPES)
+    F, J = len(world), len(sk)
+    target = {n: world[:, i] for i, n in enumerate(names)}
+    rots = np.broadcast_to(sk.rest, (F, J, 4)).copy()
+    wr = np.empty((F, J, 4))
+    wp = np.empty((F, J, 3))
+    _, rest_pos = sk.rest_world()
+    base = sk.index("SpineBase")
+    for j in range(J):
+        p = sk.parents[j]
+        pw = wr[:, p] if p >= 0 else np.broadcast_to(rot.IDENTITY, (F, 4))
+        pp = wp[:, p] if p >= 0 else np.zeros((F, 3))
+        trans = sk.offsets[j] if j != base else rot.apply(rot.conjugate(pw), target["SpineBase"] - pp)
+        wp[:, j] = pp + rot.apply(pw, trans)
+        aim = AIM.get(sk.names[j])
+        if aim is not None:
+            child, second = aim
+            inv = rot.conjugate(pw)
+            a = rot.apply(inv, target[child] - wp[:, j])
+            a0 = rest_pos[sk.index(child)] - rest_pos[j]
+            if second is None:
+                rots[:, j] = rot.between(np.broadcast_to(a0, a.shape), a)
+            else:
+                b = rot.apply(inv, target[second[1]] - target[second[0]])
+                b0 = rest_pos[sk.index(second[1])] - rest_pos[sk.index(second[0])]
+                rots[:, j] = _frame_rotation(a0, b0, a, b)
+        wr[:, j] = rot.mul(pw, rots[:, j])
+    return rots
+
+
+def solve(stream, times: np.ndarray, skeleton: Skeleton | None = None) -> Track:
+    """The body track of a ``kinect2`` stream (``times``: its samples on the host clock)."""
+    recs = kinect2.decode(stream.payloads)
+    slot = pick_bodies(recs)
+    have = slot >= 0
+    recs, times, slot = recs[have], times[have], slot[have]
+    joints = recs["bodies"]["joints"][np.arange(len(recs)), slot]
+    m = camera_to_world(recs)
+    pos = joints["position"].astype(np.float64) @ m[:3, :3].T + m[:3, 3]
+    state = joints["state"].astype(np.int64)
+    pos, state, swaps = unswap(pos, state)
+    sk, lengths = measured_skeleton(pos, state, skeleton)
+    rots = body_rotations(sk, pos)
+    body = np.array(sk.indices(skeletons.anim_body_order()))
+    base = sk.index("SpineBase")
+    trans = np.broadcast_to(sk.offsets, (len(recs), len(sk), 3)).copy()
+    trans[:, base] = pos[:, list(kinect2.JOINT_TYPES).index("SpineBase")] - sk.offsets[sk.parents[base]]
+    motion = align_anatomy(Motion(sk, times, rots, trans))
+    conf_joint = np.vectorize(CONFIDENCE.get)(state).astype(np.float32)
+    conf = np.ones((len(recs), len(body)), dtype=np.float32)
+    names = list(kinect2.JOINT_TYPES)
+    for k, j in enumerate(body):
+        name = sk.names[j]
+        aim = AIM.get(name)
+        own = conf_joint[:, names.index(name)] if name in names else None
+        child = conf_joint[:, names.index(aim[0])] if aim else None
+        parts = [c for c in (own, child) if c is not None]
+        conf[:, k] = np.min(parts, axis=0) if parts else conf_joint[:, names.index("SpineBase")]
+    return Track("kinect-body", times, body, motion.rotations[:, body], conf, motion.translations[:, body],
+                 {"skeleton": sk, "bone_lengths_m": lengths, "swaps_fixed": swaps, "frames": int(len(recs)),
+                  "camera_to_world": m.tolist()})

@@ -1,0 +1,73 @@
+"""A whole raw take to one Motion of the thesis performer."""
+
+from __future__ import annotations
+
+from formats import rawtake
+from mocap_cli import skeletons
+from mocap_cli.solve import glove as glove_solver
+from mocap_cli.solve import kinect as kinect_solver
+from mocap_cli.solve.timeline import merge, stream_times, uniform
+
+PER_SAMPLE = ("skeleton", "gestures", "pixels", "found")  # solver results too big for the file's metadata
+
+
+def solve_take(path, fps: float | None = None, offsets: dict | None = None, calibration=None,
+               hand_model=None, face: bool = True, progress=None):
+    """Solve every stream of the take at ``path`` and merge them on one timeline.
+
+    ``fps``: output rate (default: the body stream's measured rate, else 30).
+    ``offsets``: seconds added to a stream's times, by stream name or kind
+    (``{"glove": -0.012}`` shifts every glove). ``calibration``: a
+    ``glove.Calibration`` for every glove (default: each from its own range).
+    """
+    take = rawtake.read_take(path)
+    offsets = offsets or {}
+    devices = take.manifest.get("devices", {})
+    tracks, info, warnings = [], {}, []
+    skeleton = skeletons.performer()
+    body_span = None
+
+    def offset(name, kind):
+        return float(offsets.get(name, offsets.get(kind.split("5dt")[0].rstrip("-"), offsets.get(kind, 0.0))))
+
+    ordered = sorted(take.streams.items(), key=lambda kv: kv[1].kind != "kinect2")  # the body first
+    for name, stream in ordered:
+        if not len(stream.payloads):
+            continue
+        times, clock = stream_times(stream, offset(name, stream.kind))
+        if stream.kind == "kinect2":
+            track = kinect_solver.solve(stream, times)
+            skeleton = track.meta["skeleton"]
+            body_span = (track.times[0], track.times[-1], len(track.times))
+        elif stream.kind == "glove5dt":
+            drives = devices.get(name, {}).get("drives_hand")
+            track = glove_solver.solve(stream, times, drives, calibration, hand_model, skeleton)
+        elif stream.kind == "webcam" and face:
+            from mocap_cli.solve import face as face_solver
+
+            try:
+                track = face_solver.solve(stream, times, skeleton, progress=progress)
+            except ImportError as e:  # the face extra is not installed: the rest still solves
+                warnings.append(f"{name}: face landmarks skipped: {e}")
+                continue
+        else:
+            continue
+        tracks.append(track)
+        info[name] = {"clock": clock, **{k: v for k, v in track.meta.items() if k not in PER_SAMPLE}}
+    if not tracks:
+        raise ValueError(f"{path}: no stream this version can solve (kinect2 body frames, 5DT gloves, webcam)")
+    if body_span is not None:
+        start, end, n = body_span
+        rate = fps or ((n - 1) / (end - start) if end > start else 30.0)
+    else:
+        start = min(t.times[0] for t in tracks)
+        end = max(t.times[-1] for t in tracks)
+        rate = fps or 30.0
+    rate = float(round(rate, 3))
+    times = uniform(start, end, rate)
+    motion = merge(tracks, times, skeleton)
+    motion.meta.update({"format": "take", "source": str(path), "fps": rate, "units": "m", "warnings": warnings,
+                        "solve": info})
+    motion.times = motion.times - start  # seconds from the start of the body stream
+    motion.meta["start_host_s"] = float(start)
+    return motion

@@ -1,0 +1,71 @@
+"""One timeline for every stream: device clocks mapped to the host clock, tracks resampled.
+
+A device's own clock is mapped to the host's by a straight line fitted to
+(device time, host time): USB and driver scheduling only ever delay a
+sample, so after a first least-squares fit the line is refitted to the
+samples at or below it (the prompt ones). Host arrival jitter therefore
+does not become motion jitter, and a device clock's offset and drift are
+absorbed. Per-device latency offsets (seconds) are then added.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mocap_cli import rotations as rot
+from mocap_cli import skeletons
+from mocap_cli.motion import Motion, interpolate
+
+
+def clock_fit(host_s: np.ndarray, device: np.ndarray) -> tuple[float, float]:
+    """(slope, intercept) with host ~ slope * device + intercept, fitted to the prompt samples."""
+    host_s = np.asarray(host_s, dtype=np.float64)
+    device = np.asarray(device, dtype=np.float64)
+    ok = np.isfinite(device)
+    if ok.sum() < 3 or np.ptp(device[ok]) <= 0:
+        raise ValueError("the device time does not advance")
+    slope, intercept = np.polyfit(device[ok], host_s[ok], 1)
+    residual = host_s[ok] - (slope * device[ok] + intercept)
+    prompt = residual <= np.median(residual)
+    slope, intercept = np.polyfit(device[ok][prompt], host_s[ok][prompt], 1)
+    residual = host_s[ok] - (slope * device[ok] + intercept)
+    return float(slope), float(intercept + min(0.0, residual.min()))
+
+
+def stream_times(stream, offset: float = 0.0) -> tuple[np.ndarray, dict]:
+    """Host-clock times (s) of a stream's samples from its device clock (falling back to the
+    host stamps when the device time does not advance), plus what the fit found."""
+    host = stream.times()
+    try:
+        slope, intercept = clock_fit(host, stream.device_time)
+    except ValueError:
+        return host + offset, {"clock": "host", "offset_s": offset}
+    t = slope * stream.device_time + intercept
+    jitter = float(np.std(host - t))
+    return t + offset, {"clock": "device", "slope": slope, "intercept": intercept,
+                        "arrival_jitter_ms": 1000 * jitter, "offset_s": offset}
+
+
+def merge(tracks, times: np.ndarray, skeleton) -> Motion:
+    """The performer at ``times``: each track's joints slerped from its own times; joints no
+    track covers stay at rest with confidence 0. Outside a track's span, confidence 0."""
+    F, J = len(times), len(skeleton)
+    rots = np.broadcast_to(skeleton.rest, (F, J, 4)).copy()
+    trans = np.broadcast_to(skeleton.offsets, (F, J, 3)).copy()
+    conf = np.zeros((F, J), dtype=np.float32)
+    for tr in tracks:
+        if len(tr.times) == 0:
+            continue
+        r, t, c = interpolate(tr.times, times, tr.rotations, tr.translations, tr.confidence)
+        outside = (times < tr.times[0] - 1e-9) | (times > tr.times[-1] + 1e-9)
+        c = np.where(outside[:, None], 0.0, c)
+        rots[:, tr.joints] = rot.normalize(r)
+        if t is not None:
+            trans[:, tr.joints] = t
+        conf[:, tr.joints] = c
+    return Motion(skeleton, times, rots, trans, conf, skeletons.performer_groups(skeleton))
+
+
+def uniform(start: float, end: float, fps: float) -> np.ndarray:
+    n = int(np.floor((end - start) * fps + 1e-6)) + 1
+    return start + np.arange(n) / fps

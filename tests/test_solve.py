@@ -1,0 +1,144 @@
+import json
+
+import numpy as np
+from click.testing import CliRunner
+
+import formats
+from devices import glove5dt, kinect2
+from devices.sim.glove_usb import EmulatedGlove, GloveBackend, scripted_values
+from devices.sim.kinect_com import SimulatedRuntime
+from devices.webcam import Webcam
+from formats import rawtake, usd
+from mocap_cli import rig, simulate, skeletons
+from mocap_cli.cli import cli
+from mocap_cli.filters import jitter
+from mocap_cli.record import Device, record
+from mocap_cli.solve import face, glove, timeline
+from mocap_cli.solve.take import solve_take
+from devices.kinect2_com import KinectBodyReader
+
+
+def kinect_device(seed=0):
+    twin = simulate.kinect_twin(seed=seed)
+    runtime = SimulatedRuntime(twin)
+    return Device("kinect-body", "kinect2", KinectBodyReader(api=runtime), dict(kinect2.LAYOUT), {}, 30.0), twin, runtime
+
+
+def test_glove_clock_offset_and_drift_do_not_misalign_the_hands(tmp_path):
+    g = EmulatedGlove(0x0000, address=2, clock_offset=0.040, drift_ppm=100.0)
+    (gl,) = glove5dt.find(GloveBackend([g]))
+    kdev, twin, runtime = kinect_device()
+    record(tmp_path / "take", [rig._glove_device("right", gl, True), kdev], duration=6.0)
+    motion = solve_take(tmp_path / "take", face=False)
+    host = motion.times + motion.meta["start_host_s"]
+    # the body: every frame sits where the runtime signalled it, on the host clock
+    t = rawtake.read_take(tmp_path / "take").streams["kinect-body"]
+    mapped, fit = timeline.stream_times(t)
+    recs = kinect2.decode(t.payloads)
+    n = np.round((recs["relative_time"] / 1e7 - twin.clock_offset) / (1 + twin.drift_ppm * 1e-6) * twin.rate)
+    due = runtime.start + n / (twin.rate * (1 + twin.drift_ppm * 1e-6))
+    assert np.max(np.abs(mapped - due)) < 0.010
+    # the hand: the solved index MCP flexion against the glove's script at the same host time
+    sk = motion.skeleton
+    j = sk.index("IndexMCPRight")
+    solved = 2 * np.arctan2(np.linalg.norm(motion.rotations[:, j, 1:], axis=-1), motion.rotations[:, j, 0])
+    index = (host - g.start + g.clock_offset) * g.rate * (1 + g.drift_ppm * 1e-6)
+    ok = (index >= 0) & (index <= g.sent - 1)
+    raw = glove5dt.decode(b"".join(rawtake.read_take(tmp_path / "take").streams["glove-right"].payloads), "14U")
+    cal = glove.Calibration.from_values(raw.astype(float), "14U")
+    fine = np.arange(0, g.sent, 0.05)
+    script = scripted_values(fine, 0x0000)[:, 3].astype(float)
+    expect = cal.scale(np.column_stack([np.interp(index[ok], fine, script)] * 14))[:, 3] * np.radians(90)
+    lags = np.arange(-5, 6)
+    a, b = solved[ok] - solved[ok].mean(), expect - expect.mean()
+    corr = [np.dot(a[max(k, 0):len(a) + min(k, 0)], b[max(-k, 0):len(b) - max(k, 0)]) for k in lags]
+    assert abs(lags[int(np.argmax(corr))]) <= 1  # within one frame of the body's timeline
+    assert np.corrcoef(a, b)[0, 1] > 0.99
+
+
+def test_solved_and_filtered_body_beats_the_raw_kinect(tmp_path):
+    kdev, twin, _ = kinect_device(seed=1)
+    record(tmp_path / "take", [kdev], duration=6.0)
+    stream = rawtake.read_take(tmp_path / "take").streams["kinect-body"]
+    truth = simulate.kinect_truth(stream, twin)
+    recs = kinect2.decode(stream.payloads)
+    from mocap_cli.solve import kinect as ks
+
+    m = ks.camera_to_world(recs)
+    raw = recs["bodies"][:, 2]["joints"]["position"].astype(float) @ m[:3, :3].T + m[:3, 3]
+    offset = np.median(raw[:, 0] - truth[:, 0], axis=0)  # where the sensor stood is not in the data
+    raw_err = np.linalg.norm(raw - offset - truth, axis=-1).mean()
+    from mocap_cli.filters import filter_motion
+
+    motion = solve_take(tmp_path / "take", face=False)
+    motion = filter_motion(motion, "butterworth", None, cutoff=6.0)
+    sk = motion.skeleton
+    _, wp = motion.world()
+    solved = wp[:, sk.indices(kinect2.JOINT_TYPES)]
+    n = min(len(solved), len(truth))
+    err = np.linalg.norm(solved[:n] - offset - truth[:n], axis=-1).mean()
+    print(f"body error raw {1000 * raw_err:.1f} mm -> solved+filtered {1000 * err:.1f} mm; jitter "
+          f"{jitter(raw * 1000):.1f} -> {jitter(solved * 1000):.1f} mm/frame^2")
+    assert err < raw_err and jitter(solved) < jitter(raw)
+
+
+def test_face_landmarks_on_the_astronaut_video(tmp_path):
+    from devices.sim.video import make_head_video
+
+    motion = make_head_video(simulate.data_path(simulate.FACE_IMAGE), tmp_path / "f.avi", seconds=3.0)
+    cam = Webcam(str(tmp_path / "f.avi"), pace=False)
+    cam.open()
+    frames = [p for _, _, p in cam.samples()]
+    cam.close()
+    lm = face.DlibLandmarker()
+    pts, found, detections = face.landmarks(frames, lm)
+    truth = simulate.face_truth(motion, lm)
+    iod = np.linalg.norm(truth[:, 36] - truth[:, 45], axis=-1)
+    err = np.linalg.norm(pts - truth, axis=-1)[:, face.KEEP].mean(axis=1) / iod
+    print(f"face: found {100 * found.mean():.1f} % of frames, mean error {100 * err[found].mean():.2f} % of the "
+          f"interocular distance, {detections} detection(s)")
+    assert found.mean() >= 0.95 and err[found].mean() < 0.03
+    local = face.to_face_frame(pts[found], skeletons.performer())
+    assert local.shape[1:] == (66, 3) and np.all(local[..., 2] == 0)
+
+
+def test_solve_cli_writes_every_format_and_info_shows_gestures(tmp_path):
+    devices = rig.build([("right", "usb"), ("left", "usb")], True, None, True, (320, 240), tmp_path)
+    record(tmp_path / "take", devices, duration=2.0)
+    runner = CliRunner()
+    for ext in ("anim", "bvh", "usda"):
+        r = runner.invoke(cli, ["solve", str(tmp_path / "take"), "-o", str(tmp_path / f"t.{ext}"),
+                                "--filter", "one-euro", "--limits", "--save-calibration", str(tmp_path / "cal.json")])
+        assert r.exit_code == 0, r.output
+    assert usd.validate(tmp_path / "t.usda") == []
+    r = runner.invoke(cli, ["solve", str(tmp_path / "take"), "-o", str(tmp_path / "c.usdc"),
+                            "--calibration", str(tmp_path / "cal.json"), "--offset", "glove=-0.012"])
+    assert r.exit_code == 0, r.output
+    m = formats.read(tmp_path / "c.usdc")
+    assert m.meta["solve"]["glove-left"]["clock"]["offset_s"] == -0.012
+    r = runner.invoke(cli, ["info", str(tmp_path / "take"), "--json"])
+    info = json.loads(r.output)
+    assert set(info["streams"]["glove-right"]["gestures"]) <= {str(k) for k in range(-1, 16)}
+    r = runner.invoke(cli, ["preview", str(tmp_path / "t.anim"), "-o", str(tmp_path / "p.png")])
+    assert r.exit_code == 0 and (tmp_path / "p.png").stat().st_size > 10000
+    r = runner.invoke(cli, ["preview", str(tmp_path / "t.anim"), "-o", str(tmp_path / "p.mp4")])
+    assert r.exit_code == 0 and (tmp_path / "p.mp4").stat().st_size > 10000
+
+
+def test_gesture_numbers():
+    scaled = np.zeros((3, 14))
+    scaled[0] = 1.0  # a fist: every finger closed
+    scaled[2, [3, 4]] = 0.5  # index in between
+    g = glove.gestures(scaled, "14U")
+    assert list(g) == [0, 15, -1]
+    assert list(glove.gestures(np.array([[0.0, 0.9, 0.1, 0.9, 0.1]]), "5U")) == [2 + 8]  # middle, little open
+
+
+def test_demo_runs_end_to_end(tmp_path):
+    r = CliRunner().invoke(cli, ["demo", "-o", str(tmp_path / "d"), "--seconds", "2"])
+    assert r.exit_code == 0, r.output
+    for name in ("take.anim", "take.bvh", "take.usda", "preview.png"):
+        assert (tmp_path / "d" / name).exists(), name
+    assert usd.validate(tmp_path / "d" / "take.usda") == []
+    r = CliRunner().invoke(cli, ["demo", "-o", str(tmp_path / "d"), "--seconds", "1"])
+    assert r.exit_code == 2 and "--force" in r.output
