@@ -426,12 +426,12 @@ def solve_and_process(take_dir: Path, fps=None, offsets=None, calibration=None, 
         except (ValueError, TypeError) as e:
             raise UserError(f"{hand_model}: expected a JSON hand model (bend, spread, thumb_spread): {e}") from None
     with progress("solving face", 10**9) as update:  # a bar only on long takes, on a terminal
-        motion = solve_take(take_dir, fps, offsets, cal, hm, face=True, progress=update)
+        motion = solve_take(take_dir, fps, offsets, cal, hm, face=True, face_model=face_model, progress=update)
     _warn(motion)
     if filter_method:
         from mocap_cli.filters import filter_motion
 
-        params = {"butterworth": {"cutoff": 6.0}, "one-euro": {"min_cutoff": 1.0, "beta": 0.5},
+        params = {"butterworth": {"cutoff": 6.0}, "one-euro": {"min_cutoff": 1.0, "beta": 6.0},
                   "holt": {"preset": "kinect-v2"}, "savgol": {"window": 11, "order": 2}}[filter_method]
         motion = filter_motion(motion, filter_method, None, **params)
     if limits:
@@ -456,8 +456,11 @@ def solve_and_process(take_dir: Path, fps=None, offsets=None, calibration=None, 
               help='JSON {"bend": {"MCP": 90, ...}, "spread": 45, "thumb_spread": 60} in degrees.')
 @click.option("--offset", "offsets", multiple=True, metavar="NAME=SECONDS",
               help="Latency offset of a stream or kind, e.g. glove=-0.012 or webcam=0.03.")
+@click.option("--face-model", type=click.Path(exists=True, dir_okay=False, path_type=Path),
+              help="An OpenCV FacemarkLBF model (lbfmodel.yaml) to use instead of dlib's predictor.")
 @force_option
-def solve(take_dir, target, fps, filter_method, limits, calibration, save_calibration, hand_model, offsets, force):
+def solve(take_dir, target, fps, filter_method, limits, calibration, save_calibration, hand_model, offsets,
+          face_model, force):
     """Turn TAKE_DIR's raw streams into joints of the thesis performer on one timeline:
     Kinect body frames to the body, glove reports to the fingers, webcam frames to the
     66 face landmarks (the 'face' extra). Device clocks are aligned to the host clock by
@@ -486,7 +489,8 @@ def solve(take_dir, target, fps, filter_method, limits, calibration, save_calibr
         raw = np.concatenate([glove5dt.decode(b"".join(s.payloads), model) for s in gloves]).astype(float)
         Calibration.from_values(raw, model).save(save_calibration)
         click.echo(f"wrote the glove calibration {save_calibration}", err=True)
-    motion = solve_and_process(take_dir, fps, _offsets(offsets), calibration, hand_model, filter_method, limits)
+    motion = solve_and_process(take_dir, fps, _offsets(offsets), calibration, hand_model, filter_method, limits,
+                               face_model)
     _write(target, motion)
 
 

@@ -12,13 +12,15 @@ PER_SAMPLE = ("skeleton", "gestures", "pixels", "found")  # solver results too b
 
 
 def solve_take(path, fps: float | None = None, offsets: dict | None = None, calibration=None,
-               hand_model=None, face: bool = True, progress=None):
+               hand_model=None, face: bool = True, face_model=None, progress=None):
     """Solve every stream of the take at ``path`` and merge them on one timeline.
 
     ``fps``: output rate (default: the body stream's measured rate, else 30).
     ``offsets``: seconds added to a stream's times, by stream name or kind
     (``{"glove": -0.012}`` shifts every glove). ``calibration``: a
     ``glove.Calibration`` for every glove (default: each from its own range).
+    ``face``: solve webcam streams into face landmarks (dlib, or OpenCV's
+    FacemarkLBF with the model file ``face_model``).
     """
     take = rawtake.read_take(path)
     offsets = offsets or {}
@@ -46,7 +48,7 @@ def solve_take(path, fps: float | None = None, offsets: dict | None = None, cali
             from mocap_cli.solve import face as face_solver
 
             try:
-                track = face_solver.solve(stream, times, skeleton, progress=progress)
+                track = face_solver.solve(stream, times, skeleton, face_model, progress=progress)
             except ImportError as e:  # the face extra is not installed: the rest still solves
                 warnings.append(f"{name}: face landmarks skipped: {e}")
                 continue
