@@ -98,3 +98,21 @@ def test_kill_9_loses_at_most_half_a_second(tmp_path):
     r = CliRunner().invoke(cli, ["info", str(take), "--json"])
     assert r.exit_code == 0 and json.loads(r.output)["format"] == "take"
     assert json.loads((take / "take.json").read_text())["status"] == "recording"  # never finished
+
+
+def test_ctrl_c_ends_the_take_cleanly(tmp_path):
+    take = tmp_path / "take"
+    proc = subprocess.Popen([sys.executable, "-m", "mocap_cli.cli", "record", "-o", str(take), "--simulate",
+                             "--glove", "left=usb"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 60
+    while time.time() < deadline and not (take / "glove-left.stream").exists():
+        time.sleep(0.05)
+    time.sleep(1.5)
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=30)
+    assert proc.returncode == 0, err
+    manifest = json.loads((take / "take.json").read_text())
+    assert manifest["status"] == "interrupted" and manifest["counts"]["glove-left"]["samples"] > 50
+    assert "glove-left" in out  # the summary of what was recorded
+    t = rawtake.read_take(take)
+    assert t.streams["glove-left"].dropped_records == 0  # closed cleanly: no torn record
