@@ -26,6 +26,7 @@ bench: $(STAMP)
 	$(BIN)/python bench/convert.py
 	$(BIN)/python bench/filters.py
 	$(BIN)/python bench/record.py
+	$(BIN)/python bench/accuracy.py
 
 clean:
 	rm -rf $(VENV) $(DEMO_OUT) .pytest_cache

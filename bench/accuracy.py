@@ -11,7 +11,7 @@ noise model, webcam twin), then:
   of frames with all 66 points;
 * speed: solve time against the take's duration (face included).
 
-Run: ``python bench/accuracy.py [--seconds 20]``.
+Run: ``python bench/accuracy.py [--seconds 60]``.
 """
 
 from __future__ import annotations
@@ -40,7 +40,7 @@ from devices.sim.video import head_motion  # noqa: E402
 
 VIDEO_SECONDS = 20.0  # the webcam twin's looping video (simulate.face_video's default)
 
-FILTERS = {"one-euro": {"min_cutoff": 1.0, "beta": 0.5}, "holt": {"preset": "kinect-v2"},
+FILTERS = {"one-euro": {"min_cutoff": 1.0, "beta": 6.0}, "holt": {"preset": "kinect-v2"},
            "butterworth": {"cutoff": 6.0}, "savgol": {"window": 11, "order": 2}}
 LIMBS = {"trunk": ("SpineBase", "SpineMid", "SpineShoulder", "Neck", "Head"),
          "arms": ("ShoulderLeft", "ElbowLeft", "WristLeft", "HandLeft", "ShoulderRight", "ElbowRight", "WristRight",
@@ -70,7 +70,7 @@ def errors(positions, truth, offset):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--seconds", type=float, default=20.0)
+    ap.add_argument("--seconds", type=float, default=60.0)  # the standard simulated take
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as d:
         d = Path(d)
