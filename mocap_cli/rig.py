@@ -14,7 +14,7 @@ from devices.webcam import Webcam, list_cameras
 from mocap_cli.record import Device
 
 
-def _glove_device(hand: str, glove, simulated: bool) -> Device:
+def glove_device(hand: str, glove, simulated: bool) -> Device:
     info = {"model": glove.info.model, "hand": glove.info.hand, "link": glove.info.link,
             "product_id": glove.info.product_id, "sdk_type": glove.info.sdk_type, "port": glove.port,
             "simulated": simulated}
@@ -73,7 +73,7 @@ def build(gloves: list[tuple[str, str]], kinect: bool, webcam: str | None, simul
             continue
         if usb_gloves is None:
             usb_gloves = glove5dt.find(backend)
-        devices.append(_glove_device(hand, pick_usb_glove(hand, port, usb_gloves), simulate))
+        devices.append(glove_device(hand, pick_usb_glove(hand, port, usb_gloves), simulate))
     if kinect:
         if simulate:
             from mocap_cli import simulate as sim

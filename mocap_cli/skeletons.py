@@ -143,6 +143,11 @@ def kinect_v2_order() -> tuple[str, ...]:
     return tuple(name for name, _ in _table()["kinect_v2"]["joints"])
 
 
+def kinect_v2_parents() -> dict[str, str | None]:
+    """Each Kinect v2 joint's parent in the SDK's body hierarchy (None for SpineBase)."""
+    return dict(_table()["kinect_v2"]["joints"])
+
+
 BUILTIN = {"performer": performer, "kinect_v2": kinect_v2}
 
 

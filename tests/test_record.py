@@ -21,7 +21,7 @@ from mocap_cli.record import record
 def glove_devices(faults_left=None):
     backend = GloveBackend([EmulatedGlove(0x0000, address=2), EmulatedGlove(0x0001, address=3, faults=faults_left or {})])
     gloves = glove5dt.find(backend)
-    return [rig._glove_device(h, rig.pick_usb_glove(h, "usb", gloves), True) for h in ("right", "left")]
+    return [rig.glove_device(h, rig.pick_usb_glove(h, "usb", gloves), True) for h in ("right", "left")]
 
 
 def test_simulated_rig_records_every_stream_at_full_rate(tmp_path):

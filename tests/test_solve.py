@@ -28,7 +28,7 @@ def test_glove_clock_offset_and_drift_do_not_misalign_the_hands(tmp_path):
     g = EmulatedGlove(0x0000, address=2, clock_offset=0.040, drift_ppm=100.0)
     (gl,) = glove5dt.find(GloveBackend([g]))
     kdev, twin, runtime = kinect_device()
-    record(tmp_path / "take", [rig._glove_device("right", gl, True), kdev], duration=6.0)
+    record(tmp_path / "take", [rig.glove_device("right", gl, True), kdev], duration=6.0)
     motion = solve_take(tmp_path / "take", face=False)
     host = motion.times + motion.meta["start_host_s"]
     # the body: every frame sits where the runtime signalled it, on the host clock

@@ -109,7 +109,7 @@ def measured_skeleton(pos: np.ndarray, state: np.ndarray, base: Skeleton | None 
     (fingers scaled with the hand, the face with the head)."""
     sk = base or skeletons.performer()
     names = list(kinect2.JOINT_TYPES)
-    parent = dict(skeletons._table()["kinect_v2"]["joints"])
+    parent = skeletons.kinect_v2_parents()
     offsets = sk.offsets.copy()
     _, rest = sk.rest_world()
     lengths, ratios = {}, {}
