@@ -16,6 +16,9 @@ face, image y up; confidence 1 where found, 0 where lost.
 
 from __future__ import annotations
 
+import functools
+import threading
+
 import numpy as np
 
 from mocap_cli import skeletons
@@ -29,21 +32,42 @@ PARALLEL_MIN_FRAMES = 240  # shorter takes are solved in-process (starting worke
 JUMP = 0.35  # a frame whose eye distance changes by more than this fraction counts as lost
 
 
+@functools.cache
+def dlib_predictor():
+    """dlib's 68-point shape predictor, loaded once per process (about 0.6 s); worker
+    processes forked after it is loaded share it."""
+    try:
+        import dlib
+        import face_recognition_models
+    except ImportError:
+        raise ImportError("face landmarks need the face extra: pip install 'mocap-cli[face]' (dlib-bin and "
+                          "face-recognition-models), or give an OpenCV LBF model with --face-model") from None
+    return dlib.shape_predictor(face_recognition_models.pose_predictor_model_location())
+
+
+def preload() -> threading.Thread:
+    """Start loading the predictor in the background (while other streams are solved)."""
+    def load():
+        try:
+            dlib_predictor()
+        except ImportError:
+            pass  # reported when the face is solved
+    t = threading.Thread(target=load, name="load-face-model", daemon=True)
+    t.start()
+    return t
+
+
 class DlibLandmarker:
     """dlib's 68-point shape predictor; faces found by OpenCV's Haar cascade (it loads in
     milliseconds), dlib's HOG detector only when that finds none."""
 
     def __init__(self):
-        try:
-            import dlib
-            import face_recognition_models
-        except ImportError:
-            raise ImportError("face landmarks need the face extra: pip install 'mocap-cli[face]' (dlib-bin and "
-                              "face-recognition-models), or give an OpenCV LBF model with --face-model") from None
         import cv2
 
+        self.predictor = dlib_predictor()
+        import dlib
+
         self._dlib = dlib
-        self.predictor = dlib.shape_predictor(face_recognition_models.pose_predictor_model_location())
         self.cascade = cv2.CascadeClassifier(cv2.data.haarcascades + "haarcascade_frontalface_default.xml")
         self._hog = None
 
@@ -149,6 +173,8 @@ def landmarks_parallel(frames, model_path=None, workers: int | None = None, prog
     if workers < 2 or len(frames) < PARALLEL_MIN_FRAMES or "fork" not in multiprocessing.get_all_start_methods():
         landmarker = LBFLandmarker(model_path) if model_path else DlibLandmarker()
         return landmarks(frames, landmarker, progress)
+    if not model_path:
+        dlib_predictor()  # load it before forking: the workers share it
     bounds = np.linspace(0, len(frames), workers + 1).round().astype(int)
     chunks = [frames[a:b] for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
     with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork")) as pool:

@@ -32,6 +32,11 @@ def solve_take(path, fps: float | None = None, offsets: dict | None = None, cali
     def offset(name, kind):
         return float(offsets.get(name, offsets.get(kind.split("5dt")[0].rstrip("-"), offsets.get(kind, 0.0))))
 
+    loader = None
+    if face and not face_model and any(s.kind == "webcam" and s.payloads for s in take.streams.values()):
+        from mocap_cli.solve.face import preload
+
+        loader = preload()  # the face model loads while the body and the gloves are solved
     ordered = sorted(take.streams.items(), key=lambda kv: kv[1].kind != "kinect2")  # the body first
     for name, stream in ordered:
         if not len(stream.payloads):
@@ -47,6 +52,8 @@ def solve_take(path, fps: float | None = None, offsets: dict | None = None, cali
         elif stream.kind == "webcam" and face:
             from mocap_cli.solve import face as face_solver
 
+            if loader is not None:
+                loader.join()  # no thread may be running when the face workers are forked
             try:
                 track = face_solver.solve(stream, times, skeleton, face_model, progress=progress)
             except ImportError as e:  # the face extra is not installed: the rest still solves
