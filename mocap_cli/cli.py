@@ -84,15 +84,17 @@ def _same_file(a: Path, b: Path) -> bool:
         return a.resolve() == b.resolve()
 
 
-def _check_output(source: Path, target: Path, force: bool) -> None:
-    """Refuse to write over the input, or over an existing file without --force."""
+def _check_output(source: Path, target: Path, force: bool, known_format: bool = True) -> None:
+    """Refuse to write over the input, over an existing file without --force, into a
+    missing folder, or (``known_format``) to an extension no format writes."""
     if _same_file(source, target) or source.resolve() == target.resolve():
         raise UserError(f"{target}: is the input; refusing to write over it")
     if target.exists() and not force:
         raise UserError(f"{target}: exists; pass --force to replace it")
     if not target.parent.is_dir():
         raise UserError(f"{target}: the folder {target.parent} does not exist")
-    formats.lookup(target)  # an unknown output extension fails before any work
+    if known_format:
+        formats.lookup(target)  # an unknown output extension fails before any work
 
 
 def _read(source: Path, **options):
@@ -473,9 +475,7 @@ def solve(take_dir, target, fps, filter_method, limits, calibration, save_calibr
       mocap solve calib01 -o calib.bvh --save-calibration gloves.json
       mocap solve take01 -o take01.bvh --calibration gloves.json --offset glove=-0.012
     """
-    if target.exists() and not force:
-        raise UserError(f"{target}: exists; pass --force to replace it")
-    formats.lookup(target)
+    _check_output(take_dir, target, force)
     if save_calibration:
         from formats import rawtake
         from mocap_cli.solve.glove import Calibration
@@ -511,11 +511,10 @@ def preview(source, target, frames, fps, force):
     """
     from mocap_cli import preview as pv
 
-    if target.exists() and not force:
-        raise UserError(f"{target}: exists; pass --force to replace it")
     ext = target.suffix.lower()
     if ext not in (".png", ".mp4"):
         raise UserError(f"{target}: expected a .png (contact sheet) or .mp4 (video) output")
+    _check_output(source, target, force, known_format=False)
     motion = _read(source)
     (pv.contact_sheet(motion, target, frames) if ext == ".png" else pv.video(motion, target, fps))
     click.echo(f"wrote {target}", err=True)
