@@ -25,9 +25,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 import formats  # noqa: E402
-from mocap_cli import rotations as rot  # noqa: E402
+from formats import rotations as rot  # noqa: E402
 from mocap_cli import skeletons  # noqa: E402
-from mocap_cli.motion import Motion  # noqa: E402
+from formats.motion import Motion  # noqa: E402
 
 CMU = ROOT / "tests" / "data" / "bvh" / "assimp_01_03.bvh"
 

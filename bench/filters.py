@@ -26,7 +26,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 import formats  # noqa: E402
-from mocap_cli import filters, skeletons  # noqa: E402
+from formats import skeletons  # noqa: E402
+from mocap_cli import filters  # noqa: E402
 from mocap_cli.retarget import retarget  # noqa: E402
 
 NOISE_MM = {"trunk": 20.0, "limb": 28.0, "tip": 35.0}

@@ -3,9 +3,12 @@
 >>> motion = formats.read("take.bvh")
 >>> formats.write("take.usda", motion)
 
-Readers return a ``mocap_cli.motion.Motion``; anything they cannot read
-raises ``FormatError`` naming the file, the line and what was expected.
-Writers write atomically and never leave a half-written file.
+Readers return a ``formats.Motion`` (the data model, ``formats/motion.py``,
+is the bottom layer of this package); anything they cannot read raises
+``FormatError`` naming the file, the line and what was expected. Writers
+write atomically and never leave a half-written file.
+
+``import formats`` stays cheap: numpy, scipy and pxr load on first use.
 """
 
 from __future__ import annotations
@@ -28,4 +31,13 @@ def write(path, motion, format: str | None = None, **options) -> None:
     lookup(path, format).load().write(path, motion, **options)
 
 
-__all__ = ["FORMATS", "Format", "FormatError", "lookup", "read", "register", "write"]
+def __getattr__(name):
+    """``formats.Motion`` and ``formats.Skeleton`` without importing numpy up front."""
+    if name in ("Motion", "Skeleton"):
+        from formats import motion
+
+        return getattr(motion, name)
+    raise AttributeError(f"module 'formats' has no attribute {name!r}")
+
+
+__all__ = ["Motion", "Skeleton", "FORMATS", "Format", "FormatError", "lookup", "read", "register", "write"]

@@ -23,9 +23,9 @@ import numpy as np
 from formats.atomic import atomic_open
 from formats.errors import FormatError
 from formats.text import check_text
-from mocap_cli import rotations as rot
-from mocap_cli import skeletons
-from mocap_cli.motion import Motion
+from formats import rotations as rot
+from formats import skeletons
+from formats.motion import Motion
 
 SECTIONS = ("hl", "hr", "f", "b")  # file order within a frame
 WIDTH = {"hl": 4, "hr": 4, "f": 3, "b": 4}

@@ -20,9 +20,9 @@ import numpy as np
 from formats.atomic import atomic_open
 from formats.errors import FormatError, warning
 from formats.text import decode_text
-from mocap_cli import rotations as rot
-from mocap_cli.motion import Motion, Skeleton
-from mocap_cli.skeletons import guess_groups
+from formats import rotations as rot
+from formats.motion import Motion, Skeleton
+from formats.skeletons import guess_groups
 
 CHANNELS = {c.lower(): c for c in ("Xposition", "Yposition", "Zposition", "Xrotation", "Yrotation", "Zrotation")}
 

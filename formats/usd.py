@@ -24,9 +24,9 @@ import numpy as np
 
 from formats.atomic import atomic_path
 from formats.errors import FormatError
-from mocap_cli import rotations as rot
-from mocap_cli.motion import Motion, Skeleton
-from mocap_cli.skeletons import guess_groups
+from formats import rotations as rot
+from formats.motion import Motion, Skeleton
+from formats.skeletons import guess_groups
 
 ROOT = "/Root"
 META_KEY = "mocap:meta"

@@ -111,7 +111,7 @@ def _write(target: Path, motion, **options) -> None:
 
 def _to_performer_for_anim(target: Path, motion):
     """``.anim`` holds the thesis performer only: retarget anything else onto it."""
-    from mocap_cli import skeletons
+    from formats import skeletons
     from mocap_cli.retarget import retarget
 
     if formats.lookup(target).name != "anim" or skeletons.is_performer(motion.skeleton):

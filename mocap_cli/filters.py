@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import signal
 
-from mocap_cli import rotations as rot
+from formats import rotations as rot
 
 METHODS = ("one-euro", "holt", "butterworth", "savgol")
 CAUSAL = ("one-euro", "holt")

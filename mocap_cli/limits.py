@@ -20,8 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
-from mocap_cli import rotations as rot
-from mocap_cli.skeletons import SIDES
+from formats import rotations as rot
+from formats.skeletons import SIDES
 
 TOLERANCE_DEG = 1e-3  # inside if within this of a bound (absorbs float error, keeps idempotence)
 

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mocap_cli.motion import Motion
+from formats.motion import Motion
 
 BACKGROUND = (32, 32, 32)
 COLOURS = {"left": (230, 150, 60), "right": (70, 80, 230), "centre": (235, 235, 235), "face": (90, 220, 120)}

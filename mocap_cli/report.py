@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mocap_cli import rotations as rot
+from formats import rotations as rot
 from mocap_cli.filters import jitter
 
 

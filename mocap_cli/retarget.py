@@ -22,9 +22,9 @@ from importlib import resources
 
 import numpy as np
 
-from mocap_cli import rotations as rot
-from mocap_cli import skeletons
-from mocap_cli.motion import Motion, Skeleton
+from formats import rotations as rot
+from formats import skeletons
+from formats.motion import Motion, Skeleton
 
 TARGET_LAYOUT = ("bvh", "rotation_orders", "scale", "units", "unit_source")  # a target file's writing layout
 TPOSE_TOLERANCE_DEG = 10.0  # a rest whose mapped bones are all this close to the T-pose counts as one

@@ -18,8 +18,8 @@ from devices import kinect2
 from devices.sim.glove_usb import EmulatedGlove, GloveBackend
 from devices.sim.kinect import KinectTwin
 from devices.sim.video import make_head_video
-from mocap_cli import rotations as rot
-from mocap_cli import skeletons
+from formats import rotations as rot
+from formats import skeletons
 from mocap_cli.retarget import retarget
 from mocap_cli.solve.face import box_around
 

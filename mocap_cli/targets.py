@@ -7,9 +7,9 @@ from pathlib import Path
 import numpy as np
 
 import formats
-from mocap_cli import rotations as rot
-from mocap_cli import skeletons
-from mocap_cli.motion import Skeleton
+from formats import rotations as rot
+from formats import skeletons
+from formats.motion import Skeleton
 
 GLTF = (".gltf", ".glb")
 

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from mocap_cli import rotations as rot
-from mocap_cli import skeletons
-from mocap_cli.motion import Motion
+from formats import rotations as rot
+from formats import skeletons
+from formats.motion import Motion
 
 DATA = Path(__file__).parent / "data"
 BVH_FILES = sorted((DATA / "bvh").glob("*.bvh"))

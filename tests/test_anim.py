@@ -2,8 +2,8 @@ import numpy as np
 import pytest
 
 import formats
-from mocap_cli import rotations as rot
-from mocap_cli import skeletons
+from formats import rotations as rot
+from formats import skeletons
 
 FLAT_RIGHT_HAND = (  # thesis section 4.8.2, verbatim
     "time:4.59343\n"

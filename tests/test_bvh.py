@@ -3,7 +3,7 @@ import pytest
 
 import formats
 from formats.bvh import detect_unit
-from mocap_cli import rotations as rot
+from formats import rotations as rot
 from tests.conftest import BVH_FILES, DATA, reference_bvh_positions
 
 BVH = DATA / "bvh"

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from mocap_cli import filters
-from mocap_cli import rotations as rot
+from formats import rotations as rot
 from tests.conftest import DATA, performer_take
 
 

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from mocap_cli import limits as lim
-from mocap_cli import rotations as rot
-from mocap_cli import skeletons
+from formats import rotations as rot
+from formats import skeletons
 
 
 def pose(changes, frames=4):

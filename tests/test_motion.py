@@ -2,9 +2,9 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from mocap_cli import rotations as rot
-from mocap_cli import skeletons
-from mocap_cli.motion import Motion, Skeleton
+from formats import rotations as rot
+from formats import skeletons
+from formats.motion import Motion, Skeleton
 
 
 def chain(n=4):

@@ -6,8 +6,8 @@ from click.testing import CliRunner
 
 import formats
 from formats import usd
-from mocap_cli import rotations as rot
-from mocap_cli import skeletons
+from formats import rotations as rot
+from formats import skeletons
 from mocap_cli.cli import cli
 from mocap_cli.retarget import canonical_names, hip_height, normalise, pairs, retarget, tpose
 from mocap_cli.targets import load_target
@@ -113,7 +113,7 @@ def test_names_normalise_and_synonyms():
     assert normalise("mixamorig:LeftArm") == "leftarm" and normalise("Bip01_L_Thigh") == "lthigh"
     sk = skeletons.kinect_v2()
     names = ("Bip01 Pelvis", "Bip01 L Thigh", "Bip01 L Calf", "Bip01 R Thigh", "Bip01 R Calf")
-    from mocap_cli.motion import Skeleton
+    from formats.motion import Skeleton
 
     biped = Skeleton(names, [-1, 0, 1, 0, 3], np.array([[0, 1, 0], [0.1, 0, 0], [0, -0.4, 0], [-0.1, 0, 0], [0, -0.4, 0]]),
                      rot.identity(5))

@@ -9,7 +9,8 @@ from devices.sim.glove_usb import EmulatedGlove, GloveBackend, scripted_values
 from devices.sim.kinect_com import SimulatedRuntime
 from devices.webcam import Webcam
 from formats import rawtake, usd
-from mocap_cli import rig, simulate, skeletons
+from formats import skeletons
+from mocap_cli import rig, simulate
 from mocap_cli.cli import cli
 from mocap_cli.filters import jitter
 from mocap_cli.record import Device, record

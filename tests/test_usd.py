@@ -4,7 +4,7 @@ from pxr import Usd, UsdGeom, UsdSkel
 
 import formats
 from formats import usd
-from mocap_cli import rotations as rot
+from formats import rotations as rot
 from tests.conftest import DATA
 
 BVH = DATA / "bvh"

@@ -21,7 +21,7 @@ import threading
 
 import numpy as np
 
-from mocap_cli import skeletons
+from formats import skeletons
 from mocap_cli.solve.track import Track
 
 DROP_68 = (60, 64)

@@ -21,8 +21,8 @@ from pathlib import Path
 import numpy as np
 
 from devices import glove5dt
-from mocap_cli import rotations as rot
-from mocap_cli import skeletons
+from formats import rotations as rot
+from formats import skeletons
 from mocap_cli.solve.track import Track
 
 FINGERS = ("Index", "Middle", "Ring", "Little")

@@ -17,10 +17,10 @@ from __future__ import annotations
 import numpy as np
 
 from devices import kinect2
-from mocap_cli import rotations as rot
-from mocap_cli import skeletons
+from formats import rotations as rot
+from formats import skeletons
 from mocap_cli.limits import align_anatomy
-from mocap_cli.motion import Motion, Skeleton
+from formats.motion import Motion, Skeleton
 from mocap_cli.solve.track import Track
 
 CONFIDENCE = {kinect2.NOT_TRACKED: 0.0, kinect2.INFERRED: 0.5, kinect2.TRACKED: 1.0}

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from formats import rawtake
-from mocap_cli import skeletons
+from formats import skeletons
 from mocap_cli.solve import glove as glove_solver
 from mocap_cli.solve import kinect as kinect_solver
 from mocap_cli.solve.timeline import merge, stream_times, uniform

@@ -12,9 +12,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from mocap_cli import rotations as rot
-from mocap_cli import skeletons
-from mocap_cli.motion import Motion, interpolate
+from formats import rotations as rot
+from formats import skeletons
+from formats.motion import Motion, interpolate
 
 
 def clock_fit(host_s: np.ndarray, device: np.ndarray) -> tuple[float, float]:

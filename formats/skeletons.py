@@ -15,8 +15,8 @@ from importlib import resources
 
 import numpy as np
 
-from mocap_cli import rotations as rot
-from mocap_cli.motion import Motion, Skeleton
+from formats import rotations as rot
+from formats.motion import Motion, Skeleton
 
 SIDES = (("Left", 1.0), ("Right", -1.0))
 GROUPS = ("body", "hand_left", "hand_right", "face")
@@ -25,7 +25,7 @@ FACE_LANDMARKS = 66
 
 @functools.cache
 def _table() -> dict:
-    return json.loads(resources.files("mocap_cli").joinpath("data/skeletons.json").read_text())
+    return json.loads(resources.files("formats").joinpath("data/skeletons.json").read_text())
 
 
 def _expand(rows) -> list[tuple[str, str | None, np.ndarray]]:

@@ -14,7 +14,7 @@ from typing import Iterable, Sequence
 
 import numpy as np
 
-from mocap_cli import rotations as rot
+from formats import rotations as rot
 
 
 @dataclass(frozen=True, eq=False)
