@@ -8,7 +8,9 @@ noise model, webcam twin), then:
 * hands: finger angle error (degrees) against the glove's scripted motion;
 * face: landmark error (pixels and % of the interocular distance) against the
   still image's landmarks moved by the known head motion, and the fraction
-  of frames with all 66 points;
+  of frames with all 66 points. Both sides are dlib's, so this measures
+  tracking consistency under motion, not landmark accuracy against human
+  annotation;
 * speed: solve time against the take's duration (face included).
 
 Run: ``python bench/accuracy.py [--seconds 60]``.
@@ -31,7 +33,9 @@ from devices import glove5dt, kinect2  # noqa: E402
 from devices.sim.glove_usb import scripted_values  # noqa: E402
 from formats import rawtake  # noqa: E402
 from mocap_cli import rig, simulate  # noqa: E402
-from mocap_cli.filters import filter_motion, jitter  # noqa: E402
+from tests import truth as known  # noqa: E402
+from mocap_cli.filters import METHODS, jitter  # noqa: E402
+from mocap_cli.steps import Filter  # noqa: E402
 from mocap_cli.record import record  # noqa: E402
 from mocap_cli.solve import face, glove  # noqa: E402
 from mocap_cli.solve import kinect as ks  # noqa: E402
@@ -40,8 +44,6 @@ from devices.sim.video import head_motion  # noqa: E402
 
 VIDEO_SECONDS = 20.0  # the webcam twin's looping video (simulate.face_video's default)
 
-FILTERS = {"one-euro": {"min_cutoff": 1.0, "beta": 6.0}, "holt": {"preset": "kinect-v2"},
-           "butterworth": {"cutoff": 6.0}, "savgol": {"window": 11, "order": 2}}
 LIMBS = {"trunk": ("SpineBase", "SpineMid", "SpineShoulder", "Neck", "Head"),
          "arms": ("ShoulderLeft", "ElbowLeft", "WristLeft", "HandLeft", "ShoulderRight", "ElbowRight", "WristRight",
                   "HandRight"),
@@ -84,14 +86,14 @@ def main():
         solve_s = time.perf_counter() - t0
         duration = motion.duration
         kin = take.streams["kinect-body"]
-        truth = simulate.kinect_truth(kin, twin)
+        truth = known.kinect_truth(kin, twin)
         recs = kinect2.decode(kin.payloads)
         m = ks.camera_to_world(recs)
         raw = recs["bodies"][:, 2]["joints"]["position"].astype(float) @ m[:3, :3].T + m[:3, 3]
         offset = np.median(raw[:, 0] - truth[:, 0], axis=0)
         rows = {"raw Kinect": errors(raw, truth, offset)}
-        for name, mo in [("solved", motion)] + [(f"solved + {k}", filter_motion(motion, k, None, **p))
-                                                for k, p in FILTERS.items()]:
+        for name, mo in [("solved", motion)] + [(f"solved + {k}", Filter(k)(motion))
+                                                for k in METHODS]:
             _, wp = mo.world()
             pos = wp[:, mo.skeleton.indices(kinect2.JOINT_TYPES)]
             n = min(len(pos), len(truth))
@@ -117,12 +119,13 @@ def main():
         cam = take.streams["webcam"]
         lm = face.DlibLandmarker()
         pts, found, detections = face.landmarks(cam.payloads, lm)
-        truth_f = simulate.face_truth(video_motion[np.arange(len(pts)) % len(video_motion)], lm)
+        truth_f = known.face_truth(video_motion[np.arange(len(pts)) % len(video_motion)], lm)
         iod = np.linalg.norm(truth_f[:, 36] - truth_f[:, 45], axis=-1)
         px = np.linalg.norm(pts - truth_f, axis=-1)[:, face.KEEP].mean(axis=1)
         print(f"face: all 66 points on {100 * found.mean():.1f} % of {len(pts)} frames ({detections} detection(s)); "
               f"mean error {px[found].mean():.2f} px = {100 * (px[found] / iod[found]).mean():.2f} % of the "
-              "interocular distance (goal: 95 %, < 3 %)")
+              "interocular distance (goal: 95 %, < 3 %); tracking consistency: dlib on the video against dlib "
+              "on the still moved by the known motion, not accuracy against annotated landmarks")
 
 
 if __name__ == "__main__":

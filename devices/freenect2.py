@@ -77,6 +77,12 @@ class Freenect2Kinect:
             self.frames += 1
             yield host, stamp, struct.pack("<I", len(jpeg)) + jpeg.tobytes() + depth.tobytes()
 
+    def errors(self) -> int:
+        return 0
+
+    def facts(self) -> dict:
+        return {}
+
     def close(self) -> None:
         if self.device is not None:
             self.device.stop()

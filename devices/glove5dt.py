@@ -177,6 +177,13 @@ class Glove:
             if report is not None:
                 yield time.monotonic_ns(), float(self.counters.reports - 1), report
 
+    def errors(self) -> int:
+        c = self.counters
+        return int(c.short_reads + c.stalls + c.timeouts)
+
+    def facts(self) -> dict:
+        return {"counters": {k: v for k, v in vars(self.counters).items() if k != "errors"}}
+
     def close(self) -> None:
         import usb.core
         import usb.util

@@ -217,6 +217,12 @@ class SerialGlove:
                 yield now, float(self.count), pending.pop(0)
                 self.count += 1
 
+    def errors(self) -> int:
+        return int(self.parser.stats.bad_packets)
+
+    def facts(self) -> dict:
+        return {"counters": dict(vars(self.parser.stats))}
+
     def close(self) -> None:
         if self.port is not None and isinstance(self._port_spec, str):
             self.port.close()

@@ -248,6 +248,12 @@ class KinectBodyReader:
             self.frames += 1
             yield time.monotonic_ns(), ticks / kinect2.TICKS_PER_SECOND, kinect2.encode(rec)
 
+    def errors(self) -> int:
+        return 0
+
+    def facts(self) -> dict:
+        return {}
+
     def close(self) -> None:
         if self.reader and self.event:
             call(self.reader, "IBodyFrameReader", "UnsubscribeFrameArrived", self.event)

@@ -79,6 +79,12 @@ class Webcam:
             n += 1
             yield host, stamp, jpeg.tobytes()
 
+    def errors(self) -> int:
+        return self.read_failures
+
+    def facts(self) -> dict:
+        return {"actual": self.actual} if self.actual else {}
+
     def close(self) -> None:
         if self._cap is not None:
             self._cap.release()

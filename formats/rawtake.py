@@ -148,16 +148,24 @@ class Take:
     streams: dict[str, Stream]
 
 
-def read_take(path) -> Take:
-    """A take directory: its manifest and every stream named in it (or found beside it)."""
-    path = Path(path)
-    mpath = path / MANIFEST
+def read_manifest(path) -> dict:
+    """The ``take.json`` of the take directory ``path``."""
+    mpath = Path(path) / MANIFEST
     if not mpath.is_file():
         raise FormatError(path, f"expected a take directory with {MANIFEST}, found none")
     try:
         manifest = json.loads(mpath.read_text())
-    except json.JSONDecodeError as e:
-        raise FormatError(mpath, f"expected a JSON manifest ({e.msg})", e.lineno) from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise FormatError(mpath, f"expected a JSON manifest ({getattr(e, 'msg', e)})", getattr(e, "lineno", None)) from None
+    if not isinstance(manifest, dict):
+        raise FormatError(mpath, "expected a JSON object as the manifest")
+    return manifest
+
+
+def read_take(path) -> Take:
+    """A take directory: its manifest and every stream named in it (or found beside it)."""
+    path = Path(path)
+    manifest = read_manifest(path)
     files = {name: path / s["file"] for name, s in manifest.get("streams", {}).items()}
     for extra in sorted(path.glob(f"*{SUFFIX}")):
         files.setdefault(extra.stem, extra)

@@ -19,6 +19,7 @@ from formats import rotations as rot
 from formats.motion import Motion, Skeleton
 
 SIDES = (("Left", 1.0), ("Right", -1.0))
+SIDE_FORMS = {"Left": {"S": "Left", "s": "L", "side": "left"}, "Right": {"S": "Right", "s": "R", "side": "right"}}
 GROUPS = ("body", "hand_left", "hand_right", "face")
 FACE_LANDMARKS = 66
 
@@ -28,16 +29,24 @@ def _table() -> dict:
     return json.loads(resources.files("formats").joinpath("data/skeletons.json").read_text())
 
 
+def per_side(template: str):
+    """The left/right instances of a table entry's name: ``(name, sign, forms)`` per side,
+    with ``sign`` +1 for the left (+X) and -1 for the right, and ``forms`` the values of
+    the placeholders ``{S}`` (Left), ``{s}`` (L) and ``{side}`` (left); a name without
+    a placeholder is one instance ``(name, 1.0, {})``. Every ``{S}`` table (skeletons,
+    limits, name maps) expands through this one function."""
+    if "{" not in template:
+        return [(template, 1.0, {})]
+    return [(template.format(**SIDE_FORMS[side]), sign, SIDE_FORMS[side]) for side, sign in SIDES]
+
+
 def _expand(rows) -> list[tuple[str, str | None, np.ndarray]]:
     """Instantiate ``{S}`` rows once per side, mirroring x for the right."""
     out = []
     for name, parent, offset in rows:
-        if "{S}" not in name:
-            out.append((name, parent, np.array(offset, dtype=float)))
-            continue
-        for side, sign in SIDES:
+        for side_name, sign, forms in per_side(name):
             off = np.array(offset, dtype=float) * [sign, 1.0, 1.0]
-            out.append((name.format(S=side), parent.format(S=side) if parent else None, off))
+            out.append((side_name, parent.format(**forms) if parent and forms else parent, off))
     return out
 
 
@@ -67,7 +76,7 @@ def anim_body_order() -> tuple[str, ...]:
 
 def anim_hand_order(side: str) -> tuple[str, ...]:
     """The 15 hand joint names (wrist first) of the ``.anim`` ``hl``/``hr`` section."""
-    return tuple(n.format(S=side) for n in _table()["performer"]["anim_hand_order"])
+    return tuple(n.format(**SIDE_FORMS[side]) for n in _table()["performer"]["anim_hand_order"])
 
 
 def face_names() -> tuple[str, ...]:

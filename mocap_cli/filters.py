@@ -24,6 +24,8 @@ import numpy as np
 from scipy import signal
 
 from formats import rotations as rot
+from mocap_cli.errors import InputError, ParamError
+from mocap_cli.params import Param, check_all
 
 METHODS = ("one-euro", "holt", "butterworth", "savgol")
 CAUSAL = ("one-euro", "holt")
@@ -271,7 +273,7 @@ def selected_joints(motion, groups=None) -> np.ndarray:
         return np.arange(len(motion.skeleton))
     unknown = [g for g in groups if g not in motion.groups]
     if unknown:
-        raise ValueError(f"unknown group(s) {', '.join(unknown)}; this motion has {', '.join(motion.groups)}")
+        raise InputError(f"unknown group(s) {', '.join(unknown)}; this motion has {', '.join(motion.groups)}")
     return np.unique(np.concatenate([motion.groups[g] for g in groups])) if groups else np.zeros(0, dtype=np.int64)
 
 
@@ -296,16 +298,66 @@ def _rotation_filter(method: str, times, fps: float, params: dict):
     return lambda q, conf: zero_phase_rotations(q, fps, lambda v: vector(v, conf))
 
 
+# Each method's parameters: default, valid range, help; the one place they are defined
+# (the CLI's options, the solve and demo pipelines and the benchmarks all use these).
+# The 1-euro defaults are the ones the filter benchmark tuned on Kinect-like noise.
+PARAMETERS: dict[str, tuple[Param, ...]] = {
+    "one-euro": (
+        Param("min_cutoff", 1.0, "cutoff at rest, Hz", low=0, low_open=True),
+        Param("beta", 6.0, "cutoff per unit of speed (per m/s for positions, per rad/s for rotations)", low=0),
+        Param("d_cutoff", 1.0, "cutoff of the speed estimate, Hz", low=0, low_open=True),
+    ),
+    "holt": (  # the SDK's ranges (TransformSmoothParameters); unset values come from the preset
+        Param("preset", "kinect-v2", "the Kinect SDK's parameter sets", choices=tuple(HOLT_PRESETS)),
+        Param("smoothing", None, "smoothing", low=0, high=1),
+        Param("correction", None, "trend correction", low=0, high=1),
+        Param("prediction", None, "frames of prediction", low=0, high=10),
+        Param("jitter_radius", None, "metres (radians for rotations)", low=0),
+        Param("max_deviation_radius", None, "metres (radians for rotations)", low=0),
+    ),
+    "butterworth": (
+        Param("cutoff", 6.0, "cutoff in Hz (below half the frame rate), or 'auto' (Winter's residual analysis)",
+              low=0, low_open=True, words=("auto",)),
+        Param("order", 4, "filter order", low=1, high=10, integer=True),
+    ),
+    "savgol": (
+        Param("window", 11, "window in frames, odd", low=3, integer=True, odd=True),
+        Param("order", 2, "polynomial order, below the window", low=0, high=10, integer=True),
+    ),
+}
+
+
+def parameters(method: str, **given) -> dict:
+    """The full, checked parameters of ``method``: ``given`` values over the defaults.
+    Raises ``ParamError`` naming the parameter for a value out of range."""
+    if method not in PARAMETERS:
+        raise InputError(f"unknown filter {method!r}; choose from {', '.join(METHODS)}")
+    params = check_all(PARAMETERS[method], given, f"--method {method}")
+    if method == "holt":
+        preset = HOLT_PRESETS[params.pop("preset")].__dict__
+        params = {k: preset[k] if v is None else v for k, v in params.items()}
+    if method == "savgol" and params["order"] >= params["window"]:
+        raise ParamError("order", f"must be below the window ({params['window']}), found {params['order']}")
+    return params
+
+
+def check_rate(method: str, params: dict, fps: float) -> None:
+    """Refuse a Butterworth cutoff at or above the Nyquist frequency of a take at ``fps``."""
+    if method == "butterworth" and params["cutoff"] != "auto" and params["cutoff"] >= 0.5 * fps:
+        raise ParamError("cutoff", f"must be below half the frame rate ({0.5 * fps:g} Hz for this "
+                                   f"{fps:g} fps take), found {params['cutoff']:g}")
+
+
 def filter_motion(motion, method: str, groups=None, **params):
     """Filter ``motion``'s rotations and animated translations of the joints in
-    ``groups`` with ``method`` (one of ``METHODS``); returns a new Motion.
+    ``groups`` with ``method`` (one of ``METHODS``) and its ``parameters``
+    (defaults for those not given); returns a new Motion.
 
     Missing samples (confidence 0) are bridged first and keep confidence 0;
     a joint with fewer than two valid samples is left unchanged.
     """
-    if method == "holt" and "preset" in params:
-        preset = params.pop("preset")
-        params = {**HOLT_PRESETS[preset].__dict__, **params}
+    params = parameters(method, **params)
+    check_rate(method, params, motion.fps)
     joints = selected_joints(motion, groups)
     valid = motion.confidence > 0
     use = joints[valid[:, joints].sum(axis=0) >= 2]

@@ -21,7 +21,8 @@ from pathlib import Path
 import numpy as np
 
 from formats import rotations as rot
-from formats.skeletons import SIDES
+from formats.skeletons import per_side
+from mocap_cli.errors import InputError
 
 TOLERANCE_DEG = 1e-3  # inside if within this of a bound (absorbs float error, keeps idempotence)
 
@@ -47,10 +48,10 @@ def load_table(path=None) -> dict:
         try:
             extra = json.loads(Path(path).read_text())
         except json.JSONDecodeError as e:
-            raise ValueError(f"{path}:{e.lineno}: expected a JSON limits table ({e.msg})") from None
+            raise InputError(f"{path}:{e.lineno}: expected a JSON limits table ({e.msg})") from None
         joints = extra.get("joints", extra) if isinstance(extra, dict) else None
         if not isinstance(joints, dict):
-            raise ValueError(f"{path}: expected an object of joints, as in the shipped limits.json")
+            raise InputError(f"{path}: expected an object of joints, as in the shipped limits.json")
         table["joints"].update(joints)
     return table
 
@@ -68,13 +69,11 @@ def _mirror(entry: dict) -> dict:
 def _expand(joints: dict) -> dict[str, dict]:
     out = {}
     for name, entry in joints.items():
-        if "{S}" not in name:
-            out[name] = entry
-            continue
-        for side, sign in SIDES:
+        for side_name, sign, forms in per_side(name):
             e = entry if sign > 0 else _mirror(entry)
-            e = {k: (v.format(S=side) if isinstance(v, str) and k == "bone" else v) for k, v in e.items()}
-            out[name.format(S=side)] = e
+            if forms and isinstance(e.get("bone"), str):
+                e = {**e, "bone": e["bone"].format(**forms)}
+            out[side_name] = e
     return out
 
 
@@ -109,7 +108,7 @@ def build(skeleton, table: dict) -> dict[int, Limit]:
         elif e.get("bone") in skeleton.names:
             bone = _unit(rest_world[skeleton.index(e["bone"])] - rest_world[j])
         else:
-            raise ValueError(f"limit of {name}: needs 'bone' (a child joint) or 'bone_axis'")
+            raise InputError(f"limit of {name}: needs 'bone' (a child joint) or 'bone_axis'")
         # directions are written in the T-pose world frame; bring them into the joint's rest frame
         to_local = rot.conjugate(rest_rot[j])
         bone = rot.apply(to_local, bone)
@@ -123,7 +122,7 @@ def build(skeleton, table: dict) -> dict[int, Limit]:
             cone = tuple(np.radians([e["flexion"], e["extension"], e["abduction"], e["adduction"]]))
             limits[j] = Limit("ball", bone, flex, abd, cone=cone, twist=twist, source=e.get("source", ""))
         else:
-            raise ValueError(f"limit of {name}: unknown type {kind!r} (ball, hinge, fixed, free)")
+            raise InputError(f"limit of {name}: unknown type {kind!r} (ball, hinge, fixed, free)")
     return limits
 
 
@@ -217,6 +216,7 @@ def render_violations(violations) -> str:
 
 BENT_DEG = 15.0  # a hinge bent less than this does not show its axis
 PARALLEL_DEG = 10.0  # a joint's bone this close to its parent's bone shares the parent's twist axis
+ALIGNED_DEG = 0.5  # a twist this small is left alone, so limits then alignment is a fixed point
 
 
 def _twist_parent(rots, p, k, upper, tau):
@@ -261,11 +261,16 @@ def align_anatomy(motion, table=None):
             n = np.cross(upper, d)
             n = n / np.maximum(np.linalg.norm(n, axis=-1, keepdims=True), 1e-12)
             tau = np.arctan2(np.cross(hinge, n) @ upper, n @ hinge)
+            if np.abs(tau[bent]).max() < np.radians(ALIGNED_DEG):
+                continue
             _twist_parent(rots, p, k, upper, np.interp(frames, frames[bent], np.unwrap(tau[bent])))
         elif lim.kind == "ball" and lim.twist == (0.0, 0.0) and parent.twist != (0.0, 0.0):
             bone = rot.apply(sk.rest[k], lim.bone)
             if np.degrees(np.arccos(np.clip(bone @ upper, -1.0, 1.0))) > PARALLEL_DEG:
                 continue
             _, tw = rot.swing_twist(rot.mul(rot.conjugate(sk.rest[k]), rots[:, k]), lim.bone)
-            _twist_parent(rots, p, k, upper, _signed_twist(tw, lim.bone))
+            tau = _signed_twist(tw, lim.bone)
+            if np.abs(tau).max() < np.radians(ALIGNED_DEG):
+                continue
+            _twist_parent(rots, p, k, upper, tau)
     return motion.replace(rotations=rots)

@@ -20,6 +20,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from devices.driver import Driver
 from devices.errors import DeviceError, DeviceGone
 from formats import rawtake
 
@@ -27,13 +28,13 @@ QUEUE_SECONDS = 10.0  # samples buffered between a device and its writer before 
 
 
 @dataclass
-class Device:
-    """A device to record: stream name, kind, payload layout, facts for the manifest, and a
-    driver with ``open()``, ``samples(stop)`` and ``close()``."""
+class StreamSpec:
+    """One stream of a take and the driver that fills it: stream name, kind, payload
+    layout, facts for the manifest, nominal rate."""
 
     name: str
     kind: str
-    driver: object
+    driver: Driver
     layout: dict = field(default_factory=dict)
     info: dict = field(default_factory=dict)
     rate_hz: float = 100.0  # nominal, sizes the queue
@@ -59,17 +60,7 @@ class Status:
         return (self.samples - 1) / ((self.last_ns - self.first_ns) * 1e-9)
 
 
-def _device_errors(driver) -> int:
-    c = getattr(driver, "counters", None)
-    if c is not None:
-        return int(c.short_reads + c.stalls + c.timeouts)
-    stats = getattr(getattr(driver, "parser", None), "stats", None)
-    if stats is not None:
-        return int(stats.bad_packets)
-    return int(getattr(driver, "read_failures", 0))
-
-
-def _reader(dev: Device, status: Status, q: queue.Queue, stop: threading.Event, events: list):
+def _reader(dev: StreamSpec, status: Status, q: queue.Queue, stop: threading.Event, events: list):
     try:
         dev.driver.open()
         status.state = "recording"
@@ -82,7 +73,7 @@ def _reader(dev: Device, status: Status, q: queue.Queue, stop: threading.Event, 
                 q.put_nowait((host_ns, device_time, payload))
             except queue.Full:
                 status.drops += 1
-            status.errors = _device_errors(dev.driver)
+            status.errors = dev.driver.errors()
         status.state = "stopped" if stop.is_set() else "ended"
     except DeviceGone as e:
         status.state, status.message = "disconnected", str(e)
@@ -92,7 +83,7 @@ def _reader(dev: Device, status: Status, q: queue.Queue, stop: threading.Event, 
         events.append({"time_ns": time.monotonic_ns(), "device": dev.name, "event": "failed",
                        "message": status.message})
     finally:
-        status.errors = _device_errors(dev.driver)
+        status.errors = dev.driver.errors()
         try:
             dev.driver.close()
         except Exception:
@@ -118,7 +109,7 @@ def _writer(writer: rawtake.StreamWriter, status: Status, q: queue.Queue, stop: 
             pass
 
 
-def record(take_dir, devices: list[Device], duration: float | None = None, stop: threading.Event | None = None,
+def record(take_dir, devices: list[StreamSpec], duration: float | None = None, stop: threading.Event | None = None,
            on_status=None, status_period: float = 0.5) -> dict:
     """Record ``devices`` into the new directory ``take_dir`` until ``duration`` seconds
     pass, ``stop`` is set or Ctrl-C; returns the final manifest."""
@@ -185,12 +176,7 @@ def record(take_dir, devices: list[Device], duration: float | None = None, stop:
         "status": take_state.get("stopped_by") or ("interrupted" if interrupted else "complete"),
     })
     for d in devices:  # what the driver learnt while running (actual camera settings, counters)
-        actual = getattr(d.driver, "actual", None)
-        if actual:
-            manifest["devices"][d.name]["actual"] = actual
-        counters = getattr(d.driver, "counters", None)
-        if counters is not None:
-            manifest["devices"][d.name]["counters"] = {k: v for k, v in vars(counters).items() if k != "errors"}
+        manifest["devices"][d.name].update(d.driver.facts())
     try:
         rawtake.write_manifest(take, manifest)
     except OSError:

@@ -25,12 +25,12 @@ import numpy as np
 from formats import rotations as rot
 from formats import skeletons
 from formats.motion import Motion, Skeleton
+from mocap_cli.errors import InputError
 
 TARGET_LAYOUT = ("bvh", "rotation_orders", "scale", "units", "unit_source")  # a target file's writing layout
 TPOSE_TOLERANCE_DEG = 10.0  # a rest whose mapped bones are all this close to the T-pose counts as one
 _PREFIX = re.compile(r"^(mixamorig\d*[:_]|bip0?1[\s_]|valvebiped[._]bip01[_.]?|armature[|:._])", re.I)
 _SIDE_WORDS = re.compile(r"left|right|(^|(?<=[\s_.:]))[lr](?=[\s_.:\d]|$)|^[LR](?=[A-Z])|[._][lr]$", re.I)
-_SIDE_FORMS = {"Left": {"S": "Left", "s": "L", "side": "left"}, "Right": {"S": "Right", "s": "R", "side": "right"}}
 
 
 @functools.cache
@@ -46,11 +46,8 @@ def normalise(name: str) -> str:
 def _expand(mapping: dict) -> dict[str, str]:
     out = {}
     for pattern, target in mapping.items():
-        if "{" not in pattern:
-            out[normalise(pattern)] = target
-            continue
-        for side, forms in _SIDE_FORMS.items():
-            out[normalise(pattern.format(**forms))] = target.format(S=side)
+        for name, _, forms in skeletons.per_side(pattern):
+            out[normalise(name)] = target.format(**forms) if forms else target
     return out
 
 
@@ -70,11 +67,8 @@ def conventions() -> dict[str, dict[str, str]]:
 def _direction_child() -> dict[str, str]:
     out = {}
     for parent, child in _tables()["direction"].items():
-        if "{S}" in parent:
-            for side in _SIDE_FORMS:
-                out[parent.format(S=side)] = child.format(S=side)
-        else:
-            out[parent] = child
+        for name, _, forms in skeletons.per_side(parent):
+            out[name] = child.format(**forms) if forms else child
     return out
 
 
@@ -103,7 +97,7 @@ def canonical_names(skeleton: Skeleton) -> tuple[str, dict[int, str]]:
             which = skeletons.side(name)
             if which is None:
                 continue
-            c = c.format(S=which.capitalize())
+            c = c.format(**skeletons.SIDE_FORMS[which.capitalize()])
         if c not in used:
             mapping[j] = c
             used.add(c)
@@ -186,9 +180,9 @@ def pairs(source: Skeleton, target: Skeleton, user_map: dict[str, str] | None = 
     out = {k: by_name[c] for k, c in mt.items() if c in by_name}
     for src_name, tgt_name in (user_map or {}).items():
         if src_name not in source.names:
-            raise ValueError(f"joint map: the source has no joint {src_name!r}")
+            raise InputError(f"joint map: the source has no joint {src_name!r}")
         if tgt_name not in target.names:
-            raise ValueError(f"joint map: the target has no joint {tgt_name!r}")
+            raise InputError(f"joint map: the target has no joint {tgt_name!r}")
         k = target.index(tgt_name)
         out = {kk: jj for kk, jj in out.items() if jj != source.index(src_name)}
         out[k] = source.index(src_name)
@@ -201,7 +195,7 @@ def retarget(motion: Motion, target: Skeleton, user_map: dict[str, str] | None =
     source = motion.skeleton
     matched = pairs(source, target, user_map)
     if not matched:
-        raise ValueError("no joints of the source match the target; give a joint map (--map)")
+        raise InputError("no joints of the source match the target; give a joint map (--map)")
     _, ms = canonical_names(source)
     _, mt = canonical_names(target)
     for k, j in matched.items():  # user-mapped joints join the shared vocabulary for the T-pose

@@ -11,10 +11,10 @@ from __future__ import annotations
 from devices import glove5dt, glove5dt_serial, kinect2
 from devices.errors import DeviceError
 from devices.webcam import Webcam, list_cameras
-from mocap_cli.record import Device
+from mocap_cli.record import StreamSpec
 
 
-def glove_device(hand: str, glove, simulated: bool) -> Device:
+def glove_device(hand: str, glove, simulated: bool) -> StreamSpec:
     info = {"model": glove.info.model, "hand": glove.info.hand, "link": glove.info.link,
             "product_id": glove.info.product_id, "sdk_type": glove.info.sdk_type, "port": glove.port,
             "simulated": simulated}
@@ -22,7 +22,7 @@ def glove_device(hand: str, glove, simulated: bool) -> Device:
         info["drives_hand"] = hand  # a left glove can drive a right hand
     layout = {"report": glove5dt.REPORT_SIZE, "model": glove.info.model, "channels": list(glove.info.channels),
               "device_time": "reports read before this one (the glove has no clock)"}
-    return Device(f"glove-{hand}", "glove5dt", glove, layout, info, glove5dt.RATE_HZ)
+    return StreamSpec(f"glove-{hand}", "glove5dt", glove, layout, info, glove5dt.RATE_HZ)
 
 
 def pick_usb_glove(hand: str, port: str, gloves: list) -> object:
@@ -49,9 +49,9 @@ def pick_usb_glove(hand: str, port: str, gloves: list) -> object:
 
 
 def build(gloves: list[tuple[str, str]], kinect: bool, webcam: str | None, simulate: bool,
-          webcam_size=(640, 480), workdir=None, seed: int = 0) -> list[Device]:
+          webcam_size=(640, 480), workdir=None, seed: int = 0) -> list[StreamSpec]:
     """Devices for ``record``; with ``simulate`` every device is its simulated twin."""
-    devices: list[Device] = []
+    devices: list[StreamSpec] = []
     usb_gloves = None
     backend = None
     if simulate:
@@ -67,7 +67,7 @@ def build(gloves: list[tuple[str, str]], kinect: bool, webcam: str | None, simul
             parts = port.split(":")
             protocol = parts[2] if len(parts) > 2 else "ultra"
             driver = glove5dt_serial.SerialGlove(parts[1], protocol, hand)
-            devices.append(Device(f"glove-{hand}", "glove5dt-serial", driver,
+            devices.append(StreamSpec(f"glove-{hand}", "glove5dt-serial", driver,
                                   {"protocol": protocol, "device_time": "packets read before this one"},
                                   {"port": parts[1], "protocol": protocol, "hand": hand}, 100.0))
             continue
@@ -90,11 +90,11 @@ def build(gloves: list[tuple[str, str]], kinect: bool, webcam: str | None, simul
         else:  # no body tracking here: raw colour and depth through libfreenect2
             from devices import freenect2
 
-            devices.append(Device("kinect-raw", "kinect2-raw", freenect2.Freenect2Kinect(), dict(freenect2.LAYOUT),
+            devices.append(StreamSpec("kinect-raw", "kinect2-raw", freenect2.Freenect2Kinect(), dict(freenect2.LAYOUT),
                                   {"runtime": "libfreenect2", "why": kinect2.available()}, kinect2.RATE_HZ))
             driver = None
         if driver is not None:
-            devices.append(Device("kinect-body", "kinect2", driver, dict(kinect2.LAYOUT), info, kinect2.RATE_HZ))
+            devices.append(StreamSpec("kinect-body", "kinect2", driver, dict(kinect2.LAYOUT), info, kinect2.RATE_HZ))
     if webcam is not None:
         if simulate:
             from mocap_cli import simulate as sim
@@ -105,7 +105,7 @@ def build(gloves: list[tuple[str, str]], kinect: bool, webcam: str | None, simul
         else:
             driver = Webcam(webcam, *webcam_size)
             info = {"source": str(webcam)}
-        devices.append(Device("webcam", "webcam", driver, {"encoding": "jpeg", "device_time": "CAP_PROP_POS_MSEC/1000"},
+        devices.append(StreamSpec("webcam", "webcam", driver, {"encoding": "jpeg", "device_time": "CAP_PROP_POS_MSEC/1000"},
                               {**info, "requested": {"width": webcam_size[0], "height": webcam_size[1]}}, 30.0))
     if not devices:
         raise DeviceError("no device to record: name some (--glove, --kinect, --webcam) or use --simulate")

@@ -21,7 +21,6 @@ from devices.sim.video import make_head_video
 from formats import rotations as rot
 from formats import skeletons
 from mocap_cli.retarget import retarget
-from mocap_cli.solve.face import box_around
 
 REFERENCE = "data/cmu_01_01_30fps.bvh"  # CMU subject 01 trial 01 (cgspeed BVH), from its second frame, 30 Hz
 FACE_IMAGE = "data/astronaut.jpg"  # NASA portrait (public domain), as shipped in scikit-image
@@ -70,25 +69,3 @@ def face_video(folder=None, seconds: float = 20.0, fps: float = 30.0, size=(640,
     path = folder / "face.avi"
     motion = make_head_video(data_path(FACE_IMAGE), path, seconds, fps, size)
     return path, motion
-
-
-def kinect_truth(stream, twin: KinectTwin) -> np.ndarray:
-    """The reference world positions (F, 25, 3) behind each recorded frame of the twin's
-    stream, found from the frame's RelativeTime on the twin's clock."""
-    positions, _, fps = reference_kinect_arrays()
-    recs = kinect2.decode(stream.payloads)
-    n = np.round((recs["relative_time"] / kinect2.TICKS_PER_SECOND - twin.clock_offset)
-                 / (1 + twin.drift_ppm * 1e-6) * twin.rate)
-    return positions[np.round(n / twin.rate * fps).astype(int) % len(positions)]
-
-
-def face_truth(motion: np.ndarray, landmarker, size=(640, 480)) -> np.ndarray:
-    """68 image points (F, 68, 2) per video frame: the landmarks of the undistorted still,
-    moved by the known head motion (the 2x3 matrices of ``make_head_video``)."""
-    import cv2
-
-    still = cv2.resize(cv2.imread(str(data_path(FACE_IMAGE))), size, interpolation=cv2.INTER_AREA)
-    gray = cv2.cvtColor(still, cv2.COLOR_BGR2GRAY)
-    ref = landmarker.fit(gray, landmarker.detect(gray))
-    ref = landmarker.fit(gray, box_around(ref))  # as the solver frames a face it found
-    return np.einsum("fij,nj->fni", motion[:, :, :2], ref) + motion[:, None, :, 2]

@@ -10,6 +10,7 @@ import formats
 from formats import rotations as rot
 from formats import skeletons
 from formats.motion import Skeleton
+from mocap_cli.errors import InputError
 
 GLTF = (".gltf", ".glb")
 
@@ -21,7 +22,7 @@ def load_target(spec: str) -> tuple[Skeleton, dict]:
     path = Path(spec)
     if not path.exists():
         names = ", ".join(skeletons.BUILTIN)
-        raise ValueError(f"{spec}: no such file, and not a built-in skeleton ({names})")
+        raise InputError(f"{spec}: no such file, and not a built-in skeleton ({names})")
     if path.suffix.lower() in GLTF:
         return gltf_skeleton(path), {"format": "gltf", "source": str(path)}
     motion = formats.read(path)

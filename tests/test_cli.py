@@ -113,7 +113,7 @@ def test_filter_and_limits_commands_with_reports(tmp_path):
     assert r.exit_code == 0, r.output
     assert "jitter before" in r.output and "hand_left" in r.output
     r = invoke("filter", src, "-o", tmp_path / "g.usdc", "--method", "one-euro", "--window", "5")
-    assert r.exit_code == 2 and "--window does not apply" in r.output
+    assert r.exit_code == 2 and "'--window': does not apply to --method one-euro" in r.output
     r = invoke("filter", src, "-o", tmp_path / "h.usdc", "--method", "holt", "--groups", "body,hand_left")
     assert r.exit_code == 0, r.output
     r = invoke("limits", tmp_path / "f.usdc", "-o", tmp_path / "l.anim", "--report")

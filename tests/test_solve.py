@@ -11,9 +11,10 @@ from devices.webcam import Webcam
 from formats import rawtake, usd
 from formats import skeletons
 from mocap_cli import rig, simulate
+from tests import truth as known
 from mocap_cli.cli import cli
 from mocap_cli.filters import jitter
-from mocap_cli.record import Device, record
+from mocap_cli.record import StreamSpec, record
 from mocap_cli.solve import face, glove, timeline
 from mocap_cli.solve.take import solve_take
 from devices.kinect2_com import KinectBodyReader
@@ -22,7 +23,7 @@ from devices.kinect2_com import KinectBodyReader
 def kinect_device(seed=0):
     twin = simulate.kinect_twin(seed=seed)
     runtime = SimulatedRuntime(twin)
-    return Device("kinect-body", "kinect2", KinectBodyReader(api=runtime), dict(kinect2.LAYOUT), {}, 30.0), twin, runtime
+    return StreamSpec("kinect-body", "kinect2", KinectBodyReader(api=runtime), dict(kinect2.LAYOUT), {}, 30.0), twin, runtime
 
 
 def test_glove_clock_offset_and_drift_do_not_misalign_the_hands(tmp_path):
@@ -61,7 +62,7 @@ def test_solved_and_filtered_body_beats_the_raw_kinect(tmp_path):
     kdev, twin, _ = kinect_device(seed=1)
     record(tmp_path / "take", [kdev], duration=6.0)
     stream = rawtake.read_take(tmp_path / "take").streams["kinect-body"]
-    truth = simulate.kinect_truth(stream, twin)
+    truth = known.kinect_truth(stream, twin)
     recs = kinect2.decode(stream.payloads)
     from mocap_cli.solve import kinect as ks
 
@@ -93,7 +94,7 @@ def test_face_landmarks_on_the_astronaut_video(tmp_path):
     cam.close()
     lm = face.DlibLandmarker()
     pts, found, detections = face.landmarks(frames, lm)
-    truth = simulate.face_truth(motion, lm)
+    truth = known.face_truth(motion, lm)
     iod = np.linalg.norm(truth[:, 36] - truth[:, 45], axis=-1)
     err = np.linalg.norm(pts - truth, axis=-1)[:, face.KEEP].mean(axis=1) / iod
     print(f"face: found {100 * found.mean():.1f} % of frames, mean error {100 * err[found].mean():.2f} % of the "
@@ -109,9 +110,18 @@ def test_solve_cli_writes_every_format_and_info_shows_gestures(tmp_path):
     runner = CliRunner()
     for ext in ("anim", "bvh", "usda"):
         r = runner.invoke(cli, ["solve", str(tmp_path / "take"), "-o", str(tmp_path / f"t.{ext}"),
-                                "--filter", "one-euro", "--limits", "--save-calibration", str(tmp_path / "cal.json")])
+                                "--filter", "one-euro", "--limits", "--save-calibration", str(tmp_path / f"{ext}.json")])
         assert r.exit_code == 0, r.output
     assert usd.validate(tmp_path / "t.usda") == []
+    (tmp_path / "anim.json").rename(tmp_path / "cal.json")
+    before = (tmp_path / "bvh.json").read_bytes()
+    r = runner.invoke(cli, ["solve", str(tmp_path / "take"), "-o", str(tmp_path / "t2.bvh"),
+                            "--save-calibration", str(tmp_path / "bvh.json")])
+    assert r.exit_code == 2 and "exists" in r.output and not (tmp_path / "t2.bvh").exists()
+    assert (tmp_path / "bvh.json").read_bytes() == before
+    saved = json.loads(before)["gloves"]
+    assert set(saved) == {"left", "right"}  # one calibration per glove, not both pooled
+    assert saved["left"] != saved["right"]
     r = runner.invoke(cli, ["solve", str(tmp_path / "take"), "-o", str(tmp_path / "c.usdc"),
                             "--calibration", str(tmp_path / "cal.json"), "--offset", "glove=-0.012"])
     assert r.exit_code == 0, r.output

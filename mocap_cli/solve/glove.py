@@ -24,6 +24,7 @@ from devices import glove5dt
 from formats import rotations as rot
 from formats import skeletons
 from mocap_cli.solve.track import Track
+from mocap_cli.errors import InputError
 
 FINGERS = ("Index", "Middle", "Ring", "Little")
 GESTURE_OPEN, GESTURE_CLOSED = 0.35, 0.65  # the known driver's defaults
@@ -60,17 +61,45 @@ class Calibration:
         span = np.maximum(self.upper - self.lower, 1.0)
         return np.clip((raw - self.lower) / span, 0.0, 1.0)
 
-    def save(self, path) -> None:
-        Path(path).write_text(json.dumps({"model": self.model, "lower": self.lower.tolist(),
-                                          "upper": self.upper.tolist()}, indent=1))
+    def as_dict(self) -> dict:
+        return {"model": self.model, "lower": self.lower.tolist(), "upper": self.upper.tolist()}
 
     @classmethod
-    def load(cls, path) -> "Calibration":
+    def load(cls, path) -> dict[str, "Calibration"]:
+        """Calibrations by hand (``right``, ``left``) from a file of ``save_calibrations``;
+        a file of one glove's bounds applies to every glove (key ``*``)."""
         try:
             d = json.loads(Path(path).read_text())
-            return cls(np.array(d["lower"], dtype=float), np.array(d["upper"], dtype=float), d["model"])
-        except (OSError, ValueError, KeyError) as e:
-            raise ValueError(f"{path}: expected a glove calibration (JSON with model, lower, upper): {e}") from None
+            gloves = d["gloves"] if "gloves" in d else {"*": d}
+            return {hand: cls(np.array(g["lower"], dtype=float), np.array(g["upper"], dtype=float), g["model"])
+                    for hand, g in gloves.items()}
+        except (ValueError, KeyError, TypeError, AttributeError) as e:
+            raise InputError(f"{path}: expected a glove calibration (JSON with model, lower, upper per "
+                             f"glove): {e}") from None
+
+
+def hand_of(stream, drives: str | None = None) -> str:
+    """The hand a glove stream animates: ``drives`` (from the manifest) or its name."""
+    return (drives or stream.name.split("-")[-1]).lower()
+
+
+def take_calibrations(take) -> dict[str, Calibration]:
+    """Each glove's calibration by hand from a take of fists and flat hands."""
+    out = {}
+    for name, s in take.streams.items():
+        if s.kind == "glove5dt" and s.payloads:
+            model = s.layout.get("model", "14U")
+            raw = glove5dt.decode(b"".join(s.payloads), model).astype(float)
+            drives = take.manifest.get("devices", {}).get(name, {}).get("drives_hand")
+            out[hand_of(s, drives)] = Calibration.from_values(raw, model)
+    if not out:
+        raise InputError(f"{take.path}: no glove stream to calibrate from")
+    return out
+
+
+def calibration_json(calibrations: dict[str, Calibration]) -> str:
+    return json.dumps({"format": "mocap-glove-calibration",
+                       "gloves": {hand: c.as_dict() for hand, c in sorted(calibrations.items())}}, indent=1)
 
 
 def gestures(scaled: np.ndarray, model: str) -> np.ndarray:
@@ -125,11 +154,14 @@ def solve(stream, times: np.ndarray, drives: str | None = None, calibration: Cal
     (default: the glove's own hand, from its model layout)."""
     model = stream.layout.get("model", "14U")
     raw = glove5dt.decode(b"".join(stream.payloads), model).astype(np.float64)
+    side = hand_of(stream, drives).capitalize()
+    if isinstance(calibration, dict):
+        calibration = calibration.get(side.lower(), calibration.get("*"))
     calibration = calibration or Calibration.from_values(raw, model)
     if calibration.model != model:
-        raise ValueError(f"calibration is for a {calibration.model} glove, this one is a {model}")
+        raise InputError(f"the calibration of the {side.lower()} glove is for a {calibration.model} glove, "
+                         f"this one is a {model}")
     scaled = calibration.scale(raw)
-    side = (drives or stream.name.split("-")[-1]).capitalize()
     hinge, spread = _axes(side)
     sk = skeleton or skeletons.performer()
     angles = joint_angles(scaled, model, hand or HandModel())

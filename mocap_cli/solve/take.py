@@ -6,6 +6,7 @@ from formats import rawtake
 from formats import skeletons
 from mocap_cli.solve import glove as glove_solver
 from mocap_cli.solve import kinect as kinect_solver
+from mocap_cli.errors import InputError
 from mocap_cli.solve.timeline import merge, stream_times, uniform
 
 PER_SAMPLE = ("skeleton", "gestures", "pixels", "found")  # solver results too big for the file's metadata
@@ -17,8 +18,8 @@ def solve_take(path, fps: float | None = None, offsets: dict | None = None, cali
 
     ``fps``: output rate (default: the body stream's measured rate, else 30).
     ``offsets``: seconds added to a stream's times, by stream name or kind
-    (``{"glove": -0.012}`` shifts every glove). ``calibration``: a
-    ``glove.Calibration`` for every glove (default: each from its own range).
+    (``{"glove": -0.012}`` shifts every glove). ``calibration``: ``glove.Calibration``s by
+    hand, as ``Calibration.load`` gives (default: each glove from its own range).
     ``face``: solve webcam streams into face landmarks (dlib, or OpenCV's
     FacemarkLBF with the model file ``face_model``).
     """
@@ -64,7 +65,7 @@ def solve_take(path, fps: float | None = None, offsets: dict | None = None, cali
         tracks.append(track)
         info[name] = {"clock": clock, **{k: v for k, v in track.meta.items() if k not in PER_SAMPLE}}
     if not tracks:
-        raise ValueError(f"{path}: no stream this version can solve (kinect2 body frames, 5DT gloves, webcam)")
+        raise InputError(f"{path}: no stream this version can solve (kinect2 body frames, 5DT gloves, webcam)")
     if body_span is not None:
         start, end, n = body_span
         rate = fps or ((n - 1) / (end - start) if end > start else 30.0)

@@ -1,0 +1,72 @@
+"""What the commands share: the one-line user error, output checks, options, reading
+and writing with warnings and progress."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import click
+
+import formats
+from mocap_cli.progress import progress
+
+EXIT_BAD_INPUT = 2
+
+
+class UserError(click.ClickException):
+    """A problem the user can fix; printed as one ``error:`` line, exit 2."""
+
+    exit_code = EXIT_BAD_INPUT
+
+    def show(self, file=None):
+        click.echo(f"error: {self.format_message()}", err=True)
+
+
+def warn(motion) -> None:
+    for w in motion.meta.get("warnings", []):
+        click.echo(f"warning: {w}", err=True)
+
+
+def _same_file(a: Path, b: Path) -> bool:
+    try:
+        return b.exists() and os.path.samefile(a, b)
+    except OSError:
+        return a.resolve() == b.resolve()
+
+
+def check_output(source: Path, target: Path, force: bool, known_format: bool = True) -> None:
+    """Refuse to write over the input, over an existing file without --force, into a
+    missing folder, or (``known_format``) to an extension no format writes."""
+    if _same_file(source, target) or source.resolve() == target.resolve():
+        raise UserError(f"{target}: is the input; refusing to write over it")
+    if target.exists() and not force:
+        raise UserError(f"{target}: exists; pass --force to replace it")
+    if not target.parent.is_dir():
+        raise UserError(f"{target}: the folder {target.parent} does not exist")
+    if known_format:
+        formats.lookup(target)  # an unknown output extension fails before any work
+
+
+def read(source: Path, **options):
+    motion = formats.read(source, **options)
+    warn(motion)
+    return motion
+
+
+def write(target: Path, motion, **options) -> None:
+    with progress(f"writing {target.name}", motion.frames) as update:
+        formats.write(target, motion, progress=update, **options)
+    click.echo(f"wrote {target}: {len(motion.skeleton)} joints, {motion.frames} frames", err=True)
+
+
+def split_groups(value: str | None):
+    """``body,face`` -> ``("body", "face")``; None for all."""
+    return tuple(g.strip() for g in value.split(",") if g.strip()) if value else None
+
+
+output_option = click.option("-o", "--output", "target", required=True,
+                             type=click.Path(dir_okay=False, path_type=Path), help="Output file.")
+force_option = click.option("--force", is_flag=True, help="Replace the output if it exists.")
+source_argument = click.argument("source", type=click.Path(exists=True, dir_okay=False, path_type=Path))
+groups_option = click.option("--groups", help="Comma-separated groups (body,hand_left,hand_right,face); default all.")

@@ -1,0 +1,61 @@
+"""``mocap convert``: one file to another format."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+import formats
+from mocap_cli.commands.common import check_output, force_option, read, source_argument, write
+
+ORDERS = ["XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX"]
+
+
+def to_performer_for_anim(target: Path, motion):
+    """``.anim`` holds the thesis performer only: retarget anything else onto it."""
+    from formats import skeletons
+    from mocap_cli.steps import Retarget
+
+    if formats.lookup(target).name != "anim" or skeletons.is_performer(motion.skeleton):
+        return motion
+    out = Retarget(skeletons.performer())(motion)
+    info = out.meta["retarget"]
+    click.echo(f"retargeted onto the thesis performer for .anim: {info['mapped']} of "
+               f"{info['source_joints']} joints mapped", err=True)
+    return out
+
+
+@click.command(short_help="Convert between .anim, BVH and USD.")
+@source_argument
+@click.argument("target", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--fps", type=click.FloatRange(min=0, min_open=True), help="Resample to this frame rate.")
+@click.option("--scale", type=click.FloatRange(min=0, min_open=True),
+              help="Metres per unit of a BVH input (default: detected from the skeleton's size).")
+@click.option("--rest-frame", type=click.IntRange(min=0),
+              help="Frame of an .anim input that shows the T-pose (files of the original prototype).")
+@click.option("--rotation-order", type=click.Choice(ORDERS, case_sensitive=False),
+              help="Euler order of a BVH output (default: the source's per-joint orders, else ZXY).")
+@force_option
+def command(source, target, fps, scale, rest_frame, rotation_order, force):
+    """Convert SOURCE to TARGET; formats from the extensions (.anim, .bvh, .usda, .usdc, .usd).
+
+    A skeleton other than the thesis performer is retargeted onto it when
+    TARGET is .anim. The output is written atomically: an interrupted
+    conversion leaves any previous TARGET as it was. SOURCE is never written.
+
+    \b
+    Examples:
+      mocap convert walk.bvh walk.usdc
+      mocap convert take.anim take.bvh --fps 60
+      mocap convert cmu_01_01.bvh take.anim
+      mocap convert old_take.anim take.usda --rest-frame 0
+    """
+    from mocap_cli.steps import Resample
+
+    check_output(source, target, force)
+    motion = read(source, scale=scale, rest_frame=rest_frame)
+    if fps:
+        motion = Resample(fps)(motion)
+    motion = to_performer_for_anim(target, motion)
+    write(target, motion, **({"rotation_order": rotation_order.upper()} if rotation_order else {}))

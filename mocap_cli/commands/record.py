@@ -1,0 +1,84 @@
+"""``mocap record``: the devices' raw streams into a new take directory."""
+
+from __future__ import annotations
+
+import tempfile
+from pathlib import Path
+
+import click
+
+from mocap_cli.commands.common import UserError
+
+HANDS = ("right", "left")
+
+
+def glove_specs(values) -> list[tuple[str, str]]:
+    """``right=usb``, ``left=serial:/dev/ttyUSB0:ultra`` or ``right`` -> (hand, port)."""
+    specs = []
+    for v in values:
+        hand, sep, port = v.partition("=")
+        hand = hand.strip().lower()
+        if hand not in HANDS:
+            raise click.BadParameter(f"{v!r}: the hand must be right or left (like right=usb)", param_hint="--glove")
+        specs.append((hand, port.strip() or "usb" if sep else "usb"))
+    hands = [h for h, _ in specs]
+    if len(set(hands)) < len(hands):
+        raise click.BadParameter("each hand can have one glove", param_hint="--glove")
+    return specs
+
+
+def webcam_size(size: str) -> tuple[int, int]:
+    try:
+        w, h = (int(x) for x in size.lower().split("x"))
+    except ValueError:
+        raise click.BadParameter(f"expected WIDTHxHEIGHT like 640x480, found {size!r}", param_hint="--size") from None
+    if w <= 0 or h <= 0:
+        raise click.BadParameter(f"expected a positive size, found {size!r}", param_hint="--size")
+    return w, h
+
+
+@click.command(short_help="Record the devices' raw streams to a take directory.")
+@click.option("-o", "--output", "take_dir", required=True, type=click.Path(file_okay=False, path_type=Path),
+              help="New take directory (never overwritten).")
+@click.option("--glove", "gloves", multiple=True, metavar="HAND=PORT",
+              help="A glove: right=usb, left=usb1, right=usb:1:5 or left=serial:/dev/ttyUSB0:ultra.")
+@click.option("--kinect", is_flag=True, help="Record Kinect v2 body frames.")
+@click.option("--webcam", metavar="SOURCE", help="Camera index, device path, video file or URL.")
+@click.option("--size", default="640x480", show_default=True, help="Webcam resolution to ask for.")
+@click.option("--duration", type=click.FloatRange(min=0, min_open=True), help="Seconds to record (default: until Ctrl-C).")
+@click.option("--simulate", is_flag=True,
+              help="Simulated twins: without device options, two gloves, a Kinect and a webcam.")
+def command(take_dir, gloves, kinect, webcam, size, duration, simulate):
+    """Record every device at its own full rate, each on its own thread, stamped with one
+    monotonic clock, into TAKE_DIR: a take.json manifest and one stream per device.
+
+    A device that fails mid-take is logged and the others go on; Ctrl-C or
+    --duration ends the take cleanly.
+
+    \b
+    Examples:
+      mocap record -o take01 --glove right=usb --glove left=usb --kinect --webcam 0
+      mocap record -o sim01 --simulate --duration 60
+      mocap info take01
+    """
+    from formats import rawtake
+    from mocap_cli import rig
+    from mocap_cli.live import LiveStatus
+    from mocap_cli.record import record
+
+    size_wh = webcam_size(size)
+    specs = glove_specs(gloves)
+    if simulate and not (specs or kinect or webcam):
+        specs, kinect, webcam = [("right", "usb"), ("left", "usb")], True, "0"
+    if take_dir.exists():
+        raise UserError(f"{take_dir}: exists; a take is never overwritten, choose a new name")
+    with tempfile.TemporaryDirectory(prefix="mocap-rig-") as work:
+        streams = rig.build(specs, kinect, webcam, simulate, size_wh, work)
+        click.echo(f"recording {', '.join(d.name for d in streams)} into {take_dir}"
+                   + (f" for {duration:g} s" if duration else "; Ctrl-C ends the take"), err=True)
+        manifest = record(take_dir, streams, duration, on_status=LiveStatus())
+    for event in manifest["events"]:
+        click.echo(f"warning: {event['device']} {event['event']}: {event['message']}", err=True)
+    click.echo(rawtake.render_take(rawtake.describe_take(rawtake.read_take(take_dir))))
+    if manifest["status"] not in ("complete", "interrupted"):
+        click.echo(f"warning: the take stopped early: {manifest['status']}; what was written is kept", err=True)

@@ -1,0 +1,118 @@
+"""``mocap solve``: a raw take into animation of the thesis performer."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import click
+
+from mocap_cli.commands.common import UserError, check_output, force_option, output_option, warn, write
+from mocap_cli.progress import progress
+
+STREAM_KINDS = ("glove", "glove5dt", "kinect", "kinect2", "webcam")
+
+
+def parse_offsets(values, take_dir: Path) -> dict[str, float]:
+    """``glove=-0.012`` -> {"glove": -0.012}; a name must be a stream of the take or a kind."""
+    from formats import rawtake
+
+    names = set(rawtake.read_manifest(take_dir).get("streams", {})) if values else set()
+    out = {}
+    for v in values:
+        name, sep, secs = v.partition("=")
+        name = name.strip()
+        try:
+            out[name] = float(secs)
+        except ValueError:
+            sep = ""
+        if not sep or out[name] != out[name] or abs(out[name]) > 10:
+            raise click.BadParameter(f"{v!r}: expected NAME=SECONDS within 10 s, like glove=-0.012",
+                                     param_hint="--offset")
+        if name not in names and name not in STREAM_KINDS:
+            known = ", ".join(sorted(names | set(STREAM_KINDS)))
+            raise click.BadParameter(f"{v!r}: {name!r} is no stream of this take nor a kind ({known})",
+                                     param_hint="--offset")
+    return out
+
+
+def load_hand_model(path: Path | None):
+    from mocap_cli.solve.glove import HandModel
+
+    if path is None:
+        return None
+    try:
+        d = json.loads(path.read_text())
+        model = HandModel(**d)
+        if not isinstance(model.bend, dict) or not all(isinstance(v, (int, float)) for v in model.bend.values()):
+            raise TypeError("bend must be an object of joint kind -> degrees")
+        if not all(isinstance(v, (int, float)) for v in (model.spread, model.thumb_spread)):
+            raise TypeError("spread and thumb_spread must be degrees")
+    except (ValueError, TypeError) as e:
+        raise UserError(f"{path}: expected a JSON hand model (bend, spread, thumb_spread): {e}") from None
+    return model
+
+
+def solve(take_dir: Path, fps=None, offsets=None, calibration=None, hand_model=None, face_model=None):
+    """The solved take, with a progress bar on long face work and its warnings shown."""
+    from mocap_cli.solve.glove import Calibration
+    from mocap_cli.solve.take import solve_take
+
+    cal = Calibration.load(calibration) if calibration else None
+    with progress("solving face", 10**9) as update:  # a bar only on long takes, on a terminal
+        motion = solve_take(take_dir, fps, offsets, cal, hand_model, face=True, face_model=face_model,
+                            progress=update)
+    warn(motion)
+    return motion
+
+
+@click.command(short_help="Solve a raw take into animation of the thesis performer.")
+@click.argument("take_dir", type=click.Path(exists=True, file_okay=False, path_type=Path))
+@output_option
+@click.option("--fps", type=click.FloatRange(min=0, min_open=True), help="Output rate (default: the body stream's).")
+@click.option("--filter", "filter_method", type=click.Choice(["one-euro", "holt", "butterworth", "savgol"]),
+              help="Filter the solved take (default parameters; use 'mocap filter' for others).")
+@click.option("--limits", is_flag=True, help="Enforce the anatomical joint limits (as 'mocap limits' does).")
+@click.option("--calibration", type=click.Path(exists=True, dir_okay=False, path_type=Path),
+              help="Glove calibration JSON (default: each glove's own range in the take).")
+@click.option("--save-calibration", type=click.Path(dir_okay=False, path_type=Path),
+              help="Write each glove's calibration from this take (a take of fists and flat hands).")
+@click.option("--hand-model", type=click.Path(exists=True, dir_okay=False, path_type=Path),
+              help='JSON {"bend": {"MCP": 90, ...}, "spread": 45, "thumb_spread": 60} in degrees.')
+@click.option("--offset", "offsets", multiple=True, metavar="NAME=SECONDS",
+              help="Latency offset of a stream or kind, e.g. glove=-0.012 or webcam=0.03.")
+@click.option("--face-model", type=click.Path(exists=True, dir_okay=False, path_type=Path),
+              help="An OpenCV FacemarkLBF model (lbfmodel.yaml) to use instead of dlib's predictor.")
+@force_option
+def command(take_dir, target, fps, filter_method, limits, calibration, save_calibration, hand_model, offsets,
+            face_model, force):
+    """Turn TAKE_DIR's raw streams into joints of the thesis performer on one timeline:
+    Kinect body frames to the body, glove reports to the fingers, webcam frames to the
+    66 face landmarks (the 'face' extra). Device clocks are aligned to the host clock by
+    a linear fit, so USB scheduling jitter does not become motion jitter.
+
+    \b
+    Examples:
+      mocap solve take01 -o take01.anim
+      mocap solve take01 -o take01.usdc --filter butterworth --limits
+      mocap solve calib01 -o calib.bvh --save-calibration gloves.json
+      mocap solve take01 -o take01.bvh --calibration gloves.json --offset glove=-0.012
+    """
+    from formats import rawtake
+    from formats.atomic import atomic_open
+    from mocap_cli.solve.glove import calibration_json, take_calibrations
+    from mocap_cli.steps import Filter, Limits, run
+
+    steps = ([Filter(filter_method)] if filter_method else []) + ([Limits()] if limits else [])
+    check_output(take_dir, target, force)
+    if save_calibration and save_calibration.exists() and not force:
+        raise UserError(f"{save_calibration}: exists; pass --force to replace it")
+    offsets = parse_offsets(offsets, take_dir)
+    model = load_hand_model(hand_model)
+    motion = run(steps, solve(take_dir, fps, offsets, calibration, model, face_model))
+    if save_calibration:
+        text = calibration_json(take_calibrations(rawtake.read_take(take_dir)))
+        with atomic_open(save_calibration) as fh:
+            fh.write(text)
+        click.echo(f"wrote the glove calibration {save_calibration}", err=True)
+    write(target, motion)
