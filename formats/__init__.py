@@ -26,9 +26,19 @@ def read(path, format: str | None = None, **options):
     return lookup(path, format).load().read(path, **options)
 
 
-def write(path, motion, format: str | None = None, **options) -> None:
-    """Write ``motion`` to ``path`` atomically; the format from ``format`` or the extension."""
-    lookup(path, format).load().write(path, motion, **options)
+def write(path, motion, format: str | None = None, replace: bool = True, **options) -> None:
+    """Write ``motion`` to ``path`` atomically; the format from ``format`` or the extension.
+
+    ``replace=False`` refuses an existing ``path``. Data that is not finite (NaN,
+    infinity) is refused with the joint and frame, before anything is written.
+    """
+    fmt = lookup(path, format)
+    where = motion.first_non_finite()
+    if where is not None:
+        joint, frame, what = where
+        raise FormatError(path, f"joint {joint!r}, frame {frame}: the {what} is not a finite number; "
+                                "nothing was written")
+    fmt.load().write(path, motion, replace=replace, **options)
 
 
 def __getattr__(name):

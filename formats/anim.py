@@ -335,7 +335,7 @@ def _format_time(t: float, precision: int) -> str:
     return s + "0" if s.endswith(".") else s
 
 
-def write(path, motion: Motion, precision: int = 8, progress=None, **_options) -> None:
+def write(path, motion: Motion, precision: int = 8, progress=None, replace: bool = True, **_options) -> None:
     """Write a thesis-performer ``motion`` as ``.anim`` (world rotations, Unity frame).
 
     ``precision``: decimals of every number (8, as the prototype wrote).
@@ -378,7 +378,7 @@ def write(path, motion: Motion, precision: int = 8, progress=None, **_options) -
     entry = {4: f"({num}, {num}, {num}, {num});", 3: f"({num}, {num}, {num});"}
     fmts = {name: f"{name}{{" + entry[WIDTH[name]] * len(names[name]) + "}" for name in blocks}
     root_fmt = f"root:({num}, {num}, {num})"
-    with atomic_open(path, "w", newline="\n") as fh:
+    with atomic_open(path, "w", replace=replace, newline="\n") as fh:
         for f in range(motion.frames):
             out = [f"time:{_format_time(motion.times[f], precision)}"]
             if "b" in blocks and conf[f, root] > 0:

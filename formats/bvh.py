@@ -418,7 +418,7 @@ def _angles(q: np.ndarray, order: str) -> tuple[np.ndarray, str]:
 
 
 def write(path, motion: Motion, rotation_order: str | None = None, fps: float | None = None,
-          scale: float | None = None, precision: int = 6, progress=None, **_options) -> None:
+          scale: float | None = None, precision: int = 6, progress=None, replace: bool = True, **_options) -> None:
     """Write ``motion`` as BVH.
 
     ``rotation_order``: one intrinsic order (``"ZXY"``) for every joint;
@@ -475,7 +475,7 @@ def write(path, motion: Motion, rotation_order: str | None = None, fps: float | 
     rate = motion.fps or 30.0
     header += ["MOTION", f"Frames: {motion.frames}", f"Frame Time: {1.0 / rate:.10g}"]
     row = " ".join([f"%.{precision}f"] * values.shape[1])
-    with atomic_open(path, "w", newline="\n") as fh:
+    with atomic_open(path, "w", replace=replace, newline="\n") as fh:
         fh.write("\n".join(header) + "\n")
         for start in range(0, motion.frames, 4096):
             block = values[start:start + 4096]

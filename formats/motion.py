@@ -185,6 +185,17 @@ class Motion:
         dt = self.intervals()
         return bool(np.all(np.abs(dt * self.fps - 1.0) <= tolerance))
 
+    def first_non_finite(self) -> tuple[str, int, str] | None:
+        """(joint name, frame, "rotation"/"translation"/"confidence") of the first value
+        that is NaN or infinite, or None when every value is finite."""
+        for what, values in (("rotation", self.rotations), ("translation", self.translations),
+                             ("confidence", self.confidence)):
+            bad = ~np.isfinite(values.reshape(values.shape[0], values.shape[1], -1)).all(axis=-1)
+            if bad.any():
+                frame, joint = np.argwhere(bad)[0]
+                return self.skeleton.names[joint], int(frame), what
+        return None
+
     def replace(self, **changes) -> "Motion":
         return dataclasses.replace(self, **changes)
 

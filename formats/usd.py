@@ -18,11 +18,12 @@ from __future__ import annotations
 
 import json
 import re
+import shutil
 from pathlib import Path
 
 import numpy as np
 
-from formats.atomic import atomic_path
+from formats.atomic import atomic_path, quiet_native_output
 from formats.errors import FormatError
 from formats import rotations as rot
 from formats.motion import Motion, Skeleton
@@ -100,7 +101,7 @@ def _json_safe(value):
     return value if isinstance(value, (str, int, float, bool, type(None))) else str(value)
 
 
-def write(path, motion: Motion, precise: bool = True, progress=None, **_options) -> None:
+def write(path, motion: Motion, precise: bool = True, progress=None, replace: bool = True, **_options) -> None:
     """Write ``motion`` as UsdSkel; the extension picks text (.usda) or crate (.usdc/.usd).
 
     ``precise``: also store double-precision samples for lossless USD round trips.
@@ -110,7 +111,7 @@ def write(path, motion: Motion, precise: bool = True, progress=None, **_options)
     sk = motion.skeleton
     paths = joint_paths(sk)
     tcps, codes = _time_codes(motion)
-    with atomic_path(path) as tmp:
+    with atomic_path(path, replace=replace) as tmp:
         stage = Usd.Stage.CreateNew(str(tmp))
         UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
         UsdGeom.SetStageMetersPerUnit(stage, 1.0)
@@ -167,7 +168,23 @@ def write(path, motion: Motion, precise: bool = True, progress=None, **_options)
             if progress and f % 500 == 499:
                 progress(f + 1)
         stage.GetRootLayer().customLayerData = {META_KEY: json.dumps(_json_safe(motion.meta))}
-        stage.GetRootLayer().Save()
+        _save(stage.GetRootLayer(), path, tmp)
+
+
+def _save(layer, path, tmp) -> None:
+    """Save ``layer`` with pxr's diagnostics off the terminal; a failure is one line."""
+    with quiet_native_output() as printed:
+        try:
+            ok = layer.Save()
+        except Exception:  # pxr raises Tf.ErrorException on some failures, returns False on others
+            ok = False
+        said = printed()
+    if not ok:
+        free = shutil.disk_usage(Path(tmp).parent).free
+        if free < 1 << 20 or "No space" in said:
+            raise FormatError(path, "the disk is full; nothing was written")
+        first = next((line.strip() for line in said.splitlines() if line.strip()), "USD could not save the layer")
+        raise FormatError(path, f"could not write ({first[:200]}); nothing was written")
 
 
 def _face_points(stage, motion: Motion, UsdGeom, Vt, Sdf):

@@ -9,10 +9,13 @@ face in the corner.
 
 from __future__ import annotations
 
+import shutil
 from pathlib import Path
 
 import numpy as np
 
+from formats.atomic import atomic_open, atomic_path, quiet_native_output
+from formats.errors import FormatError
 from formats.motion import Motion
 
 BACKGROUND = (32, 32, 32)
@@ -84,7 +87,7 @@ class Painter:
             cv2.circle(img, q, 2, COLOURS["face"] if ok else (90, 90, 90), -1, cv2.LINE_AA)
 
 
-def contact_sheet(motion: Motion, path, count: int = 12, columns: int = 4) -> Path:
+def contact_sheet(motion: Motion, path, count: int = 12, columns: int = 4, replace: bool = True) -> Path:
     """A PNG grid of ``count`` frames spread over the take."""
     import cv2
 
@@ -95,24 +98,44 @@ def contact_sheet(motion: Motion, path, count: int = 12, columns: int = 4) -> Pa
     blank = np.full_like(tiles[0], BACKGROUND)
     tiles += [blank] * (rows * columns - len(tiles))
     sheet = np.vstack([np.hstack(tiles[r * columns:(r + 1) * columns]) for r in range(rows)])
-    if not cv2.imwrite(str(path), sheet):
-        raise OSError(f"{path}: OpenCV could not write the image")
+    ok, png = cv2.imencode(".png", sheet)
+    if not ok:
+        raise FormatError(path, "OpenCV could not encode the image")
+    with atomic_open(path, "wb", replace=replace) as fh:
+        fh.write(png.tobytes())
     return Path(path)
 
 
-def video(motion: Motion, path, fps: float | None = None) -> Path:
-    """An MP4 of every frame (resampled to ``fps`` when given)."""
+def video(motion: Motion, path, fps: float | None = None, replace: bool = True) -> Path:
+    """An MP4 of every frame (resampled to ``fps`` when given), written atomically; OpenCV's
+    and FFmpeg's own messages stay off the terminal, and a failed write is one error."""
     import cv2
 
     if fps:
         motion = motion.resample(fps)
     painter = Painter(motion)
-    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), motion.fps or 30.0, painter.size)
-    if not writer.isOpened():
-        raise OSError(f"{path}: OpenCV cannot write an MP4 video here")
-    try:
-        for f in range(motion.frames):
-            writer.write(painter.frame(f))
-    finally:
-        writer.release()
+    with atomic_path(path, replace=replace) as tmp, quiet_native_output():
+        writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*"mp4v"), motion.fps or 30.0, painter.size)
+        if not writer.isOpened():
+            raise FormatError(path, "OpenCV cannot write an MP4 video here")
+        try:
+            for f in range(motion.frames):
+                writer.write(painter.frame(f))
+        finally:
+            writer.release()
+        if not _playable(tmp, motion.frames):
+            free = shutil.disk_usage(Path(tmp).parent).free
+            raise FormatError(path, "the disk is full; nothing was written" if free < 1 << 20 else
+                              "OpenCV wrote an incomplete video; nothing was written")
     return Path(path)
+
+
+def _playable(path, frames: int) -> bool:
+    """The video at ``path`` opens and holds ``frames`` frames."""
+    import cv2
+
+    cap = cv2.VideoCapture(str(path))
+    try:
+        return cap.isOpened() and int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) == frames
+    finally:
+        cap.release()

@@ -23,6 +23,7 @@ from pathlib import Path
 from devices.driver import Driver
 from devices.errors import DeviceError, DeviceGone
 from formats import rawtake
+from formats.errors import FormatError
 
 QUEUE_SECONDS = 10.0  # samples buffered between a device and its writer before drops start
 
@@ -179,6 +180,6 @@ def record(take_dir, devices: list[StreamSpec], duration: float | None = None, s
         manifest["devices"][d.name].update(d.driver.facts())
     try:
         rawtake.write_manifest(take, manifest)
-    except OSError:
+    except (OSError, FormatError):
         pass  # a full disk: the streams and the first manifest are what remains
     return manifest

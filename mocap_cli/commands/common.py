@@ -54,9 +54,10 @@ def read(source: Path, **options):
     return motion
 
 
-def write(target: Path, motion, **options) -> None:
+def write(target: Path, motion, force: bool = False, **options) -> None:
+    """Write ``target`` atomically; an existing one only with ``force``."""
     with progress(f"writing {target.name}", motion.frames) as update:
-        formats.write(target, motion, progress=update, **options)
+        formats.write(target, motion, progress=update, replace=force, **options)
     click.echo(f"wrote {target}: {len(motion.skeleton)} joints, {motion.frames} frames", err=True)
 
 

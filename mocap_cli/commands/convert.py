@@ -58,4 +58,4 @@ def command(source, target, fps, scale, rest_frame, rotation_order, force):
     if fps:
         motion = Resample(fps)(motion)
     motion = to_performer_for_anim(target, motion)
-    write(target, motion, **({"rotation_order": rotation_order.upper()} if rotation_order else {}))
+    write(target, motion, force, **({"rotation_order": rotation_order.upper()} if rotation_order else {}))

@@ -55,4 +55,4 @@ def command(source, target, method, groups, report, force, **params):
     out = step(motion)
     if report:
         click.echo(render_change(change_report(motion, out)))
-    write(target, out)
+    write(target, out, force)

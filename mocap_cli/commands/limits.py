@@ -38,4 +38,4 @@ def command(source, target, table, groups, report, force):
     out = step(read(source))
     if report:
         click.echo(render_violations(out.meta["limits_report"]))
-    write(target, out)
+    write(target, out, force)

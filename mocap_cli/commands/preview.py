@@ -32,5 +32,8 @@ def command(source, target, frames, fps, force):
     motion = read(source)
     if motion.frames == 0:
         raise UserError(f"{source}: has no frames to draw")
-    (pv.contact_sheet(motion, target, frames) if ext == ".png" else pv.video(motion, target, fps))
+    if ext == ".png":
+        pv.contact_sheet(motion, target, frames, replace=force)
+    else:
+        pv.video(motion, target, fps, replace=force)
     click.echo(f"wrote {target}", err=True)

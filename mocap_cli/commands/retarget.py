@@ -52,4 +52,4 @@ def command(source, to, target, map_file, force):
     rest = "a T-pose" if info["source_tpose"] else f"corrected to a T-pose ({info['source_rest_deviation_deg']:.0f}° off)"
     click.echo(f"mapped {info['mapped']} of {info['target_joints']} target joints; source rest {rest}; "
                f"root scaled by {info['hip_ratio']:.3f}", err=True)
-    write(target, out)
+    write(target, out, force)

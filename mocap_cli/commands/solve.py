@@ -112,7 +112,7 @@ def command(take_dir, target, fps, filter_method, limits, calibration, save_cali
     motion = run(steps, solve(take_dir, fps, offsets, calibration, model, face_model))
     if save_calibration:
         text = calibration_json(take_calibrations(rawtake.read_take(take_dir)))
-        with atomic_open(save_calibration) as fh:
+        with atomic_open(save_calibration, replace=force) as fh:
             fh.write(text)
         click.echo(f"wrote the glove calibration {save_calibration}", err=True)
-    write(target, motion)
+    write(target, motion, force)
