@@ -88,8 +88,9 @@ class Stream:
     device_time: np.ndarray
     sequence: np.ndarray
     payloads: list = field(repr=False)
-    dropped_records: int = 0  # torn or corrupt records at the end
+    dropped_records: int = 0  # records lost to damage: corrupt ones skipped and a torn tail
     problem: str | None = None
+    skipped_records: int = 0  # of those, corrupt records skipped mid-stream (their sequence numbers are missing)
 
     def array(self, dtype, shape=()) -> np.ndarray:
         """Payloads as one array of fixed-size samples, shape (samples, *shape)."""
@@ -101,8 +102,36 @@ class Stream:
         return self.host_ns.astype(np.float64) * 1e-9
 
 
+def _record_end(data: bytes, pos: int) -> int | None:
+    """The end of the record at ``pos`` when its frame is whole and its CRC matches."""
+    if len(data) - pos < _FRAME.size:
+        return None
+    length, crc = _FRAME.unpack_from(data, pos)
+    end = pos + _FRAME.size + length
+    if length < _BODY.size or end > len(data) or zlib.crc32(data[pos + _FRAME.size:end]) != crc:
+        return None
+    return end
+
+
+def _next_record(data: bytes, pos: int) -> int | None:
+    """Where reading resumes after a damaged record at ``pos``: the record its length
+    prefix points to when that one is valid, else the next offset where a valid
+    record starts; None when none does."""
+    if len(data) - pos >= _FRAME.size:
+        (length,) = struct.unpack_from("<I", data, pos)
+        after = pos + _FRAME.size + length
+        if length >= _BODY.size and after < len(data) and _record_end(data, after) is not None:
+            return after
+    for start in range(pos + 1, len(data) - _FRAME.size - _BODY.size + 1):
+        if _record_end(data, start) is not None:
+            return start
+    return None
+
+
 def read_stream(path) -> Stream:
-    """Read a stream file; a torn or corrupt tail is dropped and reported, never raised."""
+    """Read a stream file. A corrupt record is skipped (by its length prefix, or by
+    finding the next valid record) and counted; a torn tail is dropped and reported;
+    neither is raised."""
     data = Path(path).read_bytes()
     if len(data) < _FILE_HEADER.size or data[:8] != MAGIC:
         raise FormatError(path, "expected a mocap raw stream (it starts with MOCAPRAW)")
@@ -115,30 +144,32 @@ def read_stream(path) -> Stream:
         raise FormatError(path, "the stream header is not valid JSON") from None
     pos = _FILE_HEADER.size + hlen
     host, dev, seq, payloads = [], [], [], []
-    dropped, problem = 0, None
+    dropped, skipped, problems = 0, 0, []
     n = len(data)
     while pos < n:
-        if n - pos < _FRAME.size:
-            dropped, problem = 1, f"torn record at byte {pos} ({n - pos} bytes of its frame)"
-            break
-        length, crc = _FRAME.unpack_from(data, pos)
-        start, end = pos + _FRAME.size, pos + _FRAME.size + length
-        if length < _BODY.size or end > n:
-            dropped, problem = 1, f"torn record at byte {pos} (needs {length} bytes, {n - start} there)"
-            break
-        body = data[start:end]
-        if zlib.crc32(body) != crc:
-            dropped, problem = 1, f"corrupt record at byte {pos} (CRC mismatch); the rest of the stream is unread"
-            break
-        h, d, s = _BODY.unpack_from(body)
+        end = _record_end(data, pos)
+        if end is None:
+            nxt = _next_record(data, pos)
+            if nxt is None:  # nothing valid after it: a torn or corrupt tail
+                dropped += 1
+                problems.append(f"torn or corrupt last record at byte {pos} ({n - pos} bytes dropped)")
+                break
+            (s_next,) = struct.unpack_from("<Q", data, nxt + _FRAME.size + 16)
+            lost = int(s_next - seq[-1] - 1) if seq and s_next > seq[-1] else 1
+            dropped, skipped = dropped + lost, skipped + lost
+            problems.append(f"corrupt record at byte {pos}: {lost} record(s) skipped, read on from byte {nxt}")
+            pos = nxt
+            continue
+        h, d, q = _BODY.unpack_from(data, pos + _FRAME.size)
         host.append(h)
         dev.append(d)
-        seq.append(s)
-        payloads.append(body[_BODY.size:])
+        seq.append(q)
+        payloads.append(data[pos + _FRAME.size + _BODY.size:end])
         pos = end
+    problem = "; ".join(problems[:3]) + (f"; and {len(problems) - 3} more" if len(problems) > 3 else "") or None
     return Stream(header.get("name", Path(path).stem), header.get("kind", "unknown"), header.get("layout", {}),
                   np.array(host, dtype=np.int64), np.array(dev, dtype=np.float64), np.array(seq, dtype=np.uint64),
-                  payloads, dropped, problem)
+                  payloads, dropped, problem, skipped)
 
 
 @dataclass
@@ -193,7 +224,7 @@ def stream_stats(stream: Stream, counts: dict | None = None) -> dict:
     dt = np.diff(t)
     gaps = int(np.sum(dt > GAP_FACTOR * np.median(dt))) if n > 2 else 0
     jumps = np.diff(stream.sequence.astype(np.int64))
-    missing = int(np.sum(jumps[jumps > 1] - 1)) if n > 1 else 0
+    missing = int(np.sum(jumps[jumps > 1] - 1)) - stream.skipped_records if n > 1 else 0
     return {
         "kind": stream.kind,
         "samples": n,

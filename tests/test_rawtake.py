@@ -1,4 +1,5 @@
 import json
+import struct
 
 import numpy as np
 import pytest
@@ -85,7 +86,7 @@ def test_corrupt_record_and_bad_files(tmp_path):
     data[-5] ^= 0xFF
     f.write_bytes(bytes(data))
     s = rawtake.read_stream(f)
-    assert len(s.payloads) == 59 and "CRC" in s.problem
+    assert len(s.payloads) == 59 and "last record" in s.problem and s.dropped_records == 1
     (tmp_path / "x.stream").write_bytes(b"hello")
     with pytest.raises(FormatError, match="MOCAPRAW"):
         rawtake.read_stream(tmp_path / "x.stream")
@@ -111,3 +112,49 @@ def test_info_text_of_a_take(tmp_path):
     take, _ = make_take(tmp_path)
     r = CliRunner().invoke(cli, ["info", str(take)])
     assert r.exit_code == 0 and "glove-right" in r.output and "75.00" in r.output
+
+
+def record_offsets(data: bytes) -> list[int]:
+    """Where each record of a stream file starts, from the layout in the module docstring
+    (8-byte magic, uint16 version, uint32 header length, header; uint32 length, uint32
+    CRC, body), parsed here without the reader."""
+    (hlen,) = struct.unpack_from("<I", data, 10)
+    pos, out = 14 + hlen, []
+    while pos < len(data):
+        out.append(pos)
+        (length,) = struct.unpack_from("<I", data, pos)
+        pos += 8 + length
+    return out
+
+
+@pytest.mark.parametrize("where", ["body", "length"])
+def test_a_corrupt_record_mid_stream_is_skipped_and_reading_goes_on(tmp_path, where):
+    take, _ = make_take(tmp_path)
+    f = take / "kinect-body.stream"
+    data = bytearray(f.read_bytes())
+    offsets = record_offsets(bytes(data))
+    assert len(offsets) == 60
+    victim = offsets[20]
+    if where == "body":
+        data[victim + 8 + 30] ^= 0x5A  # a flipped byte in record 20's body: its length prefix is intact
+    else:
+        data[victim + 1] ^= 0x7F  # record 20's length prefix itself: find the next record by scanning
+    f.write_bytes(bytes(data))
+    s = rawtake.read_stream(f)
+    assert len(s.payloads) == 59  # only record 20 is lost, not the 39 after it
+    assert list(s.sequence) == [i for i in range(60) if i != 20]
+    assert s.dropped_records == 1 and "byte" in s.problem
+    stats = rawtake.stream_stats(s)
+    assert stats["errors"] == 1 and stats["drops"] == 0 and stats["samples"] == 59
+
+
+def test_two_corrupt_records_in_a_row_count_as_two(tmp_path):
+    take, _ = make_take(tmp_path)
+    f = take / "kinect-body.stream"
+    data = bytearray(f.read_bytes())
+    offsets = record_offsets(bytes(data))
+    for k in (30, 31):
+        data[offsets[k] + 8 + 30] ^= 0x01
+    f.write_bytes(bytes(data))
+    s = rawtake.read_stream(f)
+    assert len(s.payloads) == 58 and s.dropped_records == 2 and 30 not in s.sequence and 31 not in s.sequence
