@@ -1,10 +1,12 @@
 """One timeline for every stream: device clocks mapped to the host clock, tracks resampled.
 
-A device's own clock is mapped to the host's by a straight line fitted to
+A device's own clock is mapped to the host's by a straight line under
 (device time, host time): USB and driver scheduling only ever delay a
-sample, so after a first least-squares fit the line is refitted to the
-samples at or below it (the prompt ones). Host arrival jitter therefore
-does not become motion jitter, and a device clock's offset and drift are
+sample, so the line is the lower envelope of the arrivals, the one that
+lies below every sample and is closest to them on average (the linear
+programme of one-way delay estimation, solved exactly on the lower convex
+hull). Host arrival jitter, even bursts of it under load, therefore does
+not become motion jitter, and a device clock's offset and drift are
 absorbed. Per-device latency offsets (seconds) are then added.
 """
 
@@ -17,19 +19,35 @@ from formats import skeletons
 from formats.motion import Motion, interpolate
 
 
+def _lower_hull(x: np.ndarray, y: np.ndarray) -> list[int]:
+    """Indices of the lower convex hull of points sorted by x (Andrew's monotone chain)."""
+    hull: list[int] = []
+    for k in range(len(x)):
+        while len(hull) >= 2:
+            i, j = hull[-2], hull[-1]
+            if (x[j] - x[i]) * (y[k] - y[i]) - (y[j] - y[i]) * (x[k] - x[i]) > 0:
+                break
+            hull.pop()
+        hull.append(k)
+    return hull
+
+
 def clock_fit(host_s: np.ndarray, device: np.ndarray) -> tuple[float, float]:
-    """(slope, intercept) with host ~ slope * device + intercept, fitted to the prompt samples."""
+    """(slope, intercept) with host ~ slope * device + intercept: the line below every
+    sample that minimises the mean delay above it (times in seconds)."""
     host_s = np.asarray(host_s, dtype=np.float64)
     device = np.asarray(device, dtype=np.float64)
-    ok = np.isfinite(device)
+    ok = np.isfinite(device) & np.isfinite(host_s)
     if ok.sum() < 3 or np.ptp(device[ok]) <= 0:
         raise ValueError("the device time does not advance")
-    slope, intercept = np.polyfit(device[ok], host_s[ok], 1)
-    residual = host_s[ok] - (slope * device[ok] + intercept)
-    prompt = residual <= np.median(residual)
-    slope, intercept = np.polyfit(device[ok][prompt], host_s[ok][prompt], 1)
-    residual = host_s[ok] - (slope * device[ok] + intercept)
-    return float(slope), float(intercept + min(0.0, residual.min()))
+    order = np.lexsort((host_s[ok], device[ok]))
+    d, h = device[ok][order], host_s[ok][order]
+    x, y = d - d[0], h - h[0]  # small numbers for the hull's cross products
+    hull = np.array(_lower_hull(x, y))
+    k = int(np.clip(np.searchsorted(x[hull], x.mean()), 1, len(hull) - 1))
+    i, j = hull[k - 1], hull[k]
+    slope = (y[j] - y[i]) / (x[j] - x[i])
+    return float(slope), float(h[0] + y[i] - slope * x[i] - slope * d[0])
 
 
 def stream_times(stream, offset: float = 0.0) -> tuple[np.ndarray, dict]:
