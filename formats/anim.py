@@ -229,6 +229,7 @@ def read(path, rest_frame: int | None = None, **_options) -> Motion:
     face_ok = np.zeros((F, skeletons.FACE_LANDMARKS), dtype=bool)
     names = _entries()
     present_sections: set[str] = set()
+    warned: list[str] = []
     # body last, so its HandLeft/HandRight win over the hand sections' wrists
     for name in ("hl", "hr", "f", "b"):
         rows = [i for i, fr in enumerate(frames) if name in fr]
@@ -242,6 +243,14 @@ def read(path, rest_frame: int | None = None, **_options) -> Motion:
             continue
         q = vals[..., [3, 0, 1, 2]] * [1.0, 1.0, -1.0, -1.0]
         ok &= np.any(q != 0, axis=-1)  # (0, 0, 0, 0): no orientation
+        norm = np.linalg.norm(q, axis=-1)
+        off = ok & (np.abs(norm - 1.0) > 1e-3)
+        if off.any():  # a rotation is a unit quaternion: normalise what is merely unnormalised, say so
+            r, e = np.argwhere(off)[0]
+            warned.append(f"{path}: {int(off.sum())} '{name}' rotation(s) are not unit quaternions (first: frame "
+                          f"{rows[r]}, entry {e}, length {norm[r, e]:.6g}); normalised")
+        fix = ok & (np.abs(norm - 1.0) > 1e-6)  # the printed digits of a unit quaternion stay as they are
+        q = q / np.where(fix, norm, 1.0)[..., None]
         idx = sk.indices(names[name])
         sub_w = world[rows]
         sub_v = valid[rows]
@@ -269,7 +278,7 @@ def read(path, rest_frame: int | None = None, **_options) -> Motion:
     conf[:, sk.index("FaceRoot")] = face_ok.any(axis=1)
     groups = skeletons.performer_groups(sk)
     meta = {"format": "anim", "source": str(path), "units": "m", "sections": sorted(present_sections),
-            "warnings": []}
+            "warnings": warned}
     if F > 1:
         meta["fps"] = float(1.0 / np.median(np.diff(times)))
     if rest_frame is not None:

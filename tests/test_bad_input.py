@@ -7,6 +7,7 @@ import sys
 import tracemalloc
 from pathlib import Path
 
+import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -125,9 +126,15 @@ def test_mutated_real_files_raise_format_error_or_read(tmp_path, kind, seed, edi
     path.write_bytes(data)
     tracemalloc.start()
     try:
-        formats.read(path)
-    except formats.FormatError:
-        pass
+        motion = formats.read(path)
+    except formats.FormatError as e:
+        assert str(e).startswith(f"{path}") and "\n" not in str(e)  # one line naming the file
+    else:  # what it read is a whole motion: consistent shapes, finite unit rotations, rising times
+        F, J = motion.frames, len(motion.skeleton)
+        assert motion.rotations.shape == (F, J, 4) and motion.translations.shape == (F, J, 3)
+        assert np.isfinite(motion.rotations).all() and np.isfinite(motion.translations).all()
+        np.testing.assert_allclose(np.linalg.norm(motion.rotations, axis=-1), 1.0, atol=1e-6)
+        assert np.all(np.diff(motion.times) > 0)
     finally:
         _, peak = tracemalloc.get_traced_memory()
         tracemalloc.stop()

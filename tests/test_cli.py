@@ -118,6 +118,8 @@ def test_filter_and_limits_commands_with_reports(tmp_path):
     assert r.exit_code == 0, r.output
     r = invoke("limits", tmp_path / "f.usdc", "-o", tmp_path / "l.anim", "--report")
     assert r.exit_code == 0, r.output
-    assert "joint" in r.output or "within its limits" in r.output
+    table = [line.split() for line in r.output.splitlines() if not line.startswith("wrote")]
+    assert table[0] == ["joint", "frames", "first", "worst", "by"] and len(table) > 1  # random poses break limits
+    assert all(row[0] in take.skeleton.names and float(row[4].rstrip("°")) > 0 for row in table[1:])
     r = invoke("limits", tmp_path / "l.anim", "-o", tmp_path / "l2.anim", "--report")
     assert "every joint is within its limits" in r.output

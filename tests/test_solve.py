@@ -130,10 +130,23 @@ def test_solve_cli_writes_every_format_and_info_shows_gestures(tmp_path):
     r = runner.invoke(cli, ["info", str(tmp_path / "take"), "--json"])
     info = json.loads(r.output)
     assert set(info["streams"]["glove-right"]["gestures"]) <= {str(k) for k in range(-1, 16)}
+    import cv2
+
+    from mocap_cli.preview import BACKGROUND, COLOURS, TILE
+
     r = runner.invoke(cli, ["preview", str(tmp_path / "t.anim"), "-o", str(tmp_path / "p.png")])
-    assert r.exit_code == 0 and (tmp_path / "p.png").stat().st_size > 10000
+    sheet = cv2.imread(str(tmp_path / "p.png"))
+    assert r.exit_code == 0 and sheet.shape == (3 * TILE[1], 4 * TILE[0], 3)  # 12 frames, 4 columns
+    for colour in (COLOURS["left"], COLOURS["right"]):  # both sides are drawn (this take has no webcam)
+        assert np.all(sheet == colour, axis=-1).sum() > 50, colour
+    assert np.all(sheet == BACKGROUND, axis=-1).mean() > 0.5
     r = runner.invoke(cli, ["preview", str(tmp_path / "t.anim"), "-o", str(tmp_path / "p.mp4")])
-    assert r.exit_code == 0 and (tmp_path / "p.mp4").stat().st_size > 10000
+    cap = cv2.VideoCapture(str(tmp_path / "p.mp4"))
+    frames = int(cap.get(cv2.CAP_PROP_FRAME_COUNT))
+    ok, first = cap.read()
+    cap.release()
+    assert r.exit_code == 0 and ok and frames == formats.read(tmp_path / "t.anim").frames
+    assert first.shape[:2] == (TILE[1], TILE[0])
 
 
 def test_gesture_numbers():
