@@ -82,11 +82,12 @@ def _unit(v):
     return v / np.linalg.norm(v)
 
 
-def _perpendicular(v, axis):
+def _perpendicular(v, axis, joint: str = "?"):
     v = np.asarray(v, dtype=np.float64) - np.dot(v, axis) * axis
     n = np.linalg.norm(v)
     if n < 1e-9:
-        raise ValueError("a limit direction is parallel to its bone axis")
+        raise InputError(f"limit of {joint}: a limit direction is parallel to its bone axis in this skeleton's "
+                         "rest pose")
     return v / n
 
 
@@ -112,13 +113,13 @@ def build(skeleton, table: dict) -> dict[int, Limit]:
         # directions are written in the T-pose world frame; bring them into the joint's rest frame
         to_local = rot.conjugate(rest_rot[j])
         bone = rot.apply(to_local, bone)
-        flex = _perpendicular(rot.apply(to_local, _unit(e["flexion_dir"])), bone)
+        flex = _perpendicular(rot.apply(to_local, _unit(e["flexion_dir"])), bone, name)
         twist = tuple(np.radians(e.get("twist", [-180, 180])))
         if kind == "hinge":
             limits[j] = Limit("hinge", bone, flex, hinge=tuple(np.radians(e["range"])), twist=twist,
                               source=e.get("source", ""))
         elif kind == "ball":
-            abd = _perpendicular(_perpendicular(rot.apply(to_local, _unit(e["abduction_dir"])), bone), flex)
+            abd = _perpendicular(_perpendicular(rot.apply(to_local, _unit(e["abduction_dir"])), bone, name), flex, name)
             cone = tuple(np.radians([e["flexion"], e["extension"], e["abduction"], e["adduction"]]))
             limits[j] = Limit("ball", bone, flex, abd, cone=cone, twist=twist, source=e.get("source", ""))
         else:

@@ -174,3 +174,14 @@ def test_a_bug_is_reported_as_one(tmp_path, monkeypatch):
                         "--fps", "10"], capture_output=True, text=True)
     assert "Traceback" in r.stderr and r.returncode == 70
     assert not (tmp_path / "x.bvh").exists()
+
+
+def test_a_degenerate_limit_names_its_joint(take, tmp_path):
+    table = tmp_path / "t.json"
+    table.write_text('{"joints": {"ElbowLeft": {"type": "hinge", "bone_axis": [1, 0, 0], "flexion_dir": [1, 0, 0], '
+                     '"range": [0, 150]}}}')
+    refused(mocap("limits", take, "-o", tmp_path / "l.usdc", "--table", table), "ElbowLeft", "parallel")
+    hand = tmp_path / "hand.json"
+    for text in ('[1, 2]', '{"bend": [90]}', '{"spread": "wide"}'):
+        hand.write_text(text)
+        refused(mocap("solve", tmp_path, "-o", tmp_path / "s.bvh", "--hand-model", hand), "hand.json")
