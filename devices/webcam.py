@@ -31,6 +31,7 @@ class Webcam:
     def open(self) -> None:
         import cv2
 
+        cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_ERROR)  # no [ WARN ] lines: we say what failed
         cap = cv2.VideoCapture(str(self.source) if isinstance(self.source, Path) else self.source)
         if not cap.isOpened():
             raise DeviceError(f"webcam {self.source}: cannot open it (is it connected, and free? "

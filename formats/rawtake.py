@@ -174,9 +174,19 @@ def read_stream(path) -> Stream:
 
 @dataclass
 class Take:
+    """A take directory read back: its manifest, the streams that could be read, and what
+    is wrong with the others (``problems``: stream name -> missing, unreadable, empty)."""
+
     path: Path
     manifest: dict
     streams: dict[str, Stream]
+    problems: dict[str, str] = field(default_factory=dict)
+
+    @property
+    def status(self) -> str:
+        """complete, interrupted, disk-full, failed, or killed (the recorder never wrote its end)."""
+        status = self.manifest.get("status", "killed")
+        return "killed" if status == "recording" else status
 
 
 def read_manifest(path) -> dict:
@@ -197,11 +207,22 @@ def read_take(path) -> Take:
     """A take directory: its manifest and every stream named in it (or found beside it)."""
     path = Path(path)
     manifest = read_manifest(path)
-    files = {name: path / s["file"] for name, s in manifest.get("streams", {}).items()}
+    files = {name: path / s.get("file", name + SUFFIX) for name, s in manifest.get("streams", {}).items()}
     for extra in sorted(path.glob(f"*{SUFFIX}")):
         files.setdefault(extra.stem, extra)
-    streams = {name: read_stream(f) for name, f in files.items() if f.is_file()}
-    return Take(path, manifest, streams)
+    streams, problems = {}, {}
+    for name, f in files.items():
+        if not f.is_file():
+            problems[name] = f"missing: take.json lists {f.name}, which is not there"
+            continue
+        try:
+            streams[name] = read_stream(f)
+        except FormatError as e:
+            problems[name] = f"unreadable: {e.message}"
+            continue
+        if not len(streams[name].payloads):
+            problems[name] = "empty: the stream holds no samples"
+    return Take(path, manifest, streams, problems)
 
 
 def write_manifest(path, manifest: dict) -> None:
@@ -238,21 +259,27 @@ def stream_stats(stream: Stream, counts: dict | None = None) -> dict:
 
 
 def describe_take(take: Take) -> dict:
-    """``{"format": "take", "duration": s, "streams": {name: stream_stats}}``."""
+    """``{"format": "take", "status": ..., "duration": s, "streams": {name: stream_stats},
+    "problems": {name: what is wrong}}``."""
     counts = take.manifest.get("counts", {})
     streams = {name: stream_stats(s, counts.get(name)) for name, s in take.streams.items()}
     starts = [s.times()[0] for s in take.streams.values() if len(s.host_ns)]
     ends = [s.times()[-1] for s in take.streams.values() if len(s.host_ns)]
-    return {"format": "take", "path": str(take.path), "duration": float(max(ends) - min(starts)) if starts else 0.0,
-            "devices": take.manifest.get("devices", {}), "streams": streams}
+    return {"format": "take", "path": str(take.path), "status": take.status,
+            "duration": float(max(ends) - min(starts)) if starts else 0.0,
+            "devices": take.manifest.get("devices", {}), "streams": streams, "problems": dict(take.problems)}
 
 
 def render_take(info: dict) -> str:
-    rows = [f"take:     {info['path']}", f"duration: {info['duration']:.3f} s",
+    rows = [f"take:     {info['path']}", f"status:   {info['status']}" + (
+                " (the recorder was stopped before it wrote the end: at most the last 0.5 s is lost)"
+                if info["status"] == "killed" else ""), f"duration: {info['duration']:.3f} s",
             f"{'stream':16s} {'kind':10s} {'samples':>8s} {'rate Hz':>8s} {'gaps':>5s} {'drops':>6s} {'errors':>6s}"]
     for name, s in info["streams"].items():
         rows.append(f"{name:16s} {s['kind']:10s} {s['samples']:8d} {s['rate']:8.2f} {s['gaps']:5d} {s['drops']:6d} "
                     f"{s['errors']:6d}")
         if "problem" in s:
             rows.append(f"  warning: {s['problem']}")
+    for name, problem in info.get("problems", {}).items():
+        rows.append(f"warning: stream {name}: {problem}")
     return "\n".join(rows)

@@ -61,9 +61,29 @@ class Status:
         return (self.samples - 1) / ((self.last_ns - self.first_ns) * 1e-9)
 
 
-def _reader(dev: StreamSpec, status: Status, q: queue.Queue, stop: threading.Event, events: list):
+OPEN_SECONDS = 30.0  # a device that has not opened by then counts as failed to start
+STATUSES = ("complete", "interrupted", "disk-full", "failed")  # written at the end; "recording" until then
+
+
+def _failure(e: Exception) -> str:
+    return str(e) if isinstance(e, DeviceError) else f"{type(e).__name__}: {e}"
+
+
+def _reader(dev: StreamSpec, status: Status, q: queue.Queue, stop: threading.Event, go: threading.Event,
+            opened: threading.Event, events: list):
+    """Open the device (in this thread, which then reads it), wait for ``go``, read until ``stop``."""
     try:
-        dev.driver.open()
+        try:
+            dev.driver.open()
+        except Exception as e:
+            status.state, status.message = "failed", _failure(e)
+            return
+        finally:
+            opened.set()
+        status.state = "ready"
+        go.wait()
+        if stop.is_set():
+            return
         status.state = "recording"
         for host_ns, device_time, payload in dev.driver.samples(stop):
             if status.first_ns is None:
@@ -80,7 +100,7 @@ def _reader(dev: StreamSpec, status: Status, q: queue.Queue, stop: threading.Eve
         status.state, status.message = "disconnected", str(e)
         events.append({"time_ns": time.monotonic_ns(), "device": dev.name, "event": "disconnected", "message": str(e)})
     except Exception as e:  # a failing device never stops the others
-        status.state, status.message = "failed", str(e) if isinstance(e, DeviceError) else f"{type(e).__name__}: {e}"
+        status.state, status.message = "failed", _failure(e)
         events.append({"time_ns": time.monotonic_ns(), "device": dev.name, "event": "failed",
                        "message": status.message})
     finally:
@@ -102,7 +122,8 @@ def _writer(writer: rawtake.StreamWriter, status: Status, q: queue.Queue, stop: 
             status.written += 1
         writer.close()
     except OSError as e:
-        take_state["stopped_by"] = "disk full" if e.errno == errno.ENOSPC else f"write error: {e}"
+        take_state["stopped_by"] = "disk-full" if e.errno == errno.ENOSPC else "failed"
+        take_state["message"] = f"{writer.path}: {e.strerror or e}"
         stop.set()
         try:
             writer.close()
@@ -110,18 +131,63 @@ def _writer(writer: rawtake.StreamWriter, status: Status, q: queue.Queue, stop: 
             pass
 
 
+def _start(devices: list[StreamSpec], statuses: dict, queues: dict, stop, go, events, keep_going: bool):
+    """Start a reader thread per device and wait until each has opened its device.
+    Returns (threads, devices that opened); raises ``DeviceError`` naming every device
+    that could not start, unless ``keep_going`` and some did."""
+    opened = {d.name: threading.Event() for d in devices}
+    threads = {d.name: threading.Thread(target=_reader, args=(d, statuses[d.name], queues[d.name], stop, go,
+                                                                opened[d.name], events),
+                                        name=f"read-{d.name}", daemon=True) for d in devices}
+    for t in threads.values():
+        t.start()
+    deadline = time.monotonic() + OPEN_SECONDS
+    for d in devices:
+        if not opened[d.name].wait(max(0.0, deadline - time.monotonic())):
+            statuses[d.name].state, statuses[d.name].message = "failed", f"did not open within {OPEN_SECONDS:g} s"
+    failed = [d for d in devices if statuses[d.name].state == "failed"]
+    if failed and (not keep_going or len(failed) == len(devices)):
+        stop.set()
+        go.set()
+        for t in threads.values():
+            t.join(timeout=10.0)
+        why = "; ".join(f"{d.name}: {statuses[d.name].message}" for d in failed)
+        raise DeviceError(f"could not start {why} (no take was made"
+                          + ("" if keep_going or len(devices) == 1 else "; --keep-going records the others") + ")")
+    return threads, [d for d in devices if d not in failed]
+
+
 def record(take_dir, devices: list[StreamSpec], duration: float | None = None, stop: threading.Event | None = None,
-           on_status=None, status_period: float = 0.5) -> dict:
+           on_status=None, status_period: float = 0.5, keep_going: bool = False, on_started=None) -> dict:
     """Record ``devices`` into the new directory ``take_dir`` until ``duration`` seconds
-    pass, ``stop`` is set or Ctrl-C; returns the final manifest."""
+    pass, ``stop`` is set or Ctrl-C; returns the final manifest.
+
+    Every device is opened first: one that cannot start raises ``DeviceError``
+    before the directory is made, or with ``keep_going`` is left out (and named
+    in the manifest's events) while the others record. ``on_started`` is called with
+    the names of the streams being recorded once the take directory exists.
+    """
     take = Path(take_dir)
+    if take.exists():
+        raise DeviceError(f"{take}: exists; a take is never overwritten, choose a new name")
+    if not take.parent.is_dir():
+        raise DeviceError(f"{take}: the folder {take.parent} does not exist")
+    stop = stop or threading.Event()
+    go = threading.Event()
+    statuses = {d.name: Status() for d in devices}
+    queues = {d.name: queue.Queue(maxsize=max(64, int(d.rate_hz * QUEUE_SECONDS))) for d in devices}
+    events: list = []
+    readers, devices = _start(devices, statuses, queues, stop, go, events, keep_going)
+    for name, st in statuses.items():
+        if name not in {d.name for d in devices}:
+            events.append({"time_ns": time.monotonic_ns(), "device": name, "event": "failed to start",
+                           "message": st.message})
     try:
         take.mkdir(parents=False, exist_ok=False)
-    except FileExistsError:
-        raise DeviceError(f"{take}: exists; a take is never overwritten, choose a new name") from None
-    except FileNotFoundError:
-        raise DeviceError(f"{take}: the folder {take.parent} does not exist") from None
-    stop = stop or threading.Event()
+    except OSError:
+        stop.set()
+        go.set()
+        raise
     start_ns = time.monotonic_ns()
     manifest = {
         "format": "mocap-take", "version": rawtake.VERSION, "clock": "time.monotonic_ns",
@@ -131,28 +197,31 @@ def record(take_dir, devices: list[StreamSpec], duration: float | None = None, s
         "streams": {d.name: {"file": d.name + rawtake.SUFFIX, "kind": d.kind} for d in devices},
         "status": "recording",
     }
-    rawtake.write_manifest(take, manifest)
-    statuses = {d.name: Status() for d in devices}
-    events: list = []
     take_state: dict = {}
-    threads = []
-    for d in devices:
-        q: queue.Queue = queue.Queue(maxsize=max(64, int(d.rate_hz * QUEUE_SECONDS)))
-        writer = rawtake.StreamWriter(take / (d.name + rawtake.SUFFIX), d.name, d.kind, d.layout)
-        threads.append(threading.Thread(target=_reader, args=(d, statuses[d.name], q, stop, events),
-                                        name=f"read-{d.name}", daemon=True))
-        threads.append(threading.Thread(target=_writer, args=(writer, statuses[d.name], q, stop, take_state),
-                                        name=f"write-{d.name}", daemon=True))
+    try:
+        rawtake.write_manifest(take, manifest)
+        writers = [threading.Thread(target=_writer, args=(rawtake.StreamWriter(take / (d.name + rawtake.SUFFIX), d.name,
+                                                                                d.kind, d.layout),
+                                                          statuses[d.name], queues[d.name], stop, take_state),
+                                    name=f"write-{d.name}", daemon=True) for d in devices]
+    except (OSError, FormatError):
+        stop.set()
+        go.set()
+        raise
+    threads = [readers[d.name] for d in devices]
+    if on_started:
+        on_started([d.name for d in devices])
     gc.freeze()  # what exists now is long-lived: keep the collector's pauses out of the device threads
-    for t in threads:
+    for t in writers:
         t.start()
+    go.set()
     interrupted = False
     try:
         next_status = time.monotonic()
         while not stop.is_set():
             if duration is not None and (time.monotonic_ns() - start_ns) * 1e-9 >= duration:
                 break
-            if all(not t.is_alive() for t in threads[::2]):
+            if all(not t.is_alive() for t in threads):
                 break
             if on_status and time.monotonic() >= next_status:
                 on_status(statuses)
@@ -161,20 +230,24 @@ def record(take_dir, devices: list[StreamSpec], duration: float | None = None, s
     except KeyboardInterrupt:
         interrupted = True
     stop.set()
-    for t in threads:
+    for t in [*readers.values(), *writers]:
         t.join(timeout=10.0)
     gc.unfreeze()
     if on_status:
         on_status(statuses)
     end_ns = time.monotonic_ns()
+    every_failed = all(statuses[d.name].state in ("failed", "disconnected") for d in devices)
+    status = take_state.get("stopped_by") or ("interrupted" if interrupted else "failed" if every_failed
+                                              else "complete")
     manifest.update({
         "end_host_ns": end_ns,
         "duration": (end_ns - start_ns) * 1e-9,
-        "counts": {n: {"samples": s.samples, "written": s.written, "drops": s.drops, "errors": s.errors,
-                       "state": s.state, **({"message": s.message} if s.message else {})}
-                   for n, s in statuses.items()},
+        "counts": {d.name: {"samples": s.samples, "written": s.written, "drops": s.drops, "errors": s.errors,
+                            "state": s.state, **({"message": s.message} if s.message else {})}
+                   for d in devices for s in [statuses[d.name]]},
         "events": events,
-        "status": take_state.get("stopped_by") or ("interrupted" if interrupted else "complete"),
+        "status": status,
+        **({"message": take_state["message"]} if "message" in take_state else {}),
     })
     for d in devices:  # what the driver learnt while running (actual camera settings, counters)
         manifest["devices"][d.name].update(d.driver.facts())

@@ -75,7 +75,7 @@ def test_a_full_disk_stops_the_take_with_what_was_written_kept(tmp_path, monkeyp
     monkeypatch.setattr(rawtake.StreamWriter, "flush", flush)
     monkeypatch.setattr(rawtake, "FLUSH_SECONDS", 0.1)
     manifest = record(tmp_path / "take", glove_devices(), duration=5.0)
-    assert manifest["status"] == "disk full" and manifest["duration"] < 4.0
+    assert manifest["status"] == "disk-full" and manifest["duration"] < 4.0
     t = rawtake.read_take(tmp_path / "take")
     assert len(t.streams["glove-left"].payloads) > 10
 
@@ -100,6 +100,8 @@ def test_kill_9_loses_at_most_half_a_second(tmp_path):
     r = CliRunner().invoke(cli, ["info", str(take), "--json"])
     assert r.exit_code == 0 and json.loads(r.output)["format"] == "take"
     assert json.loads((take / "take.json").read_text())["status"] == "recording"  # never finished
+    assert json.loads(r.output)["status"] == "killed"
+    assert "status:   killed" in CliRunner().invoke(cli, ["info", str(take)]).output
 
 
 def test_ctrl_c_ends_the_take_cleanly(tmp_path):
@@ -115,6 +117,7 @@ def test_ctrl_c_ends_the_take_cleanly(tmp_path):
     assert proc.returncode == 0, err
     manifest = json.loads((take / "take.json").read_text())
     assert manifest["status"] == "interrupted" and manifest["counts"]["glove-left"]["samples"] > 50
+    assert json.loads(CliRunner().invoke(cli, ["info", str(take), "--json"]).output)["status"] == "interrupted"
     assert "glove-left" in out  # the summary of what was recorded
     t = rawtake.read_take(take)
     assert t.streams["glove-left"].dropped_records == 0  # closed cleanly: no torn record

@@ -2,6 +2,7 @@
 and, installed into a fresh environment, runs ``mocap demo`` from outside the clone."""
 
 import os
+import shutil
 import subprocess
 import sys
 import sysconfig
@@ -26,8 +27,13 @@ def source_files() -> set[str]:
 
 @pytest.fixture(scope="module")
 def wheel(tmp_path_factory) -> Path:
-    out = tmp_path_factory.mktemp("wheel")
-    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--quiet", "-w", str(out), str(ROOT)],
+    """The wheel, built from a copy of what a clone holds (no stale build/ of the work tree)."""
+    src, out = tmp_path_factory.mktemp("src"), tmp_path_factory.mktemp("wheel")
+    for name in ("pyproject.toml", "README.md"):
+        shutil.copy(ROOT / name, src / name)
+    for pkg in PACKAGES:
+        shutil.copytree(ROOT / pkg, src / pkg, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--quiet", "-w", str(out), str(src)],
                    check=True, capture_output=True, text=True)
     (whl,) = out.glob("mocap_cli-*.whl")
     return whl
@@ -37,6 +43,8 @@ def test_wheel_holds_every_module_and_data_file(wheel):
     names = set(zipfile.ZipFile(wheel).namelist())
     missing = sorted(source_files() - names)
     assert not missing, f"left out of the wheel: {missing}"
+    extra = sorted(n for n in names if n.split("/")[0] in PACKAGES and n not in source_files())
+    assert not extra, f"in the wheel but not in the source tree: {extra}"
     assert not [n for n in names if n.startswith("tests/")], "the test suite is not part of the product"
     entry = next(n for n in names if n.endswith(".dist-info/entry_points.txt"))
     assert "mocap = mocap_cli.cli:main" in zipfile.ZipFile(wheel).read(entry).decode()

@@ -48,12 +48,16 @@ def webcam_size(size: str) -> tuple[int, int]:
 @click.option("--duration", type=click.FloatRange(min=0, min_open=True), help="Seconds to record (default: until Ctrl-C).")
 @click.option("--simulate", is_flag=True,
               help="Simulated twins: without device options, two gloves, a Kinect and a webcam.")
-def command(take_dir, gloves, kinect, webcam, size, duration, simulate):
+@click.option("--keep-going", is_flag=True,
+              help="Record the devices that start when others cannot (default: stop before making the take).")
+def command(take_dir, gloves, kinect, webcam, size, duration, simulate, keep_going):
     """Record every device at its own full rate, each on its own thread, stamped with one
     monotonic clock, into TAKE_DIR: a take.json manifest and one stream per device.
 
-    A device that fails mid-take is logged and the others go on; Ctrl-C or
-    --duration ends the take cleanly.
+    Every device is opened before the take is made: one that cannot start is
+    an error (exit 2, no take directory) unless --keep-going. A device that
+    fails mid-take is logged and the others go on; Ctrl-C or --duration ends
+    the take cleanly; a full disk ends it with what was written kept (exit 2).
 
     \b
     Examples:
@@ -74,11 +78,15 @@ def command(take_dir, gloves, kinect, webcam, size, duration, simulate):
         raise UserError(f"{take_dir}: exists; a take is never overwritten, choose a new name")
     with tempfile.TemporaryDirectory(prefix="mocap-rig-") as work:
         streams = rig.build(specs, kinect, webcam, simulate, size_wh, work)
-        click.echo(f"recording {', '.join(d.name for d in streams)} into {take_dir}"
-                   + (f" for {duration:g} s" if duration else "; Ctrl-C ends the take"), err=True)
-        manifest = record(take_dir, streams, duration, on_status=LiveStatus())
+        def started(names):
+            click.echo(f"recording {', '.join(names)} into {take_dir}"
+                       + (f" for {duration:g} s" if duration else "; Ctrl-C ends the take"), err=True)
+
+        manifest = record(take_dir, streams, duration, on_status=LiveStatus(), keep_going=keep_going,
+                          on_started=started)
     for event in manifest["events"]:
         click.echo(f"warning: {event['device']} {event['event']}: {event['message']}", err=True)
     click.echo(rawtake.render_take(rawtake.describe_take(rawtake.read_take(take_dir))))
     if manifest["status"] not in ("complete", "interrupted"):
-        click.echo(f"warning: the take stopped early: {manifest['status']}; what was written is kept", err=True)
+        why = f" ({manifest['message']})" if manifest.get("message") else ""
+        raise UserError(f"{take_dir}: the take stopped early: {manifest['status']}{why}; what was written is kept")

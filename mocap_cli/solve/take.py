@@ -26,7 +26,8 @@ def solve_take(path, fps: float | None = None, offsets: dict | None = None, cali
     take = rawtake.read_take(path)
     offsets = offsets or {}
     devices = take.manifest.get("devices", {})
-    tracks, info, warnings = [], {}, []
+    tracks, info = [], {}
+    warnings = [f"{path}: stream {name} skipped, {problem}" for name, problem in take.problems.items()]
     skeleton = skeletons.performer()
     body_span = None
 
@@ -76,6 +77,9 @@ def solve_take(path, fps: float | None = None, offsets: dict | None = None, cali
     rate = float(round(rate, 3))
     times = uniform(start, end, rate)
     motion = merge(tracks, times, skeleton)
+    for group, idx in motion.groups.items():
+        if motion.frames and not (motion.confidence[:, idx] > 0).any():
+            warnings.append(f"{path}: the {group} is untracked in every frame (no stream drives it)")
     motion.meta.update({"format": "take", "source": str(path), "fps": rate, "units": "m", "warnings": warnings,
                         "solve": info})
     motion.times = motion.times - start  # seconds from the start of the body stream
