@@ -349,8 +349,10 @@ def write(path, motion: Motion, precision: int = 8, progress=None, replace: bool
 
     ``precision``: decimals of every number (8, as the prototype wrote).
     ``progress``: called with the number of frames written so far.
-    Entries with confidence 0 are written as ``*``; a section whose entries
-    are all missing in a frame is left out of that frame.
+    A section is written when any of its own joints is tracked somewhere in the
+    take, and then in full in every frame: every joint has a rotation, so none
+    is written as ``*`` (``.anim`` holds no confidence: untracked samples read
+    back as tracked, but every pose reads back where it was).
     """
     sk = motion.skeleton
     if not skeletons.is_performer(sk):
@@ -378,8 +380,7 @@ def write(path, motion: Motion, precision: int = 8, progress=None, replace: bool
         own = np.array([j >= 0 and not (name == "b" and sk.names[j] in wrists) for j in idx])
         if not np.any(ok[:, own]):
             continue
-        vals = np.where(np.abs(vals) < 0.5 * 10.0 ** -precision, 0.0, vals)
-        blocks[name] = (vals, ok, own)
+        blocks[name] = np.where(np.abs(vals) < 0.5 * 10.0 ** -precision, 0.0, vals)
     root = sk.index(ROOT_JOINT)
     root_pos = wp[:, root] * [-1.0, 1.0, 1.0]
     root_pos = np.where(np.abs(root_pos) < 0.5 * 10.0 ** -precision, 0.0, root_pos)
@@ -390,21 +391,12 @@ def write(path, motion: Motion, precision: int = 8, progress=None, replace: bool
     with atomic_open(path, "w", replace=replace, newline="\n") as fh:
         for f in range(motion.frames):
             out = [f"time:{_format_time(motion.times[f], precision)}"]
-            if "b" in blocks and conf[f, root] > 0:
+            if "b" in blocks:
                 out.append(root_fmt % tuple(root_pos[f]))
             for name in SECTIONS:
                 if name not in blocks:
                     continue
-                vals, ok, known = blocks[name]
-                mask = ok[f]
-                if not np.any(mask & known):
-                    continue
-                if mask.all():
-                    out.append(fmts[name] % tuple(vals[f].ravel()))
-                else:
-                    e = entry[WIDTH[name]]
-                    parts = [e % tuple(v) if m else "*;" for v, m in zip(vals[f], mask, strict=True)]
-                    out.append(f"{name}{{" + "".join(parts) + "}")
+                out.append(fmts[name] % tuple(blocks[name][f].ravel()))
             fh.write("\n".join(out) + "\n")
             if progress and f % 1000 == 999:
                 progress(f + 1)

@@ -4,6 +4,7 @@ import pytest
 import formats
 from formats import rotations as rot
 from formats import skeletons
+from tests.conftest import performer_take
 
 FLAT_RIGHT_HAND = (  # thesis section 4.8.2, verbatim
     "time:4.59343\n"
@@ -91,7 +92,7 @@ def test_full_take_survives_anim_usd_anim_exactly(take, tmp_path):
     formats.write(usd_path, formats.read(a1))
     formats.write(a2, formats.read(usd_path))
     first, second = a1.read_text(), a2.read_text()
-    assert "*" in first and "hl{" in first and "f{" in first and "b{" in first and "root:" in first
+    assert "*" not in first and "hl{" in first and "f{" in first and "b{" in first and "root:" in first
     assert first == second
 
 
@@ -138,3 +139,25 @@ def test_non_performer_needs_retargeting(tmp_path):
     with pytest.raises(formats.FormatError, match="retarget"):
         formats.write(tmp_path / "x.anim", m)
     assert not (tmp_path / "x.anim").exists()
+
+
+def test_untracked_joints_keep_their_rotation_so_the_pose_reads_back_where_it_was(tmp_path):
+    """A joint with confidence 0 still has a rotation: written, a tracked hand under it
+    reads back where it was (a '*' would leave it to the reader and move it)."""
+    take = performer_take(frames=30, missing=True)
+    assert (take.confidence[:, take.groups["body"]] == 0).any()
+    formats.write(tmp_path / "t.anim", take)
+    back = formats.read(tmp_path / "t.anim")
+    _, before = take.world()
+    _, after = back.world()
+    assert np.max(np.linalg.norm(after - before, axis=-1)) < 1e-5
+
+
+def test_a_limited_take_is_still_limited_after_anim(tmp_path):
+    from mocap_cli import limits as lim
+    from mocap_cli.steps import Limits
+
+    limited = Limits()(performer_take(frames=40, missing=True))
+    formats.write(tmp_path / "l.anim", limited)
+    _, violations = lim.enforce(formats.read(tmp_path / "l.anim"))
+    assert max((v["max_degrees"] for v in violations), default=0.0) < 0.01
