@@ -208,10 +208,32 @@ def read(path, rest_frame: int | None = None, **_options) -> Motion:
     """Read a ``.anim`` take onto the thesis performer skeleton.
 
     ``rest_frame``: index of a frame showing the T-pose (files of the
-    original prototype); rotations are then taken relative to it.
+    original prototype); rotations are then taken relative to it. A file cut
+    off in its last frame (a crashed recorder) is read up to the frame before,
+    with a warning; damage anywhere else is an error.
     """
     data = Path(path).read_bytes()
     check_text(data, path)
+    last = data.rfind(b"time:")
+    mid_line = last > 0 and not data.rstrip(b" \t").endswith((b"\n", b"\r"))  # whole files end each frame a line
+    try:
+        motion = _read(data, path, rest_frame)
+    except FormatError as e:
+        if not mid_line or e.line is None or e.line < data.count(b"\n", 0, last) + 1:
+            raise
+        why = e.message
+    else:
+        before = data.rfind(b"time:", 0, last)
+        if not mid_line or data.count(b"{", last) >= data.count(b"{", before, last):
+            return motion
+        why = "it holds fewer sections than the frame before"
+    motion = _read(data[:last], path, rest_frame)
+    line = data.count(b"\n", 0, last) + 1
+    motion.meta["warnings"].append(f"{path}:{line}: the last frame is cut off ({why}); read up to the frame before")
+    return motion
+
+
+def _read(data: bytes, path, rest_frame: int | None) -> Motion:
     reader = _Reader(data, path)
     frames = reader.scan()
     F = len(frames)
@@ -358,6 +380,8 @@ def write(path, motion: Motion, precision: int = 8, progress=None, replace: bool
     if not skeletons.is_performer(sk):
         raise FormatError(path, f"'.anim' holds the thesis performer only; this skeleton ({len(sk)} joints, "
                                 f"root {sk.names[0]!r}) needs retargeting onto it first ('mocap retarget')")
+    if motion.frames == 0:
+        raise FormatError(path, "the take has no frames, and an .anim file holds at least one")
     names = _entries()
     wr, wp = motion.world()
     conf = motion.confidence

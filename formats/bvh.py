@@ -12,7 +12,6 @@ size (or takes ``scale``, metres per file unit) and returns metres.
 from __future__ import annotations
 
 import re
-from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
@@ -25,11 +24,6 @@ from formats.motion import Motion, Skeleton
 from formats.skeletons import guess_groups
 
 CHANNELS = {c.lower(): c for c in ("Xposition", "Yposition", "Zposition", "Xrotation", "Yrotation", "Zrotation")}
-
-# Frame rates a rounded "Frame Time" is snapped to (NTSC rates as exact fractions).
-COMMON_RATES = [Fraction(r) for r in (8, 10, 12, 15, 24, 25, 30, 48, 50, 60, 72, 90, 100, 120, 144, 150,
-                                      180, 200, 240, 250, 300, 360, 480, 500, 960, 1000)]
-COMMON_RATES += [Fraction(24000, 1001), Fraction(30000, 1001), Fraction(60000, 1001)]
 
 # Candidate file units (metres per unit) and the range of performer sizes they make plausible.
 UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001, "in": 0.0254, "cmu": 0.0254 / 0.45}
@@ -203,15 +197,23 @@ def _name_joints(joints, path, warnings):
 
 
 def _frame_rate(text: str) -> float:
-    """1 / Frame Time, snapped to a common rate when the text is that rate rounded."""
+    """The rate a 'Frame Time' text means: exactly 1 / Frame Time, unless that is not a
+    whole number and the text is the rounding (to its own decimals) of 1/N for one
+    integer N only (``0.0083333`` -> 120; ``0.04`` -> 25, ``0.008`` -> 125 exactly)."""
     ft = float(text)
+    exact = 1.0 / ft
+    if abs(exact - round(exact)) <= 1e-9 * exact:
+        return float(round(exact))
     mantissa = text.lower().split("e")[0]
     decimals = len(mantissa.split(".")[1]) if "." in mantissa else 0
-    tol = max(0.5 * 10.0 ** -decimals if "e" not in text.lower() else 0.0, 4 * np.finfo(float).eps * ft)
-    for r in COMMON_RATES:
-        if abs(ft - 1.0 / float(r)) <= tol:
-            return float(r)
-    return 1.0 / ft
+    if "e" in text.lower():
+        return exact
+    tol = 0.5 * 10.0 ** -decimals
+    low, high = int(np.floor(1.0 / (ft + tol))), int(np.ceil(1.0 / max(ft - tol, 1e-12)))
+    if high - low > 1000:
+        return exact
+    rounded = [n for n in range(max(low, 1), high + 1) if abs(ft - 1.0 / n) <= tol * (1 + 1e-9)]
+    return float(rounded[0]) if len(rounded) == 1 else exact
 
 
 def _motion_header(lines, start, path):
@@ -252,8 +254,16 @@ def _diagnose(lines, start, channels, path):
     raise FormatError(path, "could not read the frame data", start + 1)
 
 
-def _parse_values(lines, start, channels, path):
+def _parse_values(lines, start, channels, path, warnings):
+    """The frame values (F, channels). A last line with too few values is a file cut off
+    mid-frame (a crashed exporter): it is dropped with a warning; anywhere else it is an error."""
     rows = [ln for ln in lines[start:] if ln.strip()]
+    if rows and channels and len(rows[-1].split()) < channels:
+        last = max(k for k in range(start, len(lines)) if lines[k].strip())
+        warnings.append(warning(path, f"the last frame is cut off ({len(rows[-1].split())} of {channels} values); "
+                                      f"read up to the frame before", last + 1))
+        rows = rows[:-1]
+        lines = lines[:last]
     if not rows:
         return np.zeros((0, channels))
     if channels == 0:
@@ -302,7 +312,7 @@ def read(path, scale: float | None = None, **_options) -> Motion:
     declared, ft_text, data_start = _motion_header(lines, motion_line, path)
 
     channel_count = sum(len(j.channels) for j in joints)
-    values = _parse_values(lines, data_start, channel_count, path)
+    values = _parse_values(lines, data_start, channel_count, path, warnings)
     frames = len(values)
     if frames == 0 and declared > 0:
         raise FormatError(path, f"expected {declared} frames of data after 'Frame Time', found none", data_start)
@@ -473,7 +483,9 @@ def write(path, motion: Motion, rotation_order: str | None = None, fps: float | 
     values = np.concatenate(columns, axis=1) if columns else np.zeros((motion.frames, 0))
     values = np.where(np.abs(values) < 0.5 * 10.0 ** -precision, 0.0, values)  # no "-0.000000"
     rate = motion.fps or 30.0
-    header += ["MOTION", f"Frames: {motion.frames}", f"Frame Time: {1.0 / rate:.10g}"]
+    source_ft = motion.meta.get("bvh", {}).get("frame_time")  # kept as written while the rate is the same
+    same = source_ft and motion.is_regular() and abs(_frame_rate(source_ft) - rate) <= 1e-9 * rate
+    header += ["MOTION", f"Frames: {motion.frames}", f"Frame Time: {source_ft if same else f'{1.0 / rate:.10g}'}"]
     row = " ".join([f"%.{precision}f"] * values.shape[1])
     with atomic_open(path, "w", replace=replace, newline="\n") as fh:
         fh.write("\n".join(header) + "\n")

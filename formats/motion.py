@@ -190,7 +190,8 @@ class Motion:
         that is NaN or infinite, or None when every value is finite."""
         for what, values in (("rotation", self.rotations), ("translation", self.translations),
                              ("confidence", self.confidence)):
-            bad = ~np.isfinite(values.reshape(values.shape[0], values.shape[1], -1)).all(axis=-1)
+            finite = np.isfinite(values)
+            bad = ~(finite.all(axis=tuple(range(2, finite.ndim))) if finite.ndim > 2 else finite)
             if bad.any():
                 frame, joint = np.argwhere(bad)[0]
                 return self.skeleton.names[joint], int(frame), what

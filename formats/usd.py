@@ -31,6 +31,7 @@ from formats.skeletons import guess_groups
 
 ROOT = "/Root"
 META_KEY = "mocap:meta"
+FRAMES_KEY = "mocap:frames"  # so a take of no frames reads back as none, not as one static pose
 FACE_POINT_WIDTH = 0.004  # metres
 
 
@@ -84,7 +85,7 @@ def _from_matrices(m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def _time_codes(motion: Motion) -> tuple[float, np.ndarray]:
     """Time codes per second and the code of each frame."""
     tcps = motion.fps or 30.0
-    if motion.is_regular() and abs(motion.times[0] * tcps - round(motion.times[0] * tcps)) < 1e-6:
+    if motion.frames and motion.is_regular() and abs(motion.times[0] * tcps - round(motion.times[0] * tcps)) < 1e-6:
         return tcps, np.round(motion.times * tcps)
     return tcps, motion.times * tcps
 
@@ -167,7 +168,8 @@ def write(path, motion: Motion, precise: bool = True, progress=None, replace: bo
                 face(f, tc)
             if progress and f % 500 == 499:
                 progress(f + 1)
-        stage.GetRootLayer().customLayerData = {META_KEY: json.dumps(_json_safe(motion.meta))}
+        stage.GetRootLayer().customLayerData = {META_KEY: json.dumps(_json_safe(motion.meta)),
+                                                FRAMES_KEY: motion.frames}
         _save(stage.GetRootLayer(), path, tmp)
 
 
@@ -283,7 +285,7 @@ def read(path, **_options) -> Motion:
     anim_query = query.GetAnimQuery() if query else None
     anim_prim = anim_query.GetPrim() if anim_query else None
     codes = list(anim_query.GetJointTransformTimeSamples()) if anim_query else []
-    if not codes:
+    if not codes and stage.GetRootLayer().customLayerData.get(FRAMES_KEY) != 0:
         codes = [stage.GetStartTimeCode() if stage.HasAuthoredTimeCodeRange() else 0.0]
     frames, J = len(codes), len(joints)
     rots = np.broadcast_to(rest_q, (frames, J, 4)).copy()

@@ -242,6 +242,8 @@ def align_anatomy(motion, table=None):
     * joints allowed no twist (the wrist) whose bone continues the parent's:
       their twist goes to the parent (the forearm's pronation).
     """
+    if motion.frames == 0:
+        return motion
     table = table or load_table()
     sk = motion.skeleton
     limits = build(sk, table)

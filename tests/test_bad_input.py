@@ -38,7 +38,7 @@ CASES = {
     "truncated.bvh": (GOOD_BVH[: GOOD_BVH.index("JOINT LeftUpLeg")].encode(), "MOTION"),
     "no_motion.bvh": (GOOD_BVH[: GOOD_BVH.index("MOTION")].encode(), "MOTION"),
     "letters.bvh": ((HEAD + ROWS[0].replace("0.00", "abc", 1) + "\n" + ROWS[1] + "\n").encode(), "expected a number"),
-    "few.bvh": ((HEAD + ROWS[0] + "\n" + ROWS[1].rsplit(" ", 3)[0] + "\n").encode(), "too few"),
+    "few.bvh": ((HEAD + ROWS[0].rsplit(" ", 3)[0] + "\n" + ROWS[1] + "\n").encode(), "too few"),
     "many.bvh": ((HEAD + ROWS[0] + " 1.0 2.0\n" + ROWS[1] + "\n").encode(), "too many"),
     "braces.bvh": (bvh_with("End Site\n\t\t\t\t{", "End Site\n\t\t\t\t{\n{").encode(), "expected 'OFFSET'"),
     "unbalanced.bvh": (bvh_with("\t}\n}\nMOTION", "\t}\nMOTION").encode(), "unbalanced"),
@@ -173,3 +173,33 @@ def test_unknown_extension(tmp_path):
     src.write_text("hello")
     r = run_cli("info", src)
     assert r.returncode == 2 and "cannot tell the format" in r.stderr
+
+
+def test_a_file_cut_off_mid_frame_reads_up_to_the_last_whole_frame(tmp_path):
+    """A crashed exporter: the last line stops mid-number. Read every whole frame, warn."""
+    cut = tmp_path / "cut.bvh"
+    cut.write_text(HEAD + ROWS[0] + "\n" + ROWS[1][: len(ROWS[1]) // 2])
+    motion = formats.read(cut)
+    assert motion.frames == 1
+    assert any("cut off" in w and "cut.bvh:" in w for w in motion.meta["warnings"])
+    whole = tmp_path / "whole.bvh"
+    whole.write_text(HEAD.replace("Frames:    2", "Frames: 1") + ROWS[0] + "\n")
+    np.testing.assert_array_equal(motion.rotations, formats.read(whole).rotations)
+    r = run_cli("convert", cut, tmp_path / "out.usda")
+    assert r.returncode == 0 and "warning:" in r.stderr and "cut off" in r.stderr
+
+
+def test_an_anim_cut_off_mid_frame_reads_up_to_the_last_whole_frame(tmp_path):
+    from tests.conftest import performer_take
+
+    whole = tmp_path / "whole.anim"
+    formats.write(whole, performer_take(frames=6, missing=False))
+    text = whole.read_text()
+    lines = text.splitlines(keepends=True)
+    last = max(i for i, line in enumerate(lines) if line.startswith("time:"))
+    for cut_at in (len(text) - 40, len(text) - 2000, sum(map(len, lines[:last])) + 8):
+        cut = tmp_path / "cut.anim"
+        cut.write_text(text[:cut_at])
+        motion = formats.read(cut)
+        assert motion.frames == 5 and any("cut off" in w for w in motion.meta["warnings"])
+        np.testing.assert_array_equal(motion.rotations, formats.read(whole).rotations[:5])

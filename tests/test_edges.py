@@ -185,3 +185,33 @@ def test_a_degenerate_limit_names_its_joint(take, tmp_path):
     for text in ('[1, 2]', '{"bend": [90]}', '{"spread": "wide"}'):
         hand.write_text(text)
         refused(mocap("solve", tmp_path, "-o", tmp_path / "s.bvh", "--hand-model", hand), "hand.json")
+
+
+def test_a_take_of_no_frames_converts_or_is_refused_in_one_line(tmp_path):
+    from tests.test_bad_input import HEAD
+
+    zero = tmp_path / "zero.bvh"
+    zero.write_text(HEAD.replace("Frames:    2", "Frames: 0"))
+    for ext in ("usda", "usdc", "bvh"):
+        r = mocap("convert", zero, tmp_path / f"z.{ext}")
+        assert r.returncode == 0, r.stderr
+        assert formats.read(tmp_path / f"z.{ext}").frames == 0
+    refused(mocap("convert", zero, tmp_path / "z.anim"), "no frames")
+    refused(mocap("preview", zero, "-o", tmp_path / "z.png"), "no frames")
+    assert not (tmp_path / "z.anim").exists() and not (tmp_path / "z.png").exists()
+
+
+@pytest.mark.parametrize("text,rate", [("0.04", 25.0), ("0.008", 125.0), ("0.0083333", 120.0),
+                                       ("0.033333", 30.0), ("0.0416667", 24.0), ("0.03", 100 / 3)])
+def test_frame_time_means_its_exact_rate_unless_it_is_a_rounding(tmp_path, text, rate):
+    from tests.test_bad_input import HEAD
+
+    src = tmp_path / "r.bvh"
+    src.write_text(HEAD.replace("Frame Time: 0.033333", f"Frame Time: {text}") + "0 " * 57 + "\n" + "0 " * 57 + "\n")
+    motion = formats.read(src)
+    assert motion.fps == pytest.approx(rate, rel=1e-12)
+    assert motion.times[1] == pytest.approx(1 / rate, rel=1e-12)
+    formats.write(tmp_path / "out.bvh", motion)
+    assert f"Frame Time: {text}\n" in (tmp_path / "out.bvh").read_text()  # the source's text, kept
+    formats.write(tmp_path / "half.bvh", motion.resample(rate / 2))
+    assert f"Frame Time: {text}\n" not in (tmp_path / "half.bvh").read_text()

@@ -17,8 +17,8 @@ def to_performer_for_anim(target: Path, motion):
     from formats import skeletons
     from mocap_cli.steps import Retarget
 
-    if formats.lookup(target).name != "anim" or skeletons.is_performer(motion.skeleton):
-        return motion
+    if formats.lookup(target).name != "anim" or skeletons.is_performer(motion.skeleton) or not motion.frames:
+        return motion  # (the writer refuses a take of no frames)
     out = Retarget(skeletons.performer())(motion)
     info = out.meta["retarget"]
     click.echo(f"retargeted onto the thesis performer for .anim: {info['mapped']} of "

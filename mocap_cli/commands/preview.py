@@ -31,7 +31,7 @@ def command(source, target, frames, fps, force):
     check_output(source, target, force, known_format=False)
     motion = read(source)
     if motion.frames == 0:
-        raise UserError(f"{source}: has no frames to draw")
+        raise UserError(f"{source}: the take has no frames to draw")
     if ext == ".png":
         pv.contact_sheet(motion, target, frames, replace=force)
     else:
