@@ -376,12 +376,12 @@ def write(path, motion: Motion, precision: int = 8, progress=None, replace: bool
     is written as ``*`` (``.anim`` holds no confidence: untracked samples read
     back as tracked, but every pose reads back where it was).
     """
+    if motion.frames == 0:
+        raise FormatError(path, "the take has no frames, and an .anim file holds at least one")
     sk = motion.skeleton
     if not skeletons.is_performer(sk):
         raise FormatError(path, f"'.anim' holds the thesis performer only; this skeleton ({len(sk)} joints, "
                                 f"root {sk.names[0]!r}) needs retargeting onto it first ('mocap retarget')")
-    if motion.frames == 0:
-        raise FormatError(path, "the take has no frames, and an .anim file holds at least one")
     names = _entries()
     wr, wp = motion.world()
     conf = motion.confidence
