@@ -12,6 +12,7 @@ from __future__ import annotations
 import contextlib
 import errno
 import os
+import sys
 import tempfile
 from pathlib import Path
 
@@ -33,21 +34,26 @@ def _failure(path: Path, e: OSError) -> FormatError:
 
 
 @contextlib.contextmanager
-def quiet_native_output():
-    """Keep what native libraries (pxr, OpenCV, FFmpeg) print on the process's stderr off
-    the terminal; yields a function returning what they printed, for an error message."""
+def quiet_native_output(fds=(2,)):
+    """Keep what native libraries (pxr, OpenCV, FFmpeg) print on the process's stderr (and
+    the other file descriptors ``fds``) off the terminal; yields a function returning what
+    they printed, for an error message."""
+    sys.stdout.flush()
+    sys.stderr.flush()
     try:
-        fd = os.dup(2)
-    except OSError:  # no stderr to protect
+        saved = [os.dup(fd) for fd in fds]
+    except OSError:  # nothing to protect
         yield lambda: ""
         return
     with tempfile.TemporaryFile() as sink:
-        os.dup2(sink.fileno(), 2)
+        for fd in fds:
+            os.dup2(sink.fileno(), fd)
         try:
             yield lambda: (sink.seek(0), sink.read(4000).decode("utf-8", "replace"))[1]
         finally:
-            os.dup2(fd, 2)
-            os.close(fd)
+            for fd, copy in zip(fds, saved):
+                os.dup2(copy, fd)
+                os.close(copy)
 
 
 @contextlib.contextmanager

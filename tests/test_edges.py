@@ -215,3 +215,36 @@ def test_frame_time_means_its_exact_rate_unless_it_is_a_rounding(tmp_path, text,
     assert f"Frame Time: {text}\n" in (tmp_path / "out.bvh").read_text()  # the source's text, kept
     formats.write(tmp_path / "half.bvh", motion.resample(rate / 2))
     assert f"Frame Time: {text}\n" not in (tmp_path / "half.bvh").read_text()
+
+
+def test_a_face_model_that_is_not_one_is_refused_before_any_work(tmp_path):
+    r = mocap("record", "-o", tmp_path / "take", "--simulate", "--glove", "right=usb", "--duration", "1")
+    assert r.returncode == 0, r.stderr
+    for name, text in (("junk.yaml", "not a model"), ("other.yaml", "%YAML:1.0\n---\nfoo: 1\n")):
+        model = tmp_path / name
+        model.write_text(text)
+        r = mocap("solve", tmp_path / "take", "-o", tmp_path / "s.bvh", "--face-model", model)
+        refused(r, name, "FacemarkLBF")
+        assert r.stdout == "" and not (tmp_path / "s.bvh").exists()
+
+
+def test_failed_runs_leave_no_temporary_files(tmp_path, take):
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    env = {**os.environ, "TMPDIR": str(tmp)}
+    runs = [["record", "-o", tmp_path / "t", "--simulate", "--glove", "right=usb", "--glove", "left=usb5"],
+            ["record", "-o", tmp_path / "t", "--webcam", tmp_path / "none.avi"],
+            ["demo", "-o", tmp_path / "d", "--seconds", "1", "--force"]]
+    for args in runs:
+        subprocess.run([sys.executable, "-m", "mocap_cli.cli", *map(str, args)], capture_output=True, env=env)
+    assert list(tmp.iterdir()) == []
+    out = tmp_path / "out"
+    out.mkdir()
+    proc = subprocess.Popen([sys.executable, "-m", "mocap_cli.cli", "preview", str(take), "-o", str(out / "p.mp4")],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
+    import time
+
+    time.sleep(1.0)
+    proc.terminate()  # SIGTERM mid-write unwinds like Ctrl-C
+    proc.wait(30)
+    assert [p.name for p in out.iterdir() if ".part" in p.name] == []

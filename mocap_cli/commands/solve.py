@@ -109,6 +109,10 @@ def command(take_dir, target, fps, filter_method, limits, calibration, save_cali
         raise UserError(f"{save_calibration}: exists; pass --force to replace it")
     offsets = parse_offsets(offsets, take_dir)
     model = load_hand_model(hand_model)
+    if face_model:
+        from mocap_cli.solve.face import LBFLandmarker
+
+        LBFLandmarker(face_model)  # a file that is not a model fails here, before any work
     motion = run(steps, solve(take_dir, fps, offsets, calibration, model, face_model))
     if save_calibration:
         text = calibration_json(take_calibrations(rawtake.read_take(take_dir)))

@@ -22,6 +22,8 @@ import threading
 import numpy as np
 
 from formats import skeletons
+from formats.atomic import quiet_native_output
+from mocap_cli.errors import InputError
 from mocap_cli.solve.track import Track
 
 DROP_68 = (60, 64)
@@ -97,7 +99,15 @@ class LBFLandmarker:
 
         self.cv2 = cv2
         self.facemark = cv2.face.createFacemarkLBF()
-        self.facemark.loadModel(str(model_path))
+        try:
+            with quiet_native_output((1, 2)):  # OpenCV prints "loading data from" on stdout
+                self.facemark.loadModel(str(model_path))
+                probe = self.fit(np.zeros((64, 64), dtype=np.uint8), (8, 8, 56, 56))  # a YAML of something else
+            if probe is None or probe.shape != (68, 2):
+                raise cv2.error("not a 68-point model")
+        except cv2.error:
+            raise InputError(f"{model_path}: expected an OpenCV FacemarkLBF 68-point model (lbfmodel.yaml); "
+                             "OpenCV could not load it") from None
         self.cascade = cv2.CascadeClassifier(cv2.data.haarcascades + "haarcascade_frontalface_default.xml")
 
     def detect(self, gray):
