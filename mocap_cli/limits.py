@@ -52,8 +52,41 @@ def load_table(path=None) -> dict:
         joints = extra.get("joints", extra) if isinstance(extra, dict) else None
         if not isinstance(joints, dict):
             raise InputError(f"{path}: expected an object of joints, as in the shipped limits.json")
+        for name, entry in joints.items():
+            check_entry(name, entry, path)
         table["joints"].update(joints)
     return table
+
+
+# what each kind of limit needs: key -> number of values (1: a number in degrees, 2: [low, high], 3: a direction)
+NEEDS = {"free": {}, "fixed": {},
+         "hinge": {"flexion_dir": 3, "range": 2},
+         "ball": {"flexion_dir": 3, "abduction_dir": 3, "flexion": 1, "extension": 1, "abduction": 1, "adduction": 1}}
+OPTIONAL = {"twist": 2, "bone_axis": 3}
+
+
+def _numbers(value, n: int) -> bool:
+    values = [value] if n == 1 else value
+    return (isinstance(values, list) and len(values) == n
+            and all(isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v) for v in values))
+
+
+def check_entry(name: str, entry, path) -> None:
+    """Refuse a table entry of the wrong shape, naming the file, the joint and the key."""
+    where = f"{path}: limit of {name}"
+    if not isinstance(entry, dict):
+        raise InputError(f"{where}: expected an object like the shipped ones, found {type(entry).__name__}")
+    kind = entry.get("type")
+    if kind not in NEEDS:
+        raise InputError(f"{where}: expected 'type' one of {', '.join(NEEDS)}, found {kind!r}")
+    for key, n in {**NEEDS[kind], **{k: v for k, v in OPTIONAL.items() if k in entry}}.items():
+        if key not in entry:
+            raise InputError(f"{where}: a {kind} limit needs {key!r}")
+        if not _numbers(entry[key], n):
+            shape = "a number of degrees" if n == 1 else "[low, high] in degrees" if n == 2 else "a direction [x, y, z]"
+            raise InputError(f"{where}: expected {key!r} to be {shape}, found {json.dumps(entry[key])[:40]}")
+    if kind in ("hinge", "ball") and not isinstance(entry.get("bone", entry.get("bone_axis")), (str, list)):
+        raise InputError(f"{where}: needs 'bone' (a child joint) or 'bone_axis'")
 
 
 def _mirror(entry: dict) -> dict:

@@ -66,6 +66,8 @@ def build(gloves: list[tuple[str, str]], kinect: bool, webcam: str | None, simul
                 raise DeviceError("--simulate emulates USB gloves; give --glove HAND=usb")
             parts = port.split(":")
             protocol = parts[2] if len(parts) > 2 else "ultra"
+            if any(d.info.get("port") == parts[1] for d in devices):
+                raise DeviceError(f"--glove {hand}={port}: {parts[1]} is already another glove's port")
             driver = glove5dt_serial.SerialGlove(parts[1], protocol, hand)
             devices.append(StreamSpec(f"glove-{hand}", "glove5dt-serial", driver,
                                   {"protocol": protocol, "device_time": "packets read before this one"},
@@ -73,7 +75,12 @@ def build(gloves: list[tuple[str, str]], kinect: bool, webcam: str | None, simul
             continue
         if usb_gloves is None:
             usb_gloves = glove5dt.find(backend)
-        devices.append(glove_device(hand, pick_usb_glove(hand, port, usb_gloves), simulate))
+        glove = pick_usb_glove(hand, port, usb_gloves)
+        taken = next((d for d in devices if d.info.get("port") == glove.port), None)
+        if taken is not None:
+            raise DeviceError(f"--glove {hand}={port} names the glove at {glove.port}, which {taken.name} already "
+                              "records: give each hand its own glove")
+        devices.append(glove_device(hand, glove, simulate))
     if kinect:
         if simulate:
             from mocap_cli import simulate as sim

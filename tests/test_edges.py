@@ -248,3 +248,19 @@ def test_failed_runs_leave_no_temporary_files(tmp_path, take):
     proc.terminate()  # SIGTERM mid-write unwinds like Ctrl-C
     proc.wait(30)
     assert [p.name for p in out.iterdir() if ".part" in p.name] == []
+
+
+@pytest.mark.parametrize("entry,words", [
+    ('5', ["ElbowLeft", "expected an object"]),
+    ('{"type": "knee"}', ["ElbowLeft", "'type'"]),
+    ('{"type": "hinge", "bone": "WristLeft", "range": [0, 150]}', ["ElbowLeft", "flexion_dir"]),
+    ('{"type": "hinge", "bone": "WristLeft", "flexion_dir": [0, 0, 1], "range": 150}', ["ElbowLeft", "range"]),
+    ('{"type": "ball", "bone": "WristLeft", "flexion_dir": [0, 0, 1], "abduction_dir": [0, 1, 0], "flexion": "a lot",'
+     ' "extension": 10, "abduction": 10, "adduction": 10}', ["ElbowLeft", "flexion"]),
+    ('{"type": "hinge", "flexion_dir": [0, 0, 1], "range": [0, 150]}', ["ElbowLeft", "bone"]),
+])
+def test_a_limits_table_of_the_wrong_shape_is_one_line(take, tmp_path, entry, words):
+    table = tmp_path / "t.json"
+    table.write_text('{"joints": {"ElbowLeft": ' + entry + '}}')
+    line = refused(mocap("limits", take, "-o", tmp_path / "l.usdc", "--table", table), "t.json", *words)
+    assert "internal error" not in line and not (tmp_path / "l.usdc").exists()

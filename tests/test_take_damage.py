@@ -80,3 +80,10 @@ def test_a_full_disk_ends_record_with_exit_2_and_keeps_what_was_written(tmp_path
         t = rawtake.read_take(take)
         assert t.status in ("disk-full", "killed")  # the final manifest may not fit either
         assert len(t.streams["kinect-body"].payloads) > 0
+
+
+def test_two_gloves_on_one_port_make_no_take(tmp_path):
+    take = tmp_path / "take"
+    line = refused(mocap("record", "-o", take, "--simulate", "--glove", "right=usb0", "--glove", "left=usb0",
+                         "--duration", "1"), "usb0", "already")
+    assert "glove-right" in line and not take.exists()
