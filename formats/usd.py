@@ -113,7 +113,7 @@ def write(path, motion: Motion, precise: bool = True, progress=None, replace: bo
     paths = joint_paths(sk)
     tcps, codes = _time_codes(motion)
     with atomic_path(path, replace=replace) as tmp:
-        stage = Usd.Stage.CreateNew(str(tmp))
+        stage = _pxr_call(lambda: Usd.Stage.CreateNew(str(tmp)), path, tmp)
         UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
         UsdGeom.SetStageMetersPerUnit(stage, 1.0)
         stage.SetTimeCodesPerSecond(tcps)
@@ -170,23 +170,25 @@ def write(path, motion: Motion, precise: bool = True, progress=None, replace: bo
                 progress(f + 1)
         stage.GetRootLayer().customLayerData = {META_KEY: json.dumps(_json_safe(motion.meta)),
                                                 FRAMES_KEY: motion.frames}
-        _save(stage.GetRootLayer(), path, tmp)
+        _pxr_call(stage.GetRootLayer().Save, path, tmp)
 
 
-def _save(layer, path, tmp) -> None:
-    """Save ``layer`` with pxr's diagnostics off the terminal; a failure is one line."""
+def _pxr_call(call, path, tmp):
+    """``call()`` with pxr's diagnostics off the terminal; a failure (an exception or a
+    false result) is one ``FormatError`` naming the target, not the temporary file."""
     with quiet_native_output() as printed:
         try:
-            ok = layer.Save()
+            result = call()
         except Exception:  # pxr raises Tf.ErrorException on some failures, returns False on others
-            ok = False
+            result = False
         said = printed()
-    if not ok:
-        free = shutil.disk_usage(Path(tmp).parent).free
-        if free < 1 << 20 or "No space" in said:
-            raise FormatError(path, "the disk is full; nothing was written")
-        first = next((line.strip() for line in said.splitlines() if line.strip()), "USD could not save the layer")
-        raise FormatError(path, f"could not write ({first[:200]}); nothing was written")
+    if result:
+        return result
+    free = shutil.disk_usage(Path(tmp).parent).free
+    if free < 1 << 20 or "No space" in said:
+        raise FormatError(path, "the disk is full; nothing was written")
+    first = next((line.strip() for line in said.splitlines() if line.strip()), "USD could not write the layer")
+    raise FormatError(path, f"could not write ({first.replace(str(tmp), str(path))[:200]}); nothing was written")
 
 
 def _face_points(stage, motion: Motion, UsdGeom, Vt, Sdf):

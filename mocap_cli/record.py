@@ -15,6 +15,7 @@ import datetime as dt
 import errno
 import gc
 import queue
+import shutil
 import threading
 import time
 from dataclasses import dataclass, field
@@ -204,10 +205,13 @@ def record(take_dir, devices: list[StreamSpec], duration: float | None = None, s
                                                                                 d.kind, d.layout),
                                                           statuses[d.name], queues[d.name], stop, take_state),
                                     name=f"write-{d.name}", daemon=True) for d in devices]
-    except (OSError, FormatError):
+    except (OSError, FormatError) as e:  # nothing recorded yet: leave no half-made take behind
         stop.set()
         go.set()
-        raise
+        shutil.rmtree(take, ignore_errors=True)
+        full = getattr(e, "errno", None) == errno.ENOSPC or "disk is full" in str(e)
+        raise FormatError(take, "the disk is full; no take was made" if full else
+                          f"{getattr(e, 'strerror', None) or e}; no take was made") from None
     threads = [readers[d.name] for d in devices]
     if on_started:
         on_started([d.name for d in devices])

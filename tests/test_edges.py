@@ -264,3 +264,22 @@ def test_a_limits_table_of_the_wrong_shape_is_one_line(take, tmp_path, entry, wo
     table.write_text('{"joints": {"ElbowLeft": ' + entry + '}}')
     line = refused(mocap("limits", take, "-o", tmp_path / "l.usdc", "--table", table), "t.json", *words)
     assert "internal error" not in line and not (tmp_path / "l.usdc").exists()
+
+
+def test_a_disk_already_full_is_one_line_for_every_writing_command(tmp_path, take):
+    with tiny_disk(tmp_path, "1m") as disk:
+        filler = disk / "filler"
+        with open(filler, "wb") as fh:  # fill it to the last block
+            try:
+                while True:
+                    fh.write(b"\0" * 4096)
+                    fh.flush()
+            except OSError:
+                pass
+        runs = [("convert", take, disk / "x.usda"), ("convert", take, disk / "x.usdc"),
+                ("convert", take, disk / "x.bvh"), ("convert", take, disk / "x.anim"),
+                ("preview", take, "-o", disk / "p.png"), ("preview", take, "-o", disk / "p.mp4"),
+                ("record", "-o", disk / "t", "--simulate", "--glove", "right=usb", "--duration", "1")]
+        for args in runs:
+            refused(mocap(*args), "disk is full")
+        assert [p.name for p in disk.iterdir()] == ["filler"]

@@ -51,7 +51,10 @@ def command(out_dir, seconds, force):
     with tempfile.TemporaryDirectory(prefix="mocap-demo-") as work:
         streams = rig.build([("right", "usb"), ("left", "usb")], True, "0", True, (640, 480), work)
         click.echo(f"recording {seconds:g} s of simulated gloves, Kinect and webcam into {take} ...", err=True)
-        record(take, streams, seconds, on_status=LiveStatus())
+        manifest = record(take, streams, seconds, on_status=LiveStatus())
+    if manifest["status"] != "complete":
+        why = f" ({manifest['message']})" if manifest.get("message") else ""
+        raise UserError(f"{take}: the demo's take stopped early: {manifest['status']}{why}")
     click.echo(rawtake.render_take(rawtake.describe_take(rawtake.read_take(take))))
     click.echo("solving (body, hands, face), filtering (Butterworth 6 Hz), enforcing joint limits ...", err=True)
     motion = run(steps, solve(take))
