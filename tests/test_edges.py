@@ -268,14 +268,14 @@ def test_a_limits_table_of_the_wrong_shape_is_one_line(take, tmp_path, entry, wo
 
 def test_a_disk_already_full_is_one_line_for_every_writing_command(tmp_path, take):
     with tiny_disk(tmp_path, "1m") as disk:
-        filler = disk / "filler"
-        with open(filler, "wb") as fh:  # fill it to the last block
-            try:
-                while True:
-                    fh.write(b"\0" * 4096)
-                    fh.flush()
-            except OSError:
+        fd = os.open(disk / "filler", os.O_WRONLY | os.O_CREAT)
+        try:  # fill it to the last block
+            while os.write(fd, b"\0" * 4096):
                 pass
+        except OSError:
+            pass
+        finally:
+            os.close(fd)
         runs = [("convert", take, disk / "x.usda"), ("convert", take, disk / "x.usdc"),
                 ("convert", take, disk / "x.bvh"), ("convert", take, disk / "x.anim"),
                 ("preview", take, "-o", disk / "p.png"), ("preview", take, "-o", disk / "p.mp4"),
