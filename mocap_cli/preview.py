@@ -117,17 +117,20 @@ def video(motion: Motion, path, fps: float | None = None, replace: bool = True) 
     with atomic_path(path, replace=replace) as tmp, quiet_native_output():
         writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*"mp4v"), motion.fps or 30.0, painter.size)
         if not writer.isOpened():
-            raise FormatError(path, "OpenCV cannot write an MP4 video here")
+            raise _video_failure(path, tmp, "OpenCV cannot write an MP4 video here")
         try:
             for f in range(motion.frames):
                 writer.write(painter.frame(f))
         finally:
             writer.release()
         if not _playable(tmp, motion.frames):
-            free = shutil.disk_usage(Path(tmp).parent).free
-            raise FormatError(path, "the disk is full; nothing was written" if free < 1 << 20 else
-                              "OpenCV wrote an incomplete video; nothing was written")
+            raise _video_failure(path, tmp, "OpenCV wrote an incomplete video; nothing was written")
     return Path(path)
+
+
+def _video_failure(path, tmp, otherwise: str) -> FormatError:
+    full = shutil.disk_usage(Path(tmp).parent).free < 1 << 20
+    return FormatError(path, "the disk is full; nothing was written" if full else otherwise)
 
 
 def _playable(path, frames: int) -> bool:
