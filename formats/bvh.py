@@ -19,6 +19,8 @@ import numpy as np
 from formats.atomic import atomic_open
 from formats.errors import FormatError, warning
 from formats.text import decode_text
+from formats.units import detect as detect_units
+from formats.units import parse_units, unit_name
 from formats import rotations as rot
 from formats.motion import Motion, Skeleton
 from formats.skeletons import guess_groups
@@ -26,9 +28,6 @@ from formats.skeletons import guess_groups
 CHANNELS = {c.lower(): c for c in ("Xposition", "Yposition", "Zposition", "Xrotation", "Yrotation", "Zrotation")}
 
 # Candidate file units (metres per unit) and the range of performer sizes they make plausible.
-UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001, "in": 0.0254, "cmu": 0.0254 / 0.45}
-HUMAN_SIZE = (1.0, 2.4)  # metres, largest extent of a rest pose (height or arm span)
-HUMAN_MIN_JOINTS = 10
 
 
 class _Joint:
@@ -280,29 +279,13 @@ def _parse_values(lines, start, channels, path, warnings):
     return values
 
 
-def detect_unit(size: float, joints: int) -> tuple[str, float]:
-    """Likely file unit of a skeleton ``size`` file units across: (name, metres per unit).
-
-    Only human-like skeletons (``HUMAN_MIN_JOINTS`` or more) are judged; the
-    unit making the size closest to 1.7 m within ``HUMAN_SIZE`` wins.
-    Anything else is taken as metres.
-    """
-    if joints < HUMAN_MIN_JOINTS or size <= 0:
-        return "m", 1.0
-    best = None
-    for name, s in UNITS.items():
-        metres = size * s
-        if HUMAN_SIZE[0] <= metres <= HUMAN_SIZE[1]:
-            score = abs(np.log(metres / 1.7))
-            if best is None or score < best[0]:
-                best = (score, name, s)
-    return (best[1], best[2]) if best else ("m", 1.0)
-
-
-def read(path, scale: float | None = None, **_options) -> Motion:
+def read(path, scale: float | None = None, units=None, **_options) -> Motion:
     """Read a BVH file into a ``Motion`` in metres.
 
-    ``scale``: metres per file unit; detected from the skeleton's size when None.
+    ``units`` (a name of ``formats.units.UNITS`` or metres per unit) or ``scale``
+    (metres per unit): the file's unit; detected from the rig's stature when None
+    (``formats.units.detect``; the choice and why in ``meta``, a warning when it
+    is a guess).
     """
     lines = decode_text(Path(path).read_bytes(), path).splitlines()
     tokens, motion_line = _tokens(lines, path)
@@ -347,12 +330,15 @@ def read(path, scale: float | None = None, **_options) -> Motion:
         cols = np.array([c for _, c in items])
         rots[:, idx] = rot.from_euler(values[:, cols], order, degrees=True)
 
-    size = Skeleton(names, parents, offsets, rot.identity(len(names))).height()
-    if scale is None:
-        unit, scale = detect_unit(size, sum(not j.end_site for j in joints))
-        unit_source = "detected"
+    if units is not None or scale is not None:
+        scale = parse_units(units) if units is not None else float(scale)
+        unit, unit_source, why = unit_name(scale), "given", "given"
     else:
-        unit, unit_source = f"{scale:g} m", "given"
+        unit, scale, why, guess = detect_units([j.name for j in joints if not j.end_site],
+                                               parents, offsets)
+        unit_source = "detected"
+        if guess:
+            warnings.append(warning(path, f"units: {why}; give --units to be sure"))
     skeleton = Skeleton(names, parents, offsets * scale, rot.identity(len(names)))
     meta = {
         "format": "bvh",
@@ -361,6 +347,7 @@ def read(path, scale: float | None = None, **_options) -> Motion:
         "units": unit,
         "scale": float(scale),
         "unit_source": unit_source,
+        "unit_reason": why,
         "declared_frames": declared,
         "rotation_orders": orders,
         "bvh": {

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from formats.motion import Motion
+from formats.units import stature
 
 TRACKED = 0.999  # confidence at or above this counts as tracked (1 = tracked, 0.5 = inferred)
 
@@ -24,11 +25,13 @@ def describe(motion: Motion) -> dict:
         c = motion.confidence[:, idx]
         groups[name] = {"joints": int(len(idx)), "tracked": float(np.mean(c >= TRACKED)) if c.size else 0.0}
     meta = motion.meta
+    end_sites = len(meta.get("bvh", {}).get("end_sites", []))
     return {
         "format": meta.get("format", "unknown"),
         "path": meta.get("source"),
         "frames": int(motion.frames),
-        "joints": int(len(sk)),
+        "joints": int(len(sk) - end_sites),  # BVH End Sites are where a chain ends, not joints
+        "end_sites": end_sites,
         "roots": [sk.names[j] for j in np.flatnonzero(sk.parents < 0)],
         "duration": motion.duration,
         "fps": motion.fps,
@@ -36,7 +39,9 @@ def describe(motion: Motion) -> dict:
         "start_time": float(motion.times[0]) if motion.frames else 0.0,
         "units": meta.get("units", "m"),
         "scale": meta.get("scale", 1.0),
+        "unit_reason": meta.get("unit_reason"),
         "size_m": sk.height(),
+        "stature_m": stature(sk.parents, sk.offsets),
         "groups": groups,
         "warnings": list(meta.get("warnings", [])),
     }
@@ -55,15 +60,19 @@ def render(info: dict) -> str:
     units = info["units"]
     if info.get("scale", 1.0) != 1.0:
         units += f" ({info['scale']:.6g} m per unit, converted to metres)"
+    if info.get("unit_reason"):
+        units += f"; {info['unit_reason']}"
+    sites = f"; {info['end_sites']} End Sites" if info.get("end_sites") else ""
     lines = [
         ("file", info["path"] or "-"),
         ("format", info["format"]),
-        ("joints", f"{info['joints']} (root{'s' if len(info['roots']) > 1 else ''}: {', '.join(info['roots'])})"),
+        ("joints", f"{info['joints']} (root{'s' if len(info['roots']) > 1 else ''}: {', '.join(info['roots'])}{sites})"),
         ("frames", str(info["frames"])),
         ("duration", f"{info['duration']:.4f} s from t={info['start_time']:.4f} s"),
         ("frame rate", rate),
         ("units", units),
-        ("size", f"{info['size_m']:.3f} m (largest extent of the rest pose)"),
+        ("size", f"{info['stature_m']:.3f} m tall, estimated from the bone lengths ({info['size_m']:.3f} m: "
+                 "largest extent of the rest pose)"),
     ]
     for name, g in info["groups"].items():
         lines.append(("group", f"{name}: {g['joints']} joints, {100.0 * g['tracked']:.1f} % tracked"))

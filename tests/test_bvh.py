@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 import formats
-from formats.bvh import detect_unit
+from formats import units
 from formats import rotations as rot
 from tests.conftest import BVH_FILES, DATA, reference_bvh_positions
 
@@ -152,13 +152,50 @@ Frame Time: 0.01
     np.testing.assert_allclose(back.world()[1], m.world()[1], atol=1e-8)
 
 
-def test_unit_detection():
-    assert detect_unit(170.0, 20)[0] == "cm"
-    assert detect_unit(30.0, 31)[0] == "cmu"
-    assert detect_unit(1.8, 20)[0] == "m"
-    assert detect_unit(1700.0, 20)[0] == "mm"
-    assert detect_unit(67.0, 20)[0] == "in"
-    assert detect_unit(8.0, 4) == ("m", 1.0)  # not human-like: no guess
+def human(stature_units: float):
+    """A 20-joint human rig in a T-pose, ``stature_units`` tall (hand to foot = 1.35 statures)."""
+    names = ["Hips", "Spine", "Chest", "Neck", "Head", "LeftShoulder", "LeftArm", "LeftForeArm", "LeftHand",
+             "RightShoulder", "RightArm", "RightForeArm", "RightHand", "LeftUpLeg", "LeftLeg", "LeftFoot",
+             "RightUpLeg", "RightLeg", "RightFoot", "HeadTop"]
+    parents = [-1, 0, 1, 2, 3, 2, 5, 6, 7, 2, 9, 10, 11, 0, 13, 14, 0, 16, 17, 4]
+    h = stature_units
+    off = {"Spine": (0, .1, 0), "Chest": (0, .15, 0), "Neck": (0, .1, 0), "Head": (0, .08, 0), "HeadTop": (0, .1, 0),
+           "LeftShoulder": (.05, .05, 0), "LeftArm": (.12, 0, 0), "LeftForeArm": (.17, 0, 0), "LeftHand": (.15, 0, 0),
+           "LeftUpLeg": (.09, -.05, 0), "LeftLeg": (0, -.25, 0), "LeftFoot": (0, -.25, 0)}
+    offsets = []
+    for n in names:
+        v = off.get(n) or off.get(n.replace("Right", "Left"), (0, 0, 0))
+        offsets.append((-v[0] if n.startswith("Right") else v[0], v[1], v[2]))
+    offsets = np.array(offsets)
+    chain = units.longest_chain(parents, offsets)
+    return names, parents, offsets * (h * units.CHAIN_PER_STATURE / chain)
+
+
+@pytest.mark.parametrize("tall,unit", [(170.0, "cm"), (31.0, "cmu"), (1.8, "m"), (1700.0, "mm"), (67.0, "in")])
+def test_unit_detection_from_stature(tall, unit):
+    name, scale, why, guess = units.detect(*human(tall))
+    assert name == unit and not guess and "human" in why
+    assert 1.0 <= tall * scale <= 2.3
+
+
+def test_unit_detection_says_when_it_guesses():
+    assert units.detect(*human(40.0))[3]  # 1.02 m in inches or 2.26 m in CMU units
+    names, parents, offsets = human(400.0)  # no unit makes it human: the nearest, said to be a guess
+    name, _, why, guess = units.detect(names, parents, offsets)
+    assert guess and "no unit" in why
+    assert units.detect(["a", "b", "c"], [-1, 0, 1], np.ones((3, 3)))[:2] == ("m", 1.0)  # not a human rig
+
+
+def test_a_carrier_root_far_from_the_body_does_not_make_a_giant():
+    """Bandai-Namco: a rest pose lying along X, and (dataset 2) joint_Root at the origin with the
+    Hips 4.5 m away from it, so the rest pose spans 4.3 m."""
+    for name in ("bandai_dataset-1_dash_normal_001.bvh", "bandai_dataset-2_wave-left-hand_active_011.bvh"):
+        m = formats.read(BVH / name)
+        assert m.meta["units"] == "cm" and 1.3 < units.stature(m.skeleton.parents, m.skeleton.offsets) < 1.9
+        _, wp = m.world()
+        body = wp[:, 1:]
+        tall = np.ptp(body[..., 1], axis=1)  # Y up: head to toe in each frame
+        assert np.all((tall > 1.2) & (tall < 2.0)), tall.min()
 
 
 def test_write_rotation_order_and_fps(tmp_path):
