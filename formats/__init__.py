@@ -18,7 +18,7 @@ from formats.registry import FORMATS, Format, lookup, register
 
 register(Format("anim", (".anim",), "formats.anim", "thesis text format (world rotations, Unity frame)"))
 register(Format("bvh", (".bvh",), "formats.bvh", "Biovision hierarchy"))
-register(Format("usd", (".usda", ".usdc", ".usd"), "formats.usd", "USD skeletal animation (UsdSkel)"))
+register(Format("usd", (".usda", ".usdc", ".usd", ".usdz"), "formats.usd", "USD skeletal animation (UsdSkel)"))
 
 
 def read(path, format: str | None = None, **options):

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from formats.atomic import atomic_open
+from formats.axes import y_up
 from formats.errors import FormatError, warning
 from formats.text import decode_text
 from formats.units import detect as detect_units
@@ -279,13 +280,14 @@ def _parse_values(lines, start, channels, path, warnings):
     return values
 
 
-def read(path, scale: float | None = None, units=None, **_options) -> Motion:
+def read(path, scale: float | None = None, units=None, up: str | None = None, **_options) -> Motion:
     """Read a BVH file into a ``Motion`` in metres.
 
     ``units`` (a name of ``formats.units.UNITS`` or metres per unit) or ``scale``
     (metres per unit): the file's unit; detected from the rig's stature when None
     (``formats.units.detect``; the choice and why in ``meta``, a warning when it
-    is a guess).
+    is a guess). ``up``: the file's up axis ("y" or "z"); detected from the pose
+    when None (a Z-up file, as Blender and Vicon write, is turned Y up).
     """
     lines = decode_text(Path(path).read_bytes(), path).splitlines()
     tokens, motion_line = _tokens(lines, path)
@@ -358,7 +360,7 @@ def read(path, scale: float | None = None, units=None, **_options) -> Motion:
         "warnings": warnings,
     }
     times = np.arange(frames) / rate
-    return Motion(skeleton, times, rots, trans * scale, None, guess_groups(names), meta)
+    return y_up(Motion(skeleton, times, rots, trans * scale, None, guess_groups(names), meta), up)
 
 
 # -- writing ------------------------------------------------------------------

@@ -23,6 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
+from formats.axes import y_up
+from formats.units import parse_units
 from formats.atomic import atomic_path, quiet_native_output
 from formats.errors import FormatError
 from formats import rotations as rot
@@ -82,6 +84,47 @@ def _from_matrices(m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return rot.from_matrix(r), m[..., 3, :3].copy()
 
 
+def _above_skeleton(path, prim, codes, parents, rest_q, offsets, rots, trans):
+    """Fold the transforms of the prims above the Skeleton (its local-to-world, per time
+    code) into the roots, as pxr's world transforms hold them: rotation and translation
+    into the roots, a uniform scale into every bone. A mirror or a non-uniform scale
+    there is refused."""
+    _, _, Usd, UsdGeom, _, _ = _pxr()
+    xf = UsdGeom.Xformable(prim)
+    mats = np.array([np.array(xf.ComputeLocalToWorldTransform(Usd.TimeCode(c))) for c in (codes or [0.0])])
+    if np.allclose(mats, np.eye(4), atol=1e-12):
+        return rest_q, offsets, rots, trans
+    linear = mats[:, :3, :3]
+    if np.any(np.linalg.det(linear) <= 0):
+        raise FormatError(path, f"the transform above {prim.GetPath()} mirrors it (a negative scale); a skeleton's "
+                                "pose cannot hold that: apply the scale in the source and export again")
+    sv = np.linalg.svd(linear, compute_uv=False)
+    if np.any(sv.max(axis=1) > sv.min(axis=1) * (1 + 1e-4)) or np.ptp(sv[:, 0]) > 1e-4 * sv[0, 0]:
+        raise FormatError(path, f"the transform above {prim.GetPath()} scales it unevenly or over time; only a "
+                                "constant uniform scale can be folded into the skeleton")
+    scale = float(sv[0, 0])
+    r = rot.from_matrix(np.swapaxes(linear, -1, -2) / scale)  # row-vector matrices: transpose for column form
+    move = mats[:, 3, :3]
+    roots = np.asarray(parents) < 0
+    rots, trans = rots.copy(), trans * scale
+    rots[:, roots] = rot.mul(r[:, None], rots[:, roots])
+    trans[:, roots] = rot.apply(r[:, None], trans[:, roots]) + move[:, None]
+    rest_q, offsets = rest_q.copy(), offsets * scale
+    rest_q[roots] = rot.mul(r[0], rest_q[roots])
+    offsets[roots] = rot.apply(r[0], offsets[roots]) + move[0]
+    return rest_q, offsets, rots, trans
+
+
+def _refuse_mirrors(path, matrices: np.ndarray, names, what: str) -> None:
+    """A joint transform with a negative determinant (a mirror) has no rotation: refuse it."""
+    det = np.linalg.det(matrices[..., :3, :3])
+    bad = np.argwhere(det < 0)
+    if bad.size:
+        j = int(bad[0][-1])
+        raise FormatError(path, f"joint {str(names[j])!r} has a mirrored {what} transform (negative scale), which "
+                                "a rotation cannot hold; un-mirror it in the source (apply the scale) and export again")
+
+
 def _time_codes(motion: Motion) -> tuple[float, np.ndarray]:
     """Time codes per second and the code of each frame."""
     tcps = motion.fps or 30.0
@@ -108,6 +151,8 @@ def write(path, motion: Motion, precise: bool = True, progress=None, replace: bo
     ``precise``: also store double-precision samples for lossless USD round trips.
     ``progress``: called with the number of frames written so far.
     """
+    if Path(path).suffix.lower() == ".usdz":
+        raise FormatError(path, "USDZ packages are read, not written: write .usdc (and package it with usdzip)")
     Gf, Sdf, Usd, UsdGeom, UsdSkel, Vt = _pxr()
     sk = motion.skeleton
     paths = joint_paths(sk)
@@ -240,22 +285,42 @@ def _open(path):
     return stage
 
 
-def _find_skeleton(stage, path, UsdSkel):
-    for prim in stage.Traverse():
-        if prim.IsA(UsdSkel.Skeleton):
-            return UsdSkel.Skeleton(prim)
-    raise FormatError(path, "expected a UsdSkel Skeleton prim, found none")
+def skeletons_of(stage, UsdSkel) -> list:
+    """Every UsdSkel Skeleton of the stage: (prim path, joint count)."""
+    return [(str(p.GetPath()), len(UsdSkel.Skeleton(p).GetJointsAttr().Get() or []))
+            for p in stage.Traverse() if p.IsA(UsdSkel.Skeleton)]
+
+
+def _find_skeleton(stage, path, UsdSkel, which: str | None = None):
+    """The Skeleton at ``which``, else the first that has joints."""
+    found = skeletons_of(stage, UsdSkel)
+    if not found:
+        raise FormatError(path, "expected a UsdSkel Skeleton prim, found none")
+    listed = ", ".join(f"{p} ({n} joints)" for p, n in found)
+    if which is not None:
+        prim = stage.GetPrimAtPath(which) if which.startswith("/") else None
+        if prim is None or not prim.IsValid() or not prim.IsA(UsdSkel.Skeleton):
+            raise FormatError(path, f"--skeleton {which}: no Skeleton there; the stage has {listed}")
+        return UsdSkel.Skeleton(prim), found
+    with_joints = [p for p, n in found if n]
+    if not with_joints:
+        raise FormatError(path, f"expected joints on a Skeleton, found none on {listed}")
+    return UsdSkel.Skeleton(stage.GetPrimAtPath(with_joints[0])), found
 
 
 def _array(value, width: int) -> np.ndarray:
     return np.array(value, dtype=np.float64).reshape(-1, width) if value is not None else np.zeros((0, width))
 
 
-def read(path, **_options) -> Motion:
-    """Read the first UsdSkel Skeleton of a stage and its animation into a ``Motion``."""
+def read(path, units=None, up: str | None = None, skeleton: str | None = None, **_options) -> Motion:
+    """Read a UsdSkel Skeleton of a stage (``skeleton``: its prim path; default the first
+    with joints) and its animation into a ``Motion`` as pxr poses it: the transforms of
+    the prims above the Skeleton included, samples at their own times, in metres with
+    Y up (the stage's ``metersPerUnit`` and ``upAxis`` unless ``units`` or ``up`` say
+    otherwise). ``meta["skeletons"]`` lists every Skeleton of the stage."""
     Gf, Sdf, Usd, UsdGeom, UsdSkel, Vt = _pxr()
     stage = _open(path)
-    skel = _find_skeleton(stage, path, UsdSkel)
+    skel, found = _find_skeleton(stage, path, UsdSkel, skeleton)
     joints = list(skel.GetJointsAttr().Get() or [])
     if not joints:
         raise FormatError(path, f"expected joints on {skel.GetPath()}, found none")
@@ -277,10 +342,12 @@ def read(path, **_options) -> Motion:
         # row-vector convention: world = local @ parentWorld  =>  local = world @ inv(parentWorld)
         local[has] = bind[has] @ np.linalg.inv(bind[parents[has]])
         rest_m = local
-    rest_q, offsets = _from_matrices(np.array(rest_m, dtype=np.float64).reshape(-1, 4, 4))
+    rest_m = np.array(rest_m, dtype=np.float64).reshape(-1, 4, 4)
+    _refuse_mirrors(path, rest_m, names, "rest")
+    rest_q, offsets = _from_matrices(rest_m)
 
-    up = UsdGeom.GetStageUpAxis(stage)
-    mpu = UsdGeom.GetStageMetersPerUnit(stage) or 1.0
+    stage_up = str(UsdGeom.GetStageUpAxis(stage)).lower()
+    mpu = parse_units(units) if units is not None else (UsdGeom.GetStageMetersPerUnit(stage) or 1.0)
     tcps = stage.GetTimeCodesPerSecond() or 24.0
 
     query = UsdSkel.Cache().GetSkelQuery(skel)
@@ -305,6 +372,11 @@ def read(path, **_options) -> Motion:
         for f, code in enumerate(codes):
             tc = Usd.TimeCode(code)
             t, r, s = anim_query.ComputeJointLocalTransformComponents(tc)
+            if s is not None and len(s) and np.any(_array(s, 3) < 0):
+                j = int(np.argwhere(_array(s, 3) < 0)[0][0])
+                raise FormatError(path, f"joint {str(anim_joints[j]).split('/')[-1]!r} is mirrored (a negative scale) "
+                                        f"at time code {code:g}, which a rotation cannot hold; un-mirror it in the "
+                                        "source and export again")
             t = _array(t, 3)
             r = rot.normalize(_array(r, 4)[:, [3, 0, 1, 2]])
             if precise_r and precise_t:
@@ -321,26 +393,20 @@ def read(path, **_options) -> Motion:
                 c = c_attr.Get(tc)
                 if c is not None and len(c) == J:
                     conf[f] = np.array(c, dtype=np.float32)
-    if str(up).upper() == "Z":
-        to_y = rot.from_euler(np.array([-90.0]), "X", degrees=True)[0]
-        roots = parents < 0
-        rots[:, roots] = rot.mul(to_y, rots[:, roots])
-        trans[:, roots] = rot.apply(to_y, trans[:, roots])
-        rest_q = rest_q.copy()
-        rest_q[roots] = rot.mul(to_y, rest_q[roots])
-        offsets = offsets.copy()
-        offsets[roots] = rot.apply(to_y, offsets[roots])
+    rest_q, offsets, rots, trans = _above_skeleton(path, skel.GetPrim(), codes, parents, rest_q, offsets, rots, trans)
     skeleton = Skeleton(tuple(str(n) for n in names), parents, offsets * mpu, rest_q)
     meta = _read_meta(stage)
     groups = _read_groups(skel.GetPrim(), names)
-    meta.update({"format": "usd", "source": str(path), "fps": float(tcps), "units": "m",
-                 "scale": float(mpu), "up_axis": str(up)})
+    step = float(np.median(np.diff(codes))) if len(codes) > 1 else 1.0
+    meta.update({"format": "usd", "source": str(path), "fps": float(tcps / step), "units": "m",
+                 "scale": float(mpu), "time_codes_per_second": float(tcps), "skeleton": str(skel.GetPath()),
+                 "skeletons": {p: n for p, n in found}})
     meta.setdefault("warnings", [])
     times = np.array(codes, dtype=np.float64) / tcps
     exact = anim_prim.GetAttribute("mocap:times").Get() if anim_prim and anim_prim.GetAttribute("mocap:times") else None
     if exact is not None and len(exact) == frames and np.allclose(np.array(exact), times, rtol=1e-12, atol=1e-12):
         times = np.array(exact, dtype=np.float64)
-    return Motion(skeleton, times, rots, trans * mpu, conf, groups, meta)
+    return y_up(Motion(skeleton, times, rots, trans * mpu, conf, groups, meta), up, stage_up)
 
 
 def _read_meta(stage) -> dict:

@@ -113,3 +113,72 @@ def test_names_that_are_not_prim_names(tmp_path):
     assert back.skeleton.names == m.skeleton.names
     formats.write(tmp_path / "m.bvh", back)
     assert formats.read(tmp_path / "m.bvh").skeleton.names == m.skeleton.names
+
+
+def zup_stage(path, mirror_joint=False):
+    """A Z-up stage in centimetres whose Skeleton sits under a rotated, moved and scaled
+    Xform, with samples at time codes 0, 30 and 31 (irregular)."""
+    from pxr import Gf, Usd, UsdGeom, UsdSkel, Vt
+
+    st = Usd.Stage.CreateNew(str(path))
+    UsdGeom.SetStageUpAxis(st, UsdGeom.Tokens.z)
+    UsdGeom.SetStageMetersPerUnit(st, 0.01)
+    st.SetTimeCodesPerSecond(24)
+    UsdSkel.Root.Define(st, "/World/Char")
+    world = UsdGeom.Xformable(st.GetPrimAtPath("/World"))
+    world.AddTranslateOp().Set(Gf.Vec3d(10, 20, 0))
+    world.AddRotateXOp().Set(90.0)
+    world.AddScaleOp().Set(Gf.Vec3f(2, 2, 2))
+    UsdSkel.Skeleton.Define(st, "/World/Char/Empty")  # a first Skeleton with no joints
+    sk = UsdSkel.Skeleton.Define(st, "/World/Char/Skel")
+    joints = ["hips", "hips/spine", "hips/spine/head"]
+    sk.CreateJointsAttr(joints)
+    rest = [Gf.Matrix4d(1).SetTranslate(Gf.Vec3d(0, 0, z)) for z in (90, 30, 50)]
+    sk.CreateRestTransformsAttr(rest)
+    sk.CreateBindTransformsAttr(rest)
+    anim = UsdSkel.Animation.Define(st, "/World/Char/Skel/Anim")
+    anim.CreateJointsAttr(joints)
+    UsdSkel.BindingAPI.Apply(sk.GetPrim()).CreateAnimationSourceRel().SetTargets([anim.GetPath()])
+    for code in (0, 30, 31):
+        anim.CreateTranslationsAttr().Set(Vt.Vec3fArray([(code, 0, 90), (0, 0, 30), (0, 0, 50)]), code)
+        q = Gf.Quatf(float(np.cos(code / 40)), float(np.sin(code / 40)), 0, 0)
+        anim.CreateRotationsAttr().Set(Vt.QuatfArray([q, Gf.Quatf(1), Gf.Quatf(1)]), code)
+        s = (-1, 1, 1) if mirror_joint else (1, 1, 1)
+        anim.CreateScalesAttr().Set(Vt.Vec3hArray([(1, 1, 1), s, (1, 1, 1)]), code)
+    st.GetRootLayer().Save()
+    return st, sk, world
+
+
+def test_a_z_up_stage_under_transforms_reads_as_pxr_poses_it(tmp_path):
+    from pxr import UsdGeom, UsdSkel
+
+    st, sk, _ = zup_stage(tmp_path / "zup.usda")
+    m = formats.read(tmp_path / "zup.usda")
+    np.testing.assert_allclose(m.times, [0.0, 30 / 24, 31 / 24])  # samples keep their own times
+    assert m.meta["fps"] == pytest.approx(24 / 15.5)  # the sample rate, not timeCodesPerSecond
+    assert m.meta["up_axis"] == "z" and m.meta["skeleton"] == "/World/Char/Skel"
+    assert m.meta["skeletons"] == {"/World/Char/Empty": 0, "/World/Char/Skel": 3}
+    _, wp = m.world()
+    query = UsdSkel.Cache().GetSkelQuery(sk)
+    for f, code in enumerate((0, 30, 31)):
+        w = np.array(query.ComputeJointWorldTransforms(UsdGeom.XformCache(code)), dtype=float).reshape(-1, 4, 4)
+        p = w[:, 3, :3] * 0.01  # stage units to metres, Z up
+        np.testing.assert_allclose(wp[f], np.stack([p[:, 0], p[:, 2], -p[:, 1]], axis=1), atol=1e-6)
+    assert wp[0, 2, 1] > wp[0, 0, 1]  # upright: the head above the hips
+    with pytest.raises(formats.FormatError, match="no Skeleton there"):
+        formats.read(tmp_path / "zup.usda", skeleton="/World/Nope")
+    with pytest.raises(formats.FormatError, match="expected joints"):
+        formats.read(tmp_path / "zup.usda", skeleton="/World/Char/Empty")
+
+
+def test_usdz_is_read_and_a_mirrored_joint_is_one_line(tmp_path):
+    from pxr import UsdUtils
+
+    zup_stage(tmp_path / "z.usdc")
+    assert UsdUtils.CreateNewUsdzPackage(str(tmp_path / "z.usdc"), str(tmp_path / "z.usdz"))
+    np.testing.assert_allclose(formats.read(tmp_path / "z.usdz").world()[1], formats.read(tmp_path / "z.usdc").world()[1])
+    zup_stage(tmp_path / "mirror.usda", mirror_joint=True)
+    with pytest.raises(formats.FormatError, match="joint 'spine' is mirrored"):
+        formats.read(tmp_path / "mirror.usda")
+    with pytest.raises(formats.FormatError, match="read, not written"):
+        formats.write(tmp_path / "out.usdz", formats.read(tmp_path / "z.usdc"))

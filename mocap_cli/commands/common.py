@@ -49,9 +49,31 @@ def check_output(source: Path, target: Path, force: bool, known_format: bool = T
 
 
 def read(source: Path, **options):
-    motion = formats.read(source, **options)
+    """``formats.read`` with the reading options given (None: not given) and its warnings shown."""
+    motion = formats.read(source, **{k: v for k, v in options.items() if v is not None})
     warn(motion)
     return motion
+
+
+def _units(ctx, param, value):
+    if value is None:
+        return None
+    from formats.units import parse_units
+
+    try:
+        return parse_units(value)
+    except ValueError as e:
+        raise click.BadParameter(str(e), ctx, param) from None
+
+
+def input_options(f):
+    """The options every reading command has: the input's units, up axis and skeleton."""
+    f = click.option("--skeleton", metavar="PRIM", help="The USD Skeleton to read (default: the first with joints).")(f)
+    f = click.option("--up", type=click.Choice(["y", "z"], case_sensitive=False), default=None,
+                     help="The input's up axis (default: from the file, or detected from the rig).")(f)
+    return click.option("--units", callback=_units, metavar="UNIT",
+                        help="The input's unit: m, cm, mm, in, cmu or metres per unit "
+                             "(default: from the file, or detected from the rig's size).")(f)
 
 
 def write(target: Path, motion, force: bool = False, **options) -> None:

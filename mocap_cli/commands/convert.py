@@ -7,7 +7,7 @@ from pathlib import Path
 import click
 
 import formats
-from mocap_cli.commands.common import check_output, force_option, read, source_argument, write
+from mocap_cli.commands.common import check_output, force_option, input_options, read, source_argument, write
 
 ORDERS = ["XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX"]
 
@@ -36,8 +36,9 @@ def to_performer_for_anim(target: Path, motion):
               help="Frame of an .anim input that shows the T-pose (files of the original prototype).")
 @click.option("--rotation-order", type=click.Choice(ORDERS, case_sensitive=False),
               help="Euler order of a BVH output (default: the source's per-joint orders, else ZXY).")
+@input_options
 @force_option
-def command(source, target, fps, scale, rest_frame, rotation_order, force):
+def command(source, target, fps, scale, rest_frame, rotation_order, force, units, up, skeleton):
     """Convert SOURCE to TARGET; formats from the extensions (.anim, .bvh, .usda, .usdc, .usd).
 
     A skeleton other than the thesis performer is retargeted onto it when
@@ -54,7 +55,7 @@ def command(source, target, fps, scale, rest_frame, rotation_order, force):
     from mocap_cli.steps import Resample
 
     check_output(source, target, force)
-    motion = read(source, scale=scale, rest_frame=rest_frame)
+    motion = read(source, scale=scale, rest_frame=rest_frame, units=units, up=up, skeleton=skeleton)
     if fps:
         motion = Resample(fps)(motion)
     motion = to_performer_for_anim(target, motion)

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import click
 
-from mocap_cli.commands.common import (check_output, force_option, groups_option, output_option, read,
+from mocap_cli.commands.common import (check_output, force_option, groups_option, input_options, output_option, read,
                                        source_argument, split_groups, write)
 from mocap_cli.filters import METHODS, PARAMETERS
 
@@ -32,8 +32,9 @@ def _options(f):
 @_options
 @groups_option
 @click.option("--report", is_flag=True, help="Print jitter before/after and the largest change, per group.")
+@input_options
 @force_option
-def command(source, target, method, groups, report, force, **params):
+def command(source, target, method, groups, report, force, units, up, skeleton, **params):
     """Filter jitter from SOURCE's rotations and translations into the output.
 
     Missing samples (confidence 0) are bridged, not smeared into their
@@ -51,7 +52,7 @@ def command(source, target, method, groups, report, force, **params):
 
     step = Filter(method, split_groups(groups), {k: v for k, v in params.items() if v is not None})
     check_output(source, target, force)
-    motion = read(source)
+    motion = read(source, units=units, up=up, skeleton=skeleton)
     out = step(motion)
     if report:
         click.echo(render_change(change_report(motion, out)))

@@ -8,6 +8,7 @@ from pathlib import Path
 import click
 
 import formats
+from mocap_cli.commands.common import input_options, read
 
 
 def take_facts(path: Path) -> tuple[dict, list[str]]:
@@ -31,7 +32,8 @@ def take_facts(path: Path) -> tuple[dict, list[str]]:
 @click.argument("path", type=click.Path(exists=True, path_type=Path))
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object instead of text.")
 @click.option("--scale", type=click.FloatRange(min=0, min_open=True), help="Metres per unit of a BVH file.")
-def command(path, as_json, scale):
+@input_options
+def command(path, as_json, scale, units, up, skeleton):
     """Describe an animation file: format, joints, frames, duration, frame rate,
     units, groups with their tracked fraction, and any warnings; or a raw take
     directory: each stream's samples, measured rate, gaps, drops and errors.
@@ -50,5 +52,5 @@ def command(path, as_json, scale):
         facts, lines = take_facts(path)
         click.echo(json.dumps(facts, indent=2) if as_json else "\n".join([rawtake.render_take(facts), *lines]))
         return
-    facts = describe(formats.read(path, scale=scale))
+    facts = describe(read(path, scale=scale, units=units, up=up, skeleton=skeleton))
     click.echo(json.dumps(facts, indent=2) if as_json else render(facts))

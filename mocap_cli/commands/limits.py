@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from mocap_cli.commands.common import (check_output, force_option, groups_option, output_option, read,
+from mocap_cli.commands.common import (check_output, force_option, groups_option, input_options, output_option, read,
                                        source_argument, split_groups, write)
 
 
@@ -17,8 +17,9 @@ from mocap_cli.commands.common import (check_output, force_option, groups_option
               help="JSON limits replacing the shipped ones joint by joint (same form as limits.json).")
 @groups_option
 @click.option("--report", is_flag=True, help="List each violation: joint, frames, by how many degrees.")
+@input_options
 @force_option
-def command(source, target, table, groups, report, force):
+def command(source, target, table, groups, report, force, units, up, skeleton):
     """Bring every joint of SOURCE within its anatomical limits (thesis performer
     skeleton). Twist is first moved where the anatomy has it (no world pose
     changes), as 'mocap solve --limits' does; then each rotation outside its
@@ -35,7 +36,7 @@ def command(source, target, table, groups, report, force):
 
     step = Limits(table, split_groups(groups))
     check_output(source, target, force)
-    out = step(read(source))
+    out = step(read(source, units=units, up=up, skeleton=skeleton))
     if report:
         click.echo(render_violations(out.meta["limits_report"]))
     write(target, out, force)

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import click
 
-from mocap_cli.commands.common import UserError, check_output, force_option, output_option, read, source_argument
+from mocap_cli.commands.common import (UserError, check_output, force_option, input_options, output_option, read,
+                                       source_argument)
 
 
 @click.command(short_help="Draw a stick-figure preview (PNG contact sheet or MP4).")
@@ -13,8 +14,9 @@ from mocap_cli.commands.common import UserError, check_output, force_option, out
 @click.option("--frames", default=12, show_default=True, type=click.IntRange(min=1, max=400),
               help="Frames on a PNG contact sheet.")
 @click.option("--fps", type=click.FloatRange(min=0, min_open=True), help="Frame rate of an MP4 (default: the take's).")
+@input_options
 @force_option
-def command(source, target, frames, fps, force):
+def command(source, target, frames, fps, force, units, up, skeleton):
     """Draw SOURCE as a stick figure seen from the front: a contact sheet of frames for
     .png, a video for .mp4.
 
@@ -29,7 +31,7 @@ def command(source, target, frames, fps, force):
     if ext not in (".png", ".mp4"):
         raise UserError(f"{target}: expected a .png (contact sheet) or .mp4 (video) output")
     check_output(source, target, force, known_format=False)
-    motion = read(source)
+    motion = read(source, units=units, up=up, skeleton=skeleton)
     if motion.frames == 0:
         raise UserError(f"{source}: the take has no frames to draw")
     if ext == ".png":

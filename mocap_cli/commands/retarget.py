@@ -7,7 +7,8 @@ from pathlib import Path
 
 import click
 
-from mocap_cli.commands.common import UserError, check_output, force_option, output_option, read, source_argument, write
+from mocap_cli.commands.common import (UserError, check_output, force_option, input_options, output_option, read,
+                                       source_argument, write)
 
 
 def load_map(path: Path | None) -> dict | None:
@@ -30,8 +31,9 @@ def load_map(path: Path | None) -> dict | None:
 @output_option
 @click.option("--map", "map_file", type=click.Path(exists=True, dir_okay=False, path_type=Path),
               help='JSON object of source joint -> target joint names, adding to the automatic matching.')
+@input_options
 @force_option
-def command(source, to, target, map_file, force):
+def command(source, to, target, map_file, force, units, up, skeleton):
     """Retarget SOURCE onto the skeleton given by --to, through a shared T-pose
     (a rest that is not a T-pose is corrected); the root path is scaled by the
     ratio of hip heights, unmapped target joints stay at rest.
@@ -47,7 +49,7 @@ def command(source, to, target, map_file, force):
 
     check_output(source, target, force)
     skeleton, meta = load_target(to)
-    out = Retarget(skeleton, load_map(map_file), meta)(read(source))
+    out = Retarget(skeleton, load_map(map_file), meta)(read(source, units=units, up=up, skeleton=skeleton))
     info = out.meta["retarget"]
     rest = "a T-pose" if info["source_tpose"] else f"corrected to a T-pose ({info['source_rest_deviation_deg']:.0f}° off)"
     click.echo(f"mapped {info['mapped']} of {info['target_joints']} target joints; source rest {rest}; "
