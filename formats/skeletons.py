@@ -173,6 +173,8 @@ _SIDE_PATTERNS = [
     (re.compile(r"right", re.I), "right"),
     (re.compile(r"^(?:\w+:)?L(?=[A-Z_.\s])"), "left"),  # LThumb, mixamorig:LThumb
     (re.compile(r"^(?:\w+:)?R(?=[A-Z_.\s])"), "right"),
+    (re.compile(r"^(?:\w+:)?l(?=[A-Z])"), "left"),  # lShldr, lThigh (DAZ, Poser)
+    (re.compile(r"^(?:\w+:)?r(?=[A-Z])"), "right"),
     (re.compile(r"(^|[\s_.:])l([\s_.:\d]|$)", re.I), "left"),  # l_index, Finger.L, Bip01 L Finger0
     (re.compile(r"(^|[\s_.:])r([\s_.:\d]|$)", re.I), "right"),
 ]

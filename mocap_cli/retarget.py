@@ -25,11 +25,12 @@ import numpy as np
 from formats import rotations as rot
 from formats import skeletons
 from formats.motion import Motion, Skeleton
+from formats.units import stature
 from mocap_cli.errors import InputError
 
 TARGET_LAYOUT = ("bvh", "rotation_orders", "scale", "units", "unit_source")  # a target file's writing layout
 TPOSE_TOLERANCE_DEG = 10.0  # a rest whose mapped bones are all this close to the T-pose counts as one
-_PREFIX = re.compile(r"^(mixamorig\d*[:_]|bip0?1[\s_]|valvebiped[._]bip01[_.]?|armature[|:._])", re.I)
+_PREFIX = re.compile(r"^(mixamorig\d*[:_]|bip0?1[\s_]|valvebiped[._]bip01[_.]?|armature[|:._]|def-|org-|mch-)", re.I)
 _SIDE_WORDS = re.compile(r"left|right|(^|(?<=[\s_.:]))[lr](?=[\s_.:\d]|$)|^[LR](?=[A-Z])|[._][lr]$", re.I)
 
 
@@ -162,13 +163,19 @@ def tpose(skeleton: Skeleton, mapping: dict[int, str]) -> TPose:
     return TPose(rot.mul(correction, rest_rot), worst, worst <= TPOSE_TOLERANCE_DEG)
 
 
-def hip_height(skeleton: Skeleton, mapping: dict[int, str]) -> float:
-    """Height of the hips above the lowest joint of the rest pose (metres)."""
+def leg_length(skeleton: Skeleton, mapping: dict[int, str]) -> float:
+    """Hip to knee to ankle, metres, from bone lengths (so a rest pose that lies down or
+    stands on its root does not matter); the stature over two when no leg is mapped."""
     _, pos = skeleton.rest_world()
     inverse = {c: j for j, c in mapping.items()}
-    hips = [inverse[n] for n in ("HipLeft", "HipRight") if n in inverse] or \
-           [inverse.get("SpineBase", int(np.flatnonzero(skeleton.parents < 0)[0]))]
-    return float(np.mean(pos[hips, 1]) - pos[:, 1].min())
+    legs = []
+    for side in ("Left", "Right"):
+        chain = [inverse.get(f"{n}{side}") for n in ("Hip", "Knee", "Ankle")]
+        if None not in chain:
+            legs.append(sum(np.linalg.norm(pos[b] - pos[a]) for a, b in zip(chain, chain[1:])))
+    if legs:
+        return float(np.mean(legs))
+    return stature(skeleton.parents, skeleton.offsets) / 2.0
 
 
 def pairs(source: Skeleton, target: Skeleton, user_map: dict[str, str] | None = None) -> dict[int, int]:
@@ -211,7 +218,11 @@ def retarget(motion: Motion, target: Skeleton, user_map: dict[str, str] | None =
 
     src_root = next((j for j, c in ms.items() if c == "SpineBase"), int(np.flatnonzero(source.parents < 0)[0]))
     tgt_root = next((k for k, j in matched.items() if j == src_root), None)
-    ratio = hip_height(target, mt) / max(hip_height(source, ms), 1e-9)
+    source_leg = leg_length(source, ms)
+    if not source_leg > 1e-6:
+        raise InputError("the source's legs have no length (zero-length bones): there is nothing to scale its "
+                         "path by; check its OFFSETs or rest pose")
+    ratio = leg_length(target, mt) / source_leg
     for k in range(J):
         p = target.parents[k]
         pw = world[:, p] if p >= 0 else np.broadcast_to(rot.IDENTITY, (F, 4))

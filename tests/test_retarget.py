@@ -9,7 +9,7 @@ from formats import usd
 from formats import rotations as rot
 from formats import skeletons
 from mocap_cli.cli import cli
-from mocap_cli.retarget import canonical_names, hip_height, normalise, pairs, retarget, tpose
+from mocap_cli.retarget import canonical_names, normalise, pairs, retarget, tpose
 from mocap_cli.targets import load_target
 from tests.conftest import DATA
 
@@ -43,8 +43,13 @@ def test_cmu_to_performer_and_back(tmp_path):
           f"over {len(names)} bones")
     assert err.mean() < 5.0 and err.max() < 15.0
     # the root path through the performer is the CMU path scaled by the leg ratio
-    ratio = hip_height(skeletons.performer(), canonical_names(skeletons.performer())[1]) / \
-        hip_height(cmu.skeleton, canonical_names(cmu.skeleton)[1])
+    def leg(sk, hip, knee, ankle):  # hip to knee to ankle, from the rest positions
+        _, p = sk.rest_world()
+        return np.linalg.norm(p[sk.index(knee)] - p[sk.index(hip)]) + np.linalg.norm(p[sk.index(ankle)] - p[sk.index(knee)])
+
+    perf_leg = np.mean([leg(skeletons.performer(), f"Hip{s}", f"Knee{s}", f"Ankle{s}") for s in ("Left", "Right")])
+    cmu_leg = np.mean([leg(cmu.skeleton, f"{s}UpLeg", f"{s}Leg", f"{s}Foot") for s in ("Left", "Right")])
+    ratio = perf_leg / cmu_leg  # the mean leg, hip to knee to ankle
     hips, base = cmu.skeleton.index("Hips"), perf.skeleton.index("SpineBase")
     np.testing.assert_allclose(perf.world()[1][:, base], cmu.world()[1][:, hips] * ratio, atol=1e-9)
     np.testing.assert_allclose(back.world()[1][:, hips], cmu.world()[1][:, hips], atol=1e-9)
@@ -167,3 +172,73 @@ def test_cli_retarget_convert_to_anim_and_user_map(tmp_path):
     assert r.exit_code == 0, r.output
     back = formats.read(tmp_path / "cmu.bvh")
     assert back.meta["units"] == "cmu" and len(back.skeleton) == 38  # the target file's layout
+
+
+CMU_AS = {  # CMU's joints under other rigs' names (mocap's own tables are not used to write these)
+    "daz": {"Hips": "hip", "Spine": "abdomen", "Spine1": "chest", "Neck1": "neck", "Head": "head",
+            "{S}Shoulder": "{s}Collar", "{S}Arm": "{s}Shldr", "{S}ForeArm": "{s}ForeArm", "{S}Hand": "{s}Hand",
+            "{S}UpLeg": "{s}Thigh", "{S}Leg": "{s}Shin", "{S}Foot": "{s}Foot", "{S}ToeBase": "{s}Toe"},
+    "makehuman": {"Hips": "hip", "Spine": "spine", "Spine1": "chest", "Neck1": "neck", "Head": "head",
+                  "{S}Shoulder": "{l}collar", "{S}Arm": "{l}shoulder", "{S}ForeArm": "{l}elbow",
+                  "{S}Hand": "{l}wrist", "{S}UpLeg": "{l}hip", "{S}Leg": "{l}knee", "{S}Foot": "{l}ankle"},
+    "unreal": {"Hips": "pelvis", "Spine": "spine_01", "Spine1": "spine_03", "Neck1": "neck_01", "Head": "head",
+               "{S}Shoulder": "clavicle_{l}", "{S}Arm": "upperarm_{l}", "{S}ForeArm": "lowerarm_{l}",
+               "{S}Hand": "hand_{l}", "{S}UpLeg": "thigh_{l}", "{S}Leg": "calf_{l}", "{S}Foot": "foot_{l}",
+               "{S}ToeBase": "ball_{l}"},
+    "rigify": {"Hips": "DEF-spine", "Spine": "DEF-spine.001", "Spine1": "DEF-spine.003", "Neck1": "DEF-spine.004",
+               "Head": "DEF-spine.006", "{S}Shoulder": "DEF-shoulder.{s}", "{S}Arm": "DEF-upper_arm.{s}",
+               "{S}ForeArm": "DEF-forearm.{s}", "{S}Hand": "DEF-hand.{s}", "{S}UpLeg": "DEF-thigh.{s}",
+               "{S}Leg": "DEF-shin.{s}", "{S}Foot": "DEF-foot.{s}", "{S}ToeBase": "DEF-toe.{s}"},
+    "optitrack": {"Hips": "Hip", "Spine": "Ab", "Spine1": "Chest", "Neck1": "Neck", "Head": "Head",
+                  "{S}Shoulder": "{s}Shoulder", "{S}Arm": "{s}UArm", "{S}ForeArm": "{s}FArm", "{S}Hand": "{s}Hand",
+                  "{S}UpLeg": "{s}Thigh", "{S}Leg": "{s}Shin", "{S}Foot": "{s}Foot", "{S}ToeBase": "{s}Toe"},
+}
+
+
+def renamed(motion, table):
+    names = {}
+    for cmu, other in table.items():
+        for side in ("Left", "Right"):
+            names[cmu.replace("{S}", side)] = other.replace("{s}", side[0]).replace("{l}", side[0].lower())
+    new = tuple(names.get(n, f"extra_{n}") for n in motion.skeleton.names)
+    return motion.replace(skeleton=motion.skeleton.replace(names=new))
+
+
+@pytest.mark.parametrize("family", sorted(CMU_AS))
+def test_other_rigs_names_retarget_as_cmu_does(family):
+    cmu = formats.read(BVH / "assimp_01_01.bvh").slice(0, 3.0)
+    expect = retarget(cmu, skeletons.performer())
+    got = retarget(renamed(cmu, CMU_AS[family]), skeletons.performer())
+    assert got.meta["retarget"]["mapped"] >= 19, got.meta["retarget"]
+    sk = got.skeleton
+    wr_e, wp_e = expect.world()
+    wr_g, wp_g = got.world()
+    limbs = [sk.index(f"{j}{s}") for j in ("Shoulder", "Elbow", "Wrist", "Hip", "Knee", "Ankle") for s in ("Left", "Right")]
+    np.testing.assert_allclose(wp_g[:, limbs], wp_e[:, limbs], atol=1e-6)
+    for upper, mid, lower in (("Shoulder", "Elbow", "Wrist"), ("Hip", "Knee", "Ankle")):  # elbows and knees bend
+        a, b, c = (sk.index(f"{j}Left") for j in (upper, mid, lower))
+        u, v = wp_g[:, b] - wp_g[:, a], wp_g[:, c] - wp_g[:, b]
+        bend = np.degrees(np.arccos(np.clip(np.sum(u * v, -1) / np.linalg.norm(u, axis=-1) / np.linalg.norm(v, axis=-1),
+                                            -1, 1)))
+        assert bend.max() > 10.0, (family, mid)
+
+
+def test_bandai_namco_takes_retarget_and_limit(tmp_path):
+    from mocap_cli.steps import Limits
+
+    m = formats.read(BVH / "bandai_dataset-2_wave-left-hand_active_011.bvh")
+    out = retarget(m, skeletons.performer())
+    assert out.meta["retarget"]["mapped"] >= 18
+    _, wp = out.world()
+    assert 1.2 < np.ptp(wp[0, out.groups["body"], 1]) < 2.1  # a human, standing
+    Limits()(out)  # no 'parallel to its bone axis'
+
+
+def test_a_degenerate_source_is_refused_not_scaled_to_a_giant():
+    cmu = formats.read(BVH / "assimp_01_01.bvh").slice(0, 0.5)
+    sk = cmu.skeleton
+    flat = sk.offsets.copy()
+    flat[[sk.index(n) for n in ("LeftLeg", "LeftFoot", "RightLeg", "RightFoot")]] = 0.0
+    with pytest.raises(ValueError, match="legs have no length"):
+        retarget(cmu.replace(skeleton=sk.replace(offsets=flat), translations=np.broadcast_to(flat, cmu.translations.shape).copy()),
+                 skeletons.performer())
