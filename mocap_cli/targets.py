@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+import struct
 from pathlib import Path
 
 import numpy as np
@@ -29,37 +31,66 @@ def load_target(spec: str) -> tuple[Skeleton, dict]:
     return motion.skeleton, motion.meta
 
 
-def gltf_skeleton(path) -> Skeleton:
-    """The node hierarchy of a glTF/GLB scene (through trimesh) as a skeleton: every
-    node without geometry is a joint; nodes with geometry are left out, their
-    transforms composed into their children's."""
-    import trimesh
+GLB_MAGIC, JSON_CHUNK = b"glTF", 0x4E4F534A
 
+
+def gltf_json(path) -> dict:
+    """The JSON of a ``.gltf`` file, or of a ``.glb``'s first chunk (binary chunks, meshes and
+    their Draco compression are not decoded: the skeleton needs none of them)."""
+    data = Path(path).read_bytes()
     try:
-        scene = trimesh.load(str(path), force="scene")
-    except Exception as e:  # trimesh raises many kinds for a broken file
-        raise formats.FormatError(path, f"not a readable glTF scene ({e})") from None
-    graph = scene.graph
-    base = graph.base_frame
-    parents_of = dict(graph.transforms.parents)
-    order, stack = [], [base]
-    children: dict = {}
-    for child, parent in parents_of.items():
-        children.setdefault(parent, []).append(child)
-    while stack:  # depth-first from the scene root, children in name order
-        node = stack.pop()
-        if node != base:
-            order.append(node)
-        stack.extend(sorted(children.get(node, []), reverse=True))
-    if not order:
-        raise formats.FormatError(path, "expected nodes in the glTF scene, found none")
-    index = {n: i for i, n in enumerate(order)}
-    parents = np.array([index.get(parents_of[n], -1) for n in order])
-    local = np.array([graph.transforms.edge_data[(parents_of[n], n)].get("matrix", np.eye(4)) for n in order])
-    rotation = local[:, :3, :3] / np.linalg.norm(local[:, :3, :3], axis=1, keepdims=True)
-    sk = Skeleton(tuple(str(n) for n in order), parents, local[:, :3, 3], rot.from_matrix(rotation))
-    joints = [n for n in order if graph[n][1] is None]
-    if len(joints) == len(order):
-        return sk
-    return skeletons.rest_motion(sk).subset(joints).skeleton
+        if data[:4] == GLB_MAGIC:
+            length, kind = struct.unpack_from("<II", data, 12)
+            if kind != JSON_CHUNK:
+                raise ValueError("the first chunk is not JSON")
+            data = data[20:20 + length]
+        doc = json.loads(data)
+    except (ValueError, struct.error, UnicodeDecodeError) as e:
+        raise formats.FormatError(path, f"not a readable glTF file ({e})") from None
+    if not isinstance(doc, dict) or not isinstance(doc.get("nodes"), list):
+        raise formats.FormatError(path, "expected a glTF document with nodes")
+    return doc
 
+
+def _node_transform(node: dict) -> tuple[np.ndarray, np.ndarray]:
+    """(rotation w x y z, translation) of a glTF node: its matrix (column-major) or its TRS."""
+    if "matrix" in node:
+        m = np.array(node["matrix"], dtype=np.float64).reshape(4, 4).T
+        r = m[:3, :3] / np.linalg.norm(m[:3, :3], axis=0, keepdims=True)
+        return rot.from_matrix(r), m[:3, 3]
+    x, y, z, w = node.get("rotation", [0.0, 0.0, 0.0, 1.0])
+    return rot.normalize(np.array([w, x, y, z], dtype=np.float64)), np.array(node.get("translation", [0.0, 0.0, 0.0]))
+
+
+def gltf_skeleton(path) -> Skeleton:
+    """The skeleton of a glTF/GLB character: the joints of its first skin (``skins[0].joints``),
+    their rest TRS, parents from the node hierarchy (a joint whose parent is not a joint has
+    the path to the scene root composed in); a file without skins uses every node."""
+    doc = gltf_json(path)
+    nodes = doc["nodes"]
+    parent_of = {c: i for i, n in enumerate(nodes) for c in n.get("children", [])}
+    skins = doc.get("skins") or []
+    joints = list(skins[0].get("joints", [])) if skins else list(range(len(nodes)))
+    if not joints or any(not isinstance(j, int) or not 0 <= j < len(nodes) for j in joints):
+        raise formats.FormatError(path, "expected the skin's joints to be node indices")
+    depth = {}
+    for j in joints:
+        d, k = 0, j
+        while k in parent_of:
+            k, d = parent_of[k], d + 1
+        depth[j] = d
+    order = sorted(joints, key=lambda j: (depth[j], joints.index(j)))  # parents before children
+    index = {j: i for i, j in enumerate(order)}
+    parents, rests, offsets = [], [], []
+    for j in order:
+        q, t = _node_transform(nodes[j])
+        k = parent_of.get(j)
+        while k is not None and k not in index:  # compose non-joint ancestors (the armature node)
+            pq, pt = _node_transform(nodes[k])
+            q, t = rot.mul(pq, q), pt + rot.apply(pq, t)
+            k = parent_of.get(k)
+        parents.append(index[k] if k is not None else -1)
+        rests.append(q)
+        offsets.append(t)
+    names = [str(nodes[j].get("name") or f"node{j}") for j in order]
+    return Skeleton(tuple(names), np.array(parents), np.array(offsets), np.array(rests))

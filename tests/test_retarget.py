@@ -242,3 +242,30 @@ def test_a_degenerate_source_is_refused_not_scaled_to_a_giant():
     with pytest.raises(ValueError, match="legs have no length"):
         retarget(cmu.replace(skeleton=sk.replace(offsets=flat), translations=np.broadcast_to(flat, cmu.translations.shape).copy()),
                  skeletons.performer())
+
+
+def test_gltf_target_joints_come_from_the_skin(tmp_path):
+    """A character as exporters write it: a mesh node and an armature node above the skin's
+    joints (the armature turned 90° about X), plus a joint-less helper node."""
+    nodes = [
+        {"name": "Armature", "rotation": [0.7071068, 0, 0, 0.7071068], "children": [1, 4]},
+        {"name": "hips", "translation": [0, 0, 1.0], "children": [2]},
+        {"name": "spine", "translation": [0, 0.3, 0], "children": [3]},
+        {"name": "head", "translation": [0, 0.5, 0]},
+        {"name": "helper_no_joint", "translation": [5, 5, 5]},
+        {"name": "Body", "mesh": 0, "skin": 0},
+    ]
+    doc = {"asset": {"version": "2.0"}, "scene": 0, "scenes": [{"nodes": [0, 5]}], "nodes": nodes,
+           "skins": [{"joints": [1, 2, 3]}], "meshes": [{"primitives": [{"attributes": {}}]}],
+           "extensionsUsed": ["KHR_draco_mesh_compression"]}
+    body = json.dumps(doc).encode()
+    body += b" " * (-len(body) % 4)
+    glb = tmp_path / "char.glb"
+    glb.write_bytes(b"glTF" + (2).to_bytes(4, "little") + (12 + 8 + len(body)).to_bytes(4, "little")
+                    + len(body).to_bytes(4, "little") + b"JSON" + body)
+    sk, meta = load_target(str(glb))
+    assert sk.names == ("hips", "spine", "head") and list(sk.parents) == [-1, 0, 1]
+    _, world = sk.rest_world()
+    # +90° about X turns the armature's +Z into -Y and +Y into +Z
+    np.testing.assert_allclose(world[0], [0, -1.0, 0], atol=1e-6)
+    np.testing.assert_allclose(world[2], [0, -1.0, 0.8], atol=1e-6)
