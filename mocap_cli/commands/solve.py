@@ -53,17 +53,19 @@ def load_hand_model(path: Path | None):
     return model
 
 
-def solve(take_dir: Path, fps=None, offsets=None, calibration=None, hand_model=None, face_model=None):
-    """The solved take, with a progress bar on long face work and its warnings shown."""
+def solve(take_dir: Path, fps=None, offsets=None, calibration=None, hand_model=None, face_model=None,
+          origin: bool = True):
+    """The solved take (moved to the origin unless ``origin`` is False), with a progress bar
+    on long face work and its warnings shown."""
     from mocap_cli.solve.glove import Calibration
-    from mocap_cli.solve.take import solve_take
+    from mocap_cli.solve.take import solve_take, to_origin
 
     cal = Calibration.load(calibration) if calibration else None
     with progress("solving face", 10**9) as update:  # a bar only on long takes, on a terminal
         motion = solve_take(take_dir, fps, offsets, cal, hand_model, face=True, face_model=face_model,
                             progress=update)
     warn(motion)
-    return motion
+    return to_origin(motion) if origin else motion
 
 
 @click.command(short_help="Solve a raw take into animation of the thesis performer.")
@@ -83,9 +85,12 @@ def solve(take_dir: Path, fps=None, offsets=None, calibration=None, hand_model=N
               help="Latency offset of a stream or kind, e.g. glove=-0.012 or webcam=0.03.")
 @click.option("--face-model", type=click.Path(exists=True, dir_okay=False, path_type=Path),
               help="An OpenCV FacemarkLBF model (lbfmodel.yaml) to use instead of dlib's predictor.")
+@click.option("--origin/--keep-camera-space", default=True, show_default=True,
+              help="Put the performer's first-frame root above the origin, facing +Z, feet on the floor; or keep "
+                   "what the sensor saw.")
 @force_option
 def command(take_dir, target, fps, filter_method, limits, calibration, save_calibration, hand_model, offsets,
-            face_model, force):
+            face_model, origin, force):
     """Turn TAKE_DIR's raw streams into joints of the thesis performer on one timeline:
     Kinect body frames to the body, glove reports to the fingers, webcam frames to the
     66 face landmarks (the 'face' extra). Device clocks are aligned to the host clock by
@@ -113,7 +118,7 @@ def command(take_dir, target, fps, filter_method, limits, calibration, save_cali
         from mocap_cli.solve.face import LBFLandmarker
 
         LBFLandmarker(face_model)  # a file that is not a model fails here, before any work
-    motion = run(steps, solve(take_dir, fps, offsets, calibration, model, face_model))
+    motion = run(steps, solve(take_dir, fps, offsets, calibration, model, face_model, origin))
     if save_calibration:
         text = calibration_json(take_calibrations(rawtake.read_take(take_dir)))
         with atomic_open(save_calibration, replace=force) as fh:

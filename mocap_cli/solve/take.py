@@ -2,14 +2,47 @@
 
 from __future__ import annotations
 
-from formats import rawtake
-from formats import skeletons
+import numpy as np
+
+from formats import rawtake, skeletons
+from formats import rotations as rot
 from mocap_cli.solve import glove as glove_solver
 from mocap_cli.solve import kinect as kinect_solver
 from mocap_cli.errors import InputError
 from mocap_cli.solve.timeline import merge, stream_times, uniform
 
 PER_SAMPLE = ("skeleton", "gestures", "pixels", "found")  # solver results too big for the file's metadata
+
+
+NOMINAL_TOLERANCE = 0.01  # a measured rate this close to a whole number of Hz is that rate (30.003 -> 30)
+
+
+def nominal_rate(measured: float) -> float:
+    """The device's nominal rate behind a measured one: the nearest whole number of Hz when
+    within ``NOMINAL_TOLERANCE``, else the measured rate to the millihertz."""
+    whole = round(measured)
+    return float(whole) if whole and abs(measured - whole) <= NOMINAL_TOLERANCE * whole else round(measured, 3)
+
+
+def to_origin(motion):
+    """The performer moved (a turn about Y and a shift) so that in the first frame its
+    SpineBase is above the origin, it faces +Z (from its hip line) and its lowest body
+    joint is on the floor (y = 0). Every frame gets the same move."""
+    sk = motion.skeleton
+    if not motion.frames or not {"SpineBase", "HipLeft", "HipRight"} <= set(sk.names):
+        return motion
+    _, wp = motion.world()
+    hips = wp[0, sk.index("HipLeft")] - wp[0, sk.index("HipRight")]
+    facing = np.cross(hips, [0.0, 1.0, 0.0])  # the performer's left is +X when it faces +Z
+    turn = rot.between(np.array([facing[0], 0.0, facing[2]]), np.array([0.0, 0.0, 1.0]))
+    base = rot.apply(turn, wp[0, sk.index("SpineBase")])
+    floor = rot.apply(turn, wp[0, motion.groups["body"]])[:, 1].min()
+    shift = np.array([-base[0], -floor, -base[2]])
+    rots, trans = motion.rotations.copy(), motion.translations.copy()
+    for r in np.flatnonzero(sk.parents < 0):
+        rots[:, r] = rot.mul(turn, rots[:, r])
+        trans[:, r] = rot.apply(turn, trans[:, r]) + shift
+    return motion.replace(rotations=rots, translations=trans, meta={**motion.meta, "origin": "first frame"})
 
 
 def solve_take(path, fps: float | None = None, offsets: dict | None = None, calibration=None,
@@ -69,12 +102,12 @@ def solve_take(path, fps: float | None = None, offsets: dict | None = None, cali
         raise InputError(f"{path}: no stream this version can solve (kinect2 body frames, 5DT gloves, webcam)")
     if body_span is not None:
         start, end, n = body_span
-        rate = fps or ((n - 1) / (end - start) if end > start else 30.0)
+        rate = fps or nominal_rate((n - 1) / (end - start) if end > start else 30.0)
     else:
         start = min(t.times[0] for t in tracks)
         end = max(t.times[-1] for t in tracks)
         rate = fps or 30.0
-    rate = float(round(rate, 3))
+    rate = float(rate)
     times = uniform(start, end, rate)
     motion = merge(tracks, times, skeleton)
     for group, idx in motion.groups.items():
