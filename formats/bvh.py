@@ -21,7 +21,7 @@ from formats.axes import y_up
 from formats.errors import FormatError, warning
 from formats.text import decode_text
 from formats.units import detect as detect_units
-from formats.units import parse_units, unit_name
+from formats.units import HUMAN_STATURE, UNITS, looks_human, parse_units, stature, unit_name
 from formats import rotations as rot
 from formats.motion import Motion, Skeleton
 from formats.skeletons import guess_groups
@@ -417,15 +417,19 @@ def _angles(q: np.ndarray, order: str) -> tuple[np.ndarray, str]:
 
 
 def write(path, motion: Motion, rotation_order: str | None = None, fps: float | None = None,
-          scale: float | None = None, precision: int = 6, progress=None, replace: bool = True, **_options) -> None:
+          scale: float | None = None, precision: int = 6, progress=None, replace: bool = True, units=None,
+          **_options) -> None:
     """Write ``motion`` as BVH.
 
     ``rotation_order``: one intrinsic order (``"ZXY"``) for every joint;
     default keeps a BVH source's per-joint orders, ZXY otherwise.
     ``fps``: resample to this rate (irregular motions are resampled at
-    their median rate anyway). ``scale``: metres per file unit; default the
-    source's unit for BVH sources, centimetres otherwise. ``progress``:
-    called with the number of frames written so far.
+    their median rate anyway). ``units`` (a unit name or metres per unit) or
+    ``scale`` (metres per unit): the file's unit; by default centimetres for a
+    human rig (what Blender's importer at scale 0.01, Brekel, Rokoko and
+    MotionBuilder users expect), the target file's unit for a take retargeted
+    onto a BVH rig, the source's unit for any other rig read from BVH, metres
+    otherwise. ``progress``: called with the frames written so far.
     """
     if rotation_order is not None:
         rotation_order = rotation_order.upper()
@@ -435,9 +439,14 @@ def write(path, motion: Motion, rotation_order: str | None = None, fps: float | 
         motion = motion.resample(fps)
     elif not motion.is_regular():
         motion = motion.resample(round(motion.fps, 6))
-    if scale is None:
-        scale = motion.meta.get("scale", 1.0) if "bvh" in motion.meta else 0.01
     sk = motion.skeleton
+    if units is not None:
+        scale = parse_units(units)
+    elif scale is None and "retarget" in motion.meta and "bvh" in motion.meta:
+        scale = float(motion.meta.get("scale", 1.0))  # retargeted onto a BVH rig: that file's unit
+    elif scale is None:
+        human = HUMAN_STATURE[0] <= stature(sk.parents, sk.offsets) <= HUMAN_STATURE[1] or looks_human(sk.names)
+        scale = UNITS["cm"] if human else float(motion.meta.get("scale", 1.0)) if "bvh" in motion.meta else 1.0
     layout = _layout(motion, rotation_order)
     columns, header = [], ["HIERARCHY"]
     children = [[] for _ in sk.names]

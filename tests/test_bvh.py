@@ -214,3 +214,18 @@ def test_irregular_motion_is_resampled_for_bvh(take, tmp_path):
     assert back.is_regular()
     assert back.skeleton.names == take.skeleton.names
     assert abs(back.fps - take.fps) < 1e-3
+
+
+def test_bvh_output_is_in_centimetres_for_a_human_unless_asked(tmp_path):
+    from tests.conftest import reference_bvh_positions
+
+    m = formats.read(BVH / "assimp_01_01.bvh").slice(0, 0.5)
+    formats.write(tmp_path / "cm.bvh", m)
+    formats.write(tmp_path / "m.bvh", m, units="m")
+    names, cm, _ = reference_bvh_positions(tmp_path / "cm.bvh")  # file units, read independently
+    _, metres, _ = reference_bvh_positions(tmp_path / "m.bvh")
+    _, wp = m.world()
+    ours = wp[:, [m.skeleton.index(n) for n in names]]
+    np.testing.assert_allclose(cm * 0.01, ours, atol=1e-6)
+    np.testing.assert_allclose(metres, ours, atol=1e-6)
+    assert formats.read(tmp_path / "cm.bvh").meta["units"] == "cm"

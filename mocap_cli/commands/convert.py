@@ -36,9 +36,11 @@ def to_performer_for_anim(target: Path, motion):
               help="Frame of an .anim input that shows the T-pose (files of the original prototype).")
 @click.option("--rotation-order", type=click.Choice(ORDERS, case_sensitive=False),
               help="Euler order of a BVH output (default: the source's per-joint orders, else ZXY).")
+@click.option("--out-units", metavar="UNIT",
+              help="Unit of a BVH output: m, cm, mm, in, cmu or metres per unit (default: cm for a human rig).")
 @input_options
 @force_option
-def command(source, target, fps, scale, rest_frame, rotation_order, force, units, up, skeleton):
+def command(source, target, fps, scale, rest_frame, rotation_order, out_units, force, units, up, skeleton):
     """Convert SOURCE to TARGET; formats from the extensions (.anim, .bvh, .usda, .usdc, .usd).
 
     A skeleton other than the thesis performer is retargeted onto it when
@@ -59,4 +61,12 @@ def command(source, target, fps, scale, rest_frame, rotation_order, force, units
     if fps:
         motion = Resample(fps)(motion)
     motion = to_performer_for_anim(target, motion)
-    write(target, motion, force, **({"rotation_order": rotation_order.upper()} if rotation_order else {}))
+    options = {"rotation_order": rotation_order.upper()} if rotation_order else {}
+    if out_units:
+        from formats.units import parse_units
+
+        try:
+            options["units"] = parse_units(out_units)
+        except ValueError as e:
+            raise click.BadParameter(str(e), param_hint="--out-units") from None
+    write(target, motion, force, **options)
