@@ -227,5 +227,5 @@ def test_bvh_output_is_in_centimetres_for_a_human_unless_asked(tmp_path):
     _, wp = m.world()
     ours = wp[:, [m.skeleton.index(n) for n in names]]
     np.testing.assert_allclose(cm * 0.01, ours, atol=1e-6)
-    np.testing.assert_allclose(metres, ours, atol=1e-6)
+    np.testing.assert_allclose(metres, ours, atol=2e-5)  # 6 decimals of a metre, summed down the chain
     assert formats.read(tmp_path / "cm.bvh").meta["units"] == "cm"
