@@ -9,7 +9,7 @@ direction to the T-pose one, after turning the rig to face +Z), so a rest
 that is not a T-pose (CMU's splayed legs) is corrected. Transfer per mapped
 bone: ``target_world = source_world * T_source^-1 * T_target``, then local
 rotations from the parents; unmapped target joints keep their rest rotation.
-The root translation is scaled by the ratio of hip heights.
+The root translation is scaled by the ratio of leg lengths (from bone lengths).
 """
 
 from __future__ import annotations

@@ -36,7 +36,7 @@ def load_map(path: Path | None) -> dict | None:
 def command(source, to, target, map_file, force, units, up, skeleton):
     """Retarget SOURCE onto the skeleton given by --to, through a shared T-pose
     (a rest that is not a T-pose is corrected); the root path is scaled by the
-    ratio of hip heights, unmapped target joints stay at rest.
+    ratio of leg lengths, unmapped target joints stay at rest.
 
     \b
     Examples:
