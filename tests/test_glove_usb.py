@@ -26,6 +26,10 @@ def test_every_product_id_and_sensor_layout_bit_for_bit(pid):
     (glove,) = glove5dt.find(backend)
     info = glove.info
     assert (info.model, info.hand, info.link) == PRODUCT_IDS[pid]
+    # the SDK's glove-type numbers (devices.md): 3 DG5U USB, 10 DG14U USB; a wireless kit is the serial
+    # wireless type, 2 DG5U and 9 DG14U
+    assert info.sdk_type == {("5U", "wired"): 3, ("14U", "wired"): 10, ("5U", "w"): 2, ("14U", "w"): 9}[
+        (info.model, "wired" if info.link == "wired" else "w")]
     glove.open()
     got = read_n(glove, 30)
     glove.close()
