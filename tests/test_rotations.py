@@ -111,3 +111,19 @@ def test_between_maps_direction():
 def test_inverse_is_exact_for_nearly_unit_quaternions():
     q = np.array([0.70710680, 0.0, 0.0, -0.70710690])  # eight decimals, as .anim stores it
     np.testing.assert_allclose(rot.mul(q, rot.inverse(q)), rot.IDENTITY, atol=1e-15)
+
+
+def test_between_is_the_shortest_arc_for_any_lengths_and_opposite_directions():
+    rng = np.random.default_rng(7)
+    u = rng.normal(size=(200, 3)) * rng.uniform(0.1, 50, (200, 1))  # not unit
+    v = rng.normal(size=(200, 3)) * rng.uniform(0.1, 50, (200, 1))
+    v[:20] = -u[:20] * 3.0  # exactly opposite
+    v[20:25] = u[20:25] * 0.5  # the same direction
+    q = rot.between(u, v)
+    np.testing.assert_allclose(np.linalg.norm(q, axis=-1), 1.0, atol=1e-12)
+    unit = lambda a: a / np.linalg.norm(a, axis=-1, keepdims=True)  # noqa: E731
+    np.testing.assert_allclose(Rotation.from_quat(q[:, [1, 2, 3, 0]]).apply(unit(u)), unit(v), atol=1e-9)
+    angle = np.arccos(np.clip(np.sum(unit(u) * unit(v), -1), -1, 1))
+    np.testing.assert_allclose(Rotation.from_quat(q[:, [1, 2, 3, 0]]).magnitude(), angle, atol=1e-7)
+    axis = Rotation.from_quat(q[:20][:, [1, 2, 3, 0]]).as_rotvec()
+    np.testing.assert_allclose(np.sum(axis * u[:20], -1), 0.0, atol=1e-7)  # half turns about a perpendicular
