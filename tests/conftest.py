@@ -125,8 +125,11 @@ def take_samples(driver, n: int) -> list:
 
     stop = threading.Event()
     got = []
-    for sample in driver.samples(stop):
+    samples = driver.samples(stop)
+    for sample in samples:  # a driver may yield a batch parsed from one read: take exactly n
         got.append(sample)
         if len(got) == n:
             stop.set()
+            break
+    samples.close()
     return got
