@@ -29,7 +29,7 @@ def command(out_dir, seconds, force):
     \b
     Examples:
       mocap demo
-      mocap demo -o /tmp/demo --seconds 20 --force
+      mocap demo -o demo2 --seconds 20 --force
     """
     from formats import rawtake
     from mocap_cli import preview as pv
