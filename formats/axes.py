@@ -8,15 +8,12 @@ convention wants.
 
 from __future__ import annotations
 
-import re
-
 import numpy as np
 
 from formats import rotations as rot
+from formats.units import FOOT, HEAD
 
 Z_TO_Y = np.array([np.sqrt(0.5), -np.sqrt(0.5), 0.0, 0.0])  # (w, x, y, z): -90° about X
-_HEAD = re.compile(r"head|neck|skull", re.I)
-_FOOT = re.compile(r"foot|ankle|toe|heel", re.I)
 SAMPLES = 64  # frames looked at to find the up axis
 
 
@@ -35,8 +32,8 @@ def roots_rotated(parents, rest, offsets, rotations, translations, q):
 def detect_up(names, world_positions) -> str | None:
     """"y" or "z" from where the head is above the feet over sampled frames (F, J, 3),
     or None when the names show no head and feet, or the pose shows neither axis."""
-    head = [j for j, n in enumerate(names) if _HEAD.search(n)]
-    feet = [j for j, n in enumerate(names) if _FOOT.search(n)]
+    head = [j for j, n in enumerate(names) if HEAD.search(n)]
+    feet = [j for j, n in enumerate(names) if FOOT.search(n)]
     if not head or not feet or not len(world_positions):
         return None
     frames = np.unique(np.linspace(0, len(world_positions) - 1, SAMPLES).astype(int))

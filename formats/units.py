@@ -22,8 +22,9 @@ HUMAN_STATURE = (1.0, 2.3)  # metres: what counts as a human
 TYPICAL_STATURE = 1.7
 CHAIN_PER_STATURE = 1.35
 HUMAN_MIN_JOINTS = 10
-_HUMAN_NAMES = (re.compile(r"head|neck|skull", re.I), re.compile(r"hand|wrist|palm", re.I),
-                re.compile(r"foot|ankle|toe|heel", re.I))
+HEAD = re.compile(r"head|neck|skull", re.I)  # joint names that say what a joint is
+HAND = re.compile(r"hand|wrist|palm", re.I)
+FOOT = re.compile(r"foot|ankle|toe|heel", re.I)
 
 
 def parse_units(text) -> float:
@@ -74,7 +75,7 @@ def stature(parents, offsets) -> float:
 
 def looks_human(names) -> bool:
     """Joint names with a head, hands and feet."""
-    return len(names) >= HUMAN_MIN_JOINTS and all(any(p.search(n) for n in names) for p in _HUMAN_NAMES)
+    return len(names) >= HUMAN_MIN_JOINTS and all(any(p.search(n) for n in names) for p in (HEAD, HAND, FOOT))
 
 
 def detect(names, parents, offsets) -> tuple[str, float, str, bool]:

@@ -66,7 +66,7 @@ class Calibration:
 
     @classmethod
     def load(cls, path) -> dict[str, "Calibration"]:
-        """Calibrations by hand (``right``, ``left``) from a file of ``save_calibrations``;
+        """Calibrations by hand (``right``, ``left``) from a file of ``calibration_json``;
         a file of one glove's bounds applies to every glove (key ``*``)."""
         try:
             d = json.loads(Path(path).read_text())
