@@ -15,8 +15,8 @@ import re
 
 import numpy as np
 
-UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001, "in": 0.0254, "cmu": 0.0254 / 0.45}  # metres per unit
-UNIT_NAMES = {"m": "metres", "cm": "centimetres", "mm": "millimetres", "in": "inches",
+UNITS = {"m": 1.0, "dm": 0.1, "cm": 0.01, "mm": 0.001, "in": 0.0254, "cmu": 0.0254 / 0.45}  # metres per unit
+UNIT_NAMES = {"m": "metres", "dm": "decimetres (MakeHuman)", "cm": "centimetres", "mm": "millimetres", "in": "inches",
               "cmu": "CMU units (0.45 inch)"}
 HUMAN_STATURE = (1.0, 2.3)  # metres: what counts as a human
 TYPICAL_STATURE = 1.7
@@ -28,7 +28,7 @@ FOOT = re.compile(r"foot|ankle|toe|heel", re.I)
 
 
 def parse_units(text) -> float:
-    """Metres per unit from a unit name (m, cm, mm, in, cmu) or a number; ValueError otherwise."""
+    """Metres per unit from a unit name (m, dm, cm, mm, in, cmu) or a number; ValueError otherwise."""
     if isinstance(text, (int, float)):
         value = float(text)
     else:

@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from formats.axes import y_up
-from formats.units import parse_units
+from formats.units import parse_units, unit_name
 from formats.atomic import atomic_path, quiet_native_output
 from formats.errors import FormatError
 from formats import rotations as rot
@@ -80,29 +80,36 @@ def _matrices(q: np.ndarray, t: np.ndarray) -> np.ndarray:
 def _from_matrices(m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Rotations (w, x, y, z) and translations from USD row-vector matrices (scale removed)."""
     r = np.swapaxes(m[..., :3, :3], -1, -2)
+    r = np.where((np.linalg.det(r) < 0)[..., None, None], -r, r)  # a mirror: see _locals_of_worlds
     r = r / np.linalg.norm(r, axis=-2, keepdims=True)
     return rot.from_matrix(r), m[..., 3, :3].copy()
 
 
-def _above_skeleton(path, prim, codes, parents, rest_q, offsets, rots, trans):
-    """Fold the transforms of the prims above the Skeleton (its local-to-world, per time
-    code) into the roots, as pxr's world transforms hold them: rotation and translation
-    into the roots, a uniform scale into every bone. A mirror or a non-uniform scale
-    there is refused."""
+def _above(prim, codes) -> np.ndarray:
+    """The Skeleton prim's local-to-world (row-vector 4x4) per time code."""
     _, _, Usd, UsdGeom, _, _ = _pxr()
     xf = UsdGeom.Xformable(prim)
-    mats = np.array([np.array(xf.ComputeLocalToWorldTransform(Usd.TimeCode(c))) for c in (codes or [0.0])])
+    return np.array([np.array(xf.ComputeLocalToWorldTransform(Usd.TimeCode(c))) for c in (codes or [0.0])])
+
+
+def _above_is_rigid(prim, codes) -> bool:
+    """Whether the transforms above the Skeleton are rotations, moves and one constant
+    uniform scale, which fold into the roots exactly."""
+    linear = _above(prim, codes)[:, :3, :3]
+    sv = np.linalg.svd(linear, compute_uv=False)
+    return bool(np.all(np.linalg.det(linear) > 0) and np.all(sv.max(axis=1) <= sv.min(axis=1) * (1 + 1e-4))
+                and np.ptp(sv[:, 0]) <= 1e-4 * sv[0, 0])
+
+
+def _above_skeleton(prim, codes, parents, rest_q, offsets, rots, trans):
+    """Fold the rigid transforms above the Skeleton (``_above_is_rigid``) into the roots as
+    pxr's world transforms hold them: rotation and translation into the roots, the
+    uniform scale into every bone."""
+    mats = _above(prim, codes)
     if np.allclose(mats, np.eye(4), atol=1e-12):
         return rest_q, offsets, rots, trans
     linear = mats[:, :3, :3]
-    if np.any(np.linalg.det(linear) <= 0):
-        raise FormatError(path, f"the transform above {prim.GetPath()} mirrors it (a negative scale); a skeleton's "
-                                "pose cannot hold that: apply the scale in the source and export again")
-    sv = np.linalg.svd(linear, compute_uv=False)
-    if np.any(sv.max(axis=1) > sv.min(axis=1) * (1 + 1e-4)) or np.ptp(sv[:, 0]) > 1e-4 * sv[0, 0]:
-        raise FormatError(path, f"the transform above {prim.GetPath()} scales it unevenly or over time; only a "
-                                "constant uniform scale can be folded into the skeleton")
-    scale = float(sv[0, 0])
+    scale = float(np.linalg.svd(linear[0], compute_uv=False)[0])
     r = rot.from_matrix(np.swapaxes(linear, -1, -2) / scale)  # row-vector matrices: transpose for column form
     move = mats[:, 3, :3]
     roots = np.asarray(parents) < 0
@@ -115,14 +122,47 @@ def _above_skeleton(path, prim, codes, parents, rest_q, offsets, rots, trans):
     return rest_q, offsets, rots, trans
 
 
-def _refuse_mirrors(path, matrices: np.ndarray, names, what: str) -> None:
-    """A joint transform with a negative determinant (a mirror) has no rotation: refuse it."""
-    det = np.linalg.det(matrices[..., :3, :3])
-    bad = np.argwhere(det < 0)
-    if bad.size:
-        j = int(bad[0][-1])
-        raise FormatError(path, f"joint {str(names[j])!r} has a mirrored {what} transform (negative scale), which "
-                                "a rotation cannot hold; un-mirror it in the source (apply the scale) and export again")
+def _unscaled(matrices: np.ndarray) -> np.ndarray:
+    """Joints whose transforms (USD row-vector 4x4, any leading axes) scale, shear or
+    mirror: a rotation holds none of these. Boolean per joint (last axis)."""
+    lin = matrices[..., :3, :3]
+    gram = np.einsum("...ij,...kj->...ik", lin, lin)
+    bad = ~np.isclose(gram, np.eye(3), atol=1e-5).all(axis=(-1, -2)) | (np.linalg.det(lin) < 0)
+    return bad.reshape(-1, matrices.shape[-3]).any(axis=0)
+
+
+def _locals_of_worlds(parents, worlds: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Local rotations and translations (column convention) that put every joint where the
+    world matrices (row-vector 4x4, frames x joints) put it: each joint's rotation is the
+    nearest rotation to its world linear part (a mirror is turned into the rotation of its
+    negation), so positions are exact while scale, shear and mirror leave the frames."""
+    lin = np.swapaxes(worlds[..., :3, :3], -1, -2)
+    lin = np.where((np.linalg.det(lin) < 0)[..., None, None], -lin, lin)
+    u, _, vt = np.linalg.svd(lin)
+    world_q = rot.from_matrix(u @ vt)
+    pos = worlds[..., 3, :3]
+    parents = np.asarray(parents)
+    q, t = world_q.copy(), pos.copy()
+    has = parents >= 0
+    inv_parent = rot.conjugate(world_q[..., parents[has], :])
+    q[..., has, :] = rot.mul(inv_parent, world_q[..., has, :])
+    t[..., has, :] = rot.apply(inv_parent, pos[..., has, :] - pos[..., parents[has], :])
+    return rot.normalize(q), t
+
+
+def _posed_by_pxr(skel, query, codes, parents, rest_m):
+    """Rest and per-code poses from pxr's own world transforms (ancestor prims included),
+    for skeletons whose joints or ancestors scale, shear or mirror."""
+    _, _, Usd, UsdGeom, _, _ = _pxr()
+    above = _above(skel.GetPrim(), codes)
+    rest_world = rest_m.copy()
+    for j, p in enumerate(parents):  # parents come first; row vectors: world = local @ parentWorld
+        rest_world[j] = rest_m[j] @ (rest_world[p] if p >= 0 else above[0])
+    rest_q, offsets = _locals_of_worlds(parents, rest_world)
+    worlds = np.array([np.array(query.ComputeJointWorldTransforms(UsdGeom.XformCache(Usd.TimeCode(c))),
+                                dtype=np.float64).reshape(-1, 4, 4) for c in codes]).reshape(len(codes), len(parents), 4, 4)
+    rots, trans = _locals_of_worlds(parents, worlds)
+    return rest_q, offsets, rots, trans
 
 
 def _time_codes(motion: Motion) -> tuple[float, np.ndarray]:
@@ -308,6 +348,24 @@ def _find_skeleton(stage, path, UsdSkel, which: str | None = None):
     return UsdSkel.Skeleton(stage.GetPrimAtPath(with_joints[0])), found
 
 
+def unique_names(joints) -> list[str]:
+    """A name per joint path: its last component, or as many trailing components as make
+    it unique, joined by ``_`` (``LHand/Index/Mid`` -> ``LHand_Index_Mid`` when ``Mid``
+    and ``Index_Mid`` repeat)."""
+    parts = [str(j).split("/") for j in joints]
+    depth = [1] * len(parts)
+    while True:
+        names = ["_".join(p[-d:]) for p, d in zip(parts, depth)]
+        seen: dict[str, int] = {}
+        for n in names:
+            seen[n] = seen.get(n, 0) + 1
+        repeated = [i for i, n in enumerate(names) if seen[n] > 1 and depth[i] < len(parts[i])]
+        if not repeated:
+            return names
+        for i in repeated:
+            depth[i] += 1
+
+
 def _array(value, width: int) -> np.ndarray:
     return np.array(value, dtype=np.float64).reshape(-1, width) if value is not None else np.zeros((0, width))
 
@@ -330,8 +388,8 @@ def read(path, units=None, up: str | None = None, skeleton: str | None = None, *
         raise FormatError(path, f"invalid skeleton topology: {why}")
     parents = np.array(topo.GetParentIndices(), dtype=np.int64)
     names = list(skel.GetJointNamesAttr().Get() or [])
-    if len(names) != len(joints):
-        names = [str(j).split("/")[-1] for j in joints]
+    if len(names) != len(joints) or len(set(names)) != len(names):
+        names = unique_names(joints)
     rest_m = skel.GetRestTransformsAttr().Get()
     if rest_m is None or len(rest_m) != len(joints):
         bind = np.array(skel.GetBindTransformsAttr().Get(), dtype=np.float64).reshape(-1, 4, 4)
@@ -343,11 +401,15 @@ def read(path, units=None, up: str | None = None, skeleton: str | None = None, *
         local[has] = bind[has] @ np.linalg.inv(bind[parents[has]])
         rest_m = local
     rest_m = np.array(rest_m, dtype=np.float64).reshape(-1, 4, 4)
-    _refuse_mirrors(path, rest_m, names, "rest")
     rest_q, offsets = _from_matrices(rest_m)
 
     stage_up = str(UsdGeom.GetStageUpAxis(stage)).lower()
-    mpu = parse_units(units) if units is not None else (UsdGeom.GetStageMetersPerUnit(stage) or 1.0)
+    if units is not None:
+        mpu, why = parse_units(units), "from --units"
+    elif stage.HasAuthoredMetadata(UsdGeom.Tokens.metersPerUnit):
+        mpu, why = UsdGeom.GetStageMetersPerUnit(stage), "the stage's metersPerUnit"
+    else:
+        mpu, why = UsdGeom.GetStageMetersPerUnit(stage), "metersPerUnit not authored: USD's fallback"
     tcps = stage.GetTimeCodesPerSecond() or 24.0
 
     query = UsdSkel.Cache().GetSkelQuery(skel)
@@ -360,6 +422,7 @@ def read(path, units=None, up: str | None = None, skeleton: str | None = None, *
     rots = np.broadcast_to(rest_q, (frames, J, 4)).copy()
     trans = np.broadcast_to(offsets, (frames, J, 3)).copy()
     conf = np.ones((frames, J), dtype=np.float32)
+    scaled = _unscaled(rest_m)
     if anim_query:
         anim = UsdSkel.Animation(anim_prim)
         anim_joints = list(anim.GetJointsAttr().Get() or [])
@@ -372,11 +435,8 @@ def read(path, units=None, up: str | None = None, skeleton: str | None = None, *
         for f, code in enumerate(codes):
             tc = Usd.TimeCode(code)
             t, r, s = anim_query.ComputeJointLocalTransformComponents(tc)
-            if s is not None and len(s) and np.any(_array(s, 3) < 0):
-                j = int(np.argwhere(_array(s, 3) < 0)[0][0])
-                raise FormatError(path, f"joint {str(anim_joints[j]).split('/')[-1]!r} is mirrored (a negative scale) "
-                                        f"at time code {code:g}, which a rotation cannot hold; un-mirror it in the "
-                                        "source and export again")
+            if s is not None and len(s):
+                scaled |= np.isin(np.arange(J), cols[sel][~np.isclose(_array(s, 3), 1.0, atol=1e-3).all(axis=1)[sel]])
             t = _array(t, 3)
             r = rot.normalize(_array(r, 4)[:, [3, 0, 1, 2]])
             if precise_r and precise_t:
@@ -393,15 +453,24 @@ def read(path, units=None, up: str | None = None, skeleton: str | None = None, *
                 c = c_attr.Get(tc)
                 if c is not None and len(c) == J:
                     conf[f] = np.array(c, dtype=np.float32)
-    rest_q, offsets, rots, trans = _above_skeleton(path, skel.GetPrim(), codes, parents, rest_q, offsets, rots, trans)
+    warnings = []
+    if scaled.any() or not _above_is_rigid(skel.GetPrim(), codes):
+        rest_q, offsets, rots, trans = _posed_by_pxr(skel, query, codes, parents, rest_m)
+        which = ("joints " + ", ".join(repr(str(names[j])) for j in np.flatnonzero(scaled)[:5])
+                 if scaled.any() else "the prims above the Skeleton")
+        warnings.append(f"{which} scale, shear or mirror: read as the rotations and positions pxr poses "
+                        "(positions exact, the scale left out of the joint frames)")
+    else:
+        rest_q, offsets, rots, trans = _above_skeleton(skel.GetPrim(), codes, parents, rest_q, offsets, rots, trans)
     skeleton = Skeleton(tuple(str(n) for n in names), parents, offsets * mpu, rest_q)
     meta = _read_meta(stage)
     groups = _read_groups(skel.GetPrim(), names)
     step = float(np.median(np.diff(codes))) if len(codes) > 1 else 1.0
-    meta.update({"format": "usd", "source": str(path), "fps": float(tcps / step), "units": "m",
+    meta.update({"format": "usd", "source": str(path), "fps": float(tcps / step), "units": unit_name(mpu),
+                 "unit_reason": why,
                  "scale": float(mpu), "time_codes_per_second": float(tcps), "skeleton": str(skel.GetPath()),
                  "skeletons": {p: n for p, n in found}})
-    meta.setdefault("warnings", [])
+    meta["warnings"] = list(meta.get("warnings", [])) + warnings
     times = np.array(codes, dtype=np.float64) / tcps
     exact = anim_prim.GetAttribute("mocap:times").Get() if anim_prim and anim_prim.GetAttribute("mocap:times") else None
     if exact is not None and len(exact) == frames and np.allclose(np.array(exact), times, rtol=1e-12, atol=1e-12):

@@ -72,7 +72,8 @@ def render(info: dict) -> str:
         ("frame rate", rate),
         ("units", units),
         ("size", f"{info['stature_m']:.3f} m tall, estimated from the bone lengths ({info['size_m']:.3f} m: "
-                 "largest extent of the rest pose)"),
+                 "largest extent of the rest pose)" if info["stature_m"] > 0
+         else f"{info['size_m']:.3f} m: largest extent of the rest pose (no two limbs to measure a stature by)"),
     ]
     for name, g in info["groups"].items():
         lines.append(("group", f"{name}: {g['joints']} joints, {100.0 * g['tracked']:.1f} % tracked"))

@@ -9,10 +9,16 @@ from tests.conftest import BVH_FILES, DATA, reference_bvh_positions
 BVH = DATA / "bvh"
 
 
+def upright(ref, meta):
+    """The file's own positions turned Y up (x, z, -y) when the reader found it Z up."""
+    return np.stack([ref[..., 0], ref[..., 2], -ref[..., 1]], axis=-1) if meta.get("up_axis") == "z" else ref
+
+
 @pytest.mark.parametrize("path", BVH_FILES, ids=lambda p: p.name)
 def test_every_file_reads_and_matches_independent_fk(path):
     m = formats.read(path)
     names, ref, size = reference_bvh_positions(path)
+    ref = upright(ref, m.meta)
     assert m.frames == len(ref)
     _, wp = m.world()
     idx = m.skeleton.indices(names)
@@ -25,6 +31,7 @@ def test_every_file_reads_and_matches_independent_fk(path):
 def test_round_trips_keep_world_positions(path, via, tmp_path):
     m = formats.read(path)
     names, ref, size = reference_bvh_positions(path)
+    ref = upright(ref, m.meta)
     if via == "bvh":
         formats.write(tmp_path / "a.bvh", m)
         back = formats.read(tmp_path / "a.bvh")
@@ -56,6 +63,11 @@ def test_dialect_facts_of_the_real_files():
     assert crlf.frames == 455 and crlf.meta["rotation_orders"]["Chest"] == "ZXY"
     pymo = formats.read(BVH / "pymo_AV_8Walk.bvh")
     assert pymo.meta["rotation_orders"]["Hips"] == "XYZ" and pymo.frames == 1064
+    daz = formats.read(BVH / "mocapnet_daz_cmu_49_04.bvh")  # Frame Time: 0.04000000 is 25 fps, not 24
+    assert daz.frames == 252 and daz.fps == 25.0 and daz.meta["units"] == "cm"
+    makehuman = formats.read(BVH / "mocapnet_makehuman_default.bvh")  # MakeHuman's default unit: decimetres
+    assert makehuman.meta["up_axis"] == "z" and makehuman.meta["units"] == "dm" and 1.5 < units.stature(makehuman.skeleton.parents,
+                                                                    makehuman.skeleton.offsets) < 2.0
 
 
 HEADER = """HIERARCHY
@@ -171,7 +183,7 @@ def human(stature_units: float):
     return names, parents, offsets * (h * units.CHAIN_PER_STATURE / chain)
 
 
-@pytest.mark.parametrize("tall,unit", [(170.0, "cm"), (31.0, "cmu"), (1.8, "m"), (1700.0, "mm"), (67.0, "in")])
+@pytest.mark.parametrize("tall,unit", [(170.0, "cm"), (31.0, "cmu"), (1.8, "m"), (1700.0, "mm"), (67.0, "in"), (17.5, "dm")])
 def test_unit_detection_from_stature(tall, unit):
     name, scale, why, guess = units.detect(*human(tall))
     assert name == unit and not guess and "human" in why

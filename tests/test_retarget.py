@@ -269,3 +269,46 @@ def test_gltf_target_joints_come_from_the_skin(tmp_path):
     # +90° about X turns the armature's +Z into -Y and +Y into +Z
     np.testing.assert_allclose(world[0], [0, -1.0, 0], atol=1e-6)
     np.testing.assert_allclose(world[2], [0, -1.0, 0.8], atol=1e-6)
+
+
+LIMBS = [(f"{a}{s}", f"{b}{s}") for s in ("Left", "Right")
+         for a, b in (("Shoulder", "Elbow"), ("Elbow", "Wrist"), ("Hip", "Knee"), ("Knee", "Ankle"))]
+# each rig's own upper arm, forearm, thigh and shin: joint names as LIMBS lists them, {s} = side
+RIGS = {
+    "bvh/mocapnet_daz_cmu_49_04.bvh": ("{s}shoulder", "{s}elbow", "{s}hand", "{s}hip", "{s}knee", "{s}foot"),
+    "bvh/mocapnet_daz_friendly_cmu.bvh": ("{s}Shldr", "{s}ForeArm", "{s}Hand", "{s}Thigh", "{s}Shin", "{s}Foot"),
+    "bvh/mocapnet_makehuman_default.bvh": ("upperarm01.{S}", "lowerarm01.{S}", "wrist.{S}", "upperleg01.{S}",
+                                           "lowerleg01.{S}", "foot.{S}"),
+    "usd/pixar_testUsdImagingGLSkeleton_skeleton.usda": ("{S}Arm", "{S}Elbow", "{S}Hand", "{S}Leg", "{S}Knee", "{S}Foot"),
+    "bvh/bandai_dataset-1_dash_normal_001.bvh": ("UpperArm_{S}", "LowerArm_{S}", "Hand_{S}", "UpperLeg_{S}",
+                                                 "LowerLeg_{S}", "Foot_{S}"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(RIGS))
+def test_real_rigs_upper_and_lower_limbs_follow_their_source(name):
+    """Files of DAZ/Poser, MakeHuman, Pixar and Bandai-Namco rigs: each of the performer's
+    upper arms, forearms, thighs and shins points where the source's own bone between the
+    same joints points, in every frame (so elbows and knees bend as the source's do)."""
+    src = formats.read(DATA / name)
+    sh, el, wr, hi, kn, an = RIGS[name]
+    out = retarget(src, skeletons.performer())
+    _, ps = src.world()
+    _, pp = out.world()
+    limbs = []
+    for side in ("Left", "Right"):
+        own = [n.format(s=side[0].lower(), S=side[0]) for n in (sh, el, wr, hi, kn, an)]
+        for (a, b), (c, d) in zip([(f"Shoulder{side}", f"Elbow{side}"), (f"Elbow{side}", f"Wrist{side}"),
+                                   (f"Hip{side}", f"Knee{side}"), (f"Knee{side}", f"Ankle{side}")],
+                                  [(own[0], own[1]), (own[1], own[2]), (own[3], own[4]), (own[4], own[5])]):
+            v0 = ps[:, src.skeleton.index(d)] - ps[:, src.skeleton.index(c)]
+            v1 = pp[:, out.skeleton.index(b)] - pp[:, out.skeleton.index(a)]
+            cos = np.sum(v0 * v1, -1) / np.linalg.norm(v0, axis=-1) / np.linalg.norm(v1, axis=-1)
+            assert np.degrees(np.arccos(np.clip(cos, -1, 1))).max() < 0.01, (a, b, c, d)
+            limbs.append(v1)
+    assert 1.2 < np.ptp(pp[0, out.groups["body"], 1]) < 2.1  # a human, standing
+    if src.frames >= 30:  # elbows and knees move: the angle between upper and lower limb changes
+        for upper, lower in zip(limbs[0::2], limbs[1::2]):
+            angle = np.degrees(np.arccos(np.clip(np.sum(upper * lower, -1) / np.linalg.norm(upper, axis=-1)
+                                                 / np.linalg.norm(lower, axis=-1), -1, 1)))
+            assert np.ptp(angle) > 5.0

@@ -149,21 +149,30 @@ def zup_stage(path, mirror_joint=False):
     return st, sk, world
 
 
-def test_a_z_up_stage_under_transforms_reads_as_pxr_poses_it(tmp_path):
-    from pxr import UsdGeom, UsdSkel
+def pxr_world_positions(path, motion):
+    """World joint positions (metres, Y up) of ``motion``'s Skeleton at each of its frames,
+    as pxr's UsdSkel computes them (ancestor transforms, joint scales and mirrors in)."""
+    stage = Usd.Stage.Open(str(path))
+    query = UsdSkel.Cache().GetSkelQuery(UsdSkel.Skeleton(stage.GetPrimAtPath(motion.meta["skeleton"])))
+    mpu = UsdGeom.GetStageMetersPerUnit(stage)
+    out = []
+    for t in motion.times:
+        code = Usd.TimeCode(t * stage.GetTimeCodesPerSecond())
+        p = np.array(query.ComputeJointWorldTransforms(UsdGeom.XformCache(code)), dtype=float).reshape(-1, 4, 4)[:, 3, :3]
+        out.append(np.stack([p[:, 0], p[:, 2], -p[:, 1]], axis=1) if UsdGeom.GetStageUpAxis(stage) == "Z" else p)
+    return np.array(out) * mpu
 
-    st, sk, _ = zup_stage(tmp_path / "zup.usda")
+
+def test_a_z_up_stage_under_transforms_reads_as_pxr_poses_it(tmp_path):
+    zup_stage(tmp_path / "zup.usda")
     m = formats.read(tmp_path / "zup.usda")
     np.testing.assert_allclose(m.times, [0.0, 30 / 24, 31 / 24])  # samples keep their own times
     assert m.meta["fps"] == pytest.approx(24 / 15.5)  # the sample rate, not timeCodesPerSecond
     assert m.meta["up_axis"] == "z" and m.meta["skeleton"] == "/World/Char/Skel"
     assert m.meta["skeletons"] == {"/World/Char/Empty": 0, "/World/Char/Skel": 3}
+    assert m.meta["units"] == "cm" and m.meta["unit_reason"] == "the stage's metersPerUnit"
     _, wp = m.world()
-    query = UsdSkel.Cache().GetSkelQuery(sk)
-    for f, code in enumerate((0, 30, 31)):
-        w = np.array(query.ComputeJointWorldTransforms(UsdGeom.XformCache(code)), dtype=float).reshape(-1, 4, 4)
-        p = w[:, 3, :3] * 0.01  # stage units to metres, Z up
-        np.testing.assert_allclose(wp[f], np.stack([p[:, 0], p[:, 2], -p[:, 1]], axis=1), atol=1e-6)
+    np.testing.assert_allclose(wp, pxr_world_positions(tmp_path / "zup.usda", m), atol=1e-6)
     assert wp[0, 2, 1] > wp[0, 0, 1]  # upright: the head above the hips
     with pytest.raises(formats.FormatError, match="no Skeleton there"):
         formats.read(tmp_path / "zup.usda", skeleton="/World/Nope")
@@ -171,14 +180,28 @@ def test_a_z_up_stage_under_transforms_reads_as_pxr_poses_it(tmp_path):
         formats.read(tmp_path / "zup.usda", skeleton="/World/Char/Empty")
 
 
-def test_usdz_is_read_and_a_mirrored_joint_is_one_line(tmp_path):
+def test_usdz_is_read_and_a_mirrored_joint_keeps_pxrs_positions(tmp_path):
     from pxr import UsdUtils
 
     zup_stage(tmp_path / "z.usdc")
     assert UsdUtils.CreateNewUsdzPackage(str(tmp_path / "z.usdc"), str(tmp_path / "z.usdz"))
     np.testing.assert_allclose(formats.read(tmp_path / "z.usdz").world()[1], formats.read(tmp_path / "z.usdc").world()[1])
-    zup_stage(tmp_path / "mirror.usda", mirror_joint=True)
-    with pytest.raises(formats.FormatError, match="joint 'spine' is mirrored"):
-        formats.read(tmp_path / "mirror.usda")
     with pytest.raises(formats.FormatError, match="read, not written"):
         formats.write(tmp_path / "out.usdz", formats.read(tmp_path / "z.usdc"))
+    zup_stage(tmp_path / "mirror.usda", mirror_joint=True)
+    m = formats.read(tmp_path / "mirror.usda")
+    assert any("'spine'" in w and "mirror" in w for w in m.meta["warnings"])
+    np.testing.assert_allclose(m.world()[1], pxr_world_positions(tmp_path / "mirror.usda", m), atol=1e-6)
+    assert np.allclose(np.linalg.norm(m.rotations, axis=-1), 1.0)
+
+
+REAL = sorted((DATA / "usd").glob("*.usd*")) + sorted((DATA / "blender").glob("*.usd*"))
+
+
+@pytest.mark.parametrize("path", REAL, ids=[p.name for p in REAL])
+def test_files_of_other_tools_pose_as_pxr_poses_them(path):
+    """Pixar's own UsdSkel test stages (Z up, no metersPerUnit, joint scales and a mirrored
+    eye, an animated SkelRoot transform) and Blender's export: every joint where pxr puts it."""
+    m = formats.read(path)
+    assert m.frames >= 1
+    np.testing.assert_allclose(m.world()[1], pxr_world_positions(path, m), atol=1e-6)

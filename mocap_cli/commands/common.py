@@ -72,7 +72,7 @@ def input_options(f):
     f = click.option("--up", type=click.Choice(["y", "z"], case_sensitive=False), default=None,
                      help="The input's up axis (default: from the file, or detected from the rig).")(f)
     return click.option("--units", callback=_units, metavar="UNIT",
-                        help="The input's unit: m, cm, mm, in, cmu or metres per unit "
+                        help="The input's unit: m, dm, cm, mm, in, cmu or metres per unit "
                              "(default: from the file, or detected from the rig's size).")(f)
 
 

@@ -37,7 +37,7 @@ def to_performer_for_anim(target: Path, motion):
 @click.option("--rotation-order", type=click.Choice(ORDERS, case_sensitive=False),
               help="Euler order of a BVH output (default: the source's per-joint orders, else ZXY).")
 @click.option("--out-units", metavar="UNIT",
-              help="Unit of a BVH output: m, cm, mm, in, cmu or metres per unit (default: cm for a human rig).")
+              help="Unit of a BVH output: m, dm, cm, mm, in, cmu or metres per unit (default: cm for a human rig).")
 @input_options
 @force_option
 def command(source, target, fps, scale, rest_frame, rotation_order, out_units, force, units, up, skeleton):
