@@ -3,8 +3,10 @@
 >>> motion = formats.read("take.bvh")
 >>> formats.write("take.usda", motion)
 
-Readers return a ``formats.Motion`` (the data model, ``formats/motion.py``,
-is the bottom layer of this package); anything they cannot read raises
+Readers (``parse`` in each format module) return arrays, and
+``formats/parsed.py`` builds the ``formats.Motion`` from them in one place (the
+data model, ``formats/motion.py``, is the bottom layer of this package);
+anything they cannot read raises
 ``FormatError`` naming the file, the line and what was expected. Writers
 write atomically and never leave a half-written file.
 
@@ -21,9 +23,12 @@ register(Format("bvh", (".bvh",), "formats.bvh", "Biovision hierarchy"))
 register(Format("usd", (".usda", ".usdc", ".usd", ".usdz"), "formats.usd", "USD skeletal animation (UsdSkel)"))
 
 
-def read(path, format: str | None = None, **options):
-    """Read ``path`` into a ``Motion``; the format from ``format`` or the extension."""
-    return lookup(path, format).load().read(path, **options)
+def read(path, format: str | None = None, up: str | None = None, **options):
+    """Read ``path`` into a ``Motion``; the format from ``format`` or the extension.
+    ``up`` ("y" or "z") overrides the file's up axis; other options go to the reader."""
+    from formats.parsed import to_motion
+
+    return to_motion(lookup(path, format).load().parse(path, **options), up)
 
 
 def write(path, motion, format: str | None = None, replace: bool = True, **options) -> None:

@@ -26,6 +26,7 @@ from formats.text import check_text
 from formats import rotations as rot
 from formats import skeletons
 from formats.motion import Motion
+from formats.parsed import Parsed
 
 SECTIONS = ("hl", "hr", "f", "b")  # file order within a frame
 WIDTH = {"hl": 4, "hr": 4, "f": 3, "b": 4}
@@ -204,8 +205,9 @@ def _section_values(reader: _Reader, name: str, spans: list, count: int):
     return values, present
 
 
-def read(path, rest_frame: int | None = None, **_options) -> Motion:
-    """Read a ``.anim`` take onto the thesis performer skeleton.
+def parse(path, rest_frame: int | None = None, **_options) -> Parsed:
+    """Read a ``.anim`` take onto the thesis performer skeleton, as arrays
+    (``formats.parsed``; metres, Y up: the format's own frame).
 
     ``rest_frame``: index of a frame showing the T-pose (files of the
     original prototype); rotations are then taken relative to it. A file cut
@@ -217,7 +219,7 @@ def read(path, rest_frame: int | None = None, **_options) -> Motion:
     last = data.rfind(b"time:")
     mid_line = last > 0 and not data.rstrip(b" \t").endswith((b"\n", b"\r"))  # whole files end each frame a line
     try:
-        motion = _read(data, path, rest_frame)
+        parsed = _read(data, path, rest_frame)
     except FormatError as e:
         if not mid_line or e.line is None or e.line < data.count(b"\n", 0, last) + 1:
             raise
@@ -225,15 +227,15 @@ def read(path, rest_frame: int | None = None, **_options) -> Motion:
     else:
         before = data.rfind(b"time:", 0, last)
         if not mid_line or data.count(b"{", last) >= data.count(b"{", before, last):
-            return motion
+            return parsed
         why = "it holds fewer sections than the frame before"
-    motion = _read(data[:last], path, rest_frame)
+    parsed = _read(data[:last], path, rest_frame)
     line = data.count(b"\n", 0, last) + 1
-    motion.meta["warnings"].append(f"{path}:{line}: the last frame is cut off ({why}); read up to the frame before")
-    return motion
+    parsed.meta["warnings"].append(f"{path}:{line}: the last frame is cut off ({why}); read up to the frame before")
+    return parsed
 
 
-def _read(data: bytes, path, rest_frame: int | None) -> Motion:
+def _read(data: bytes, path, rest_frame: int | None) -> Parsed:
     reader = _Reader(data, path)
     frames = reader.scan()
     F = len(frames)
@@ -305,7 +307,7 @@ def _read(data: bytes, path, rest_frame: int | None) -> Motion:
         meta["fps"] = float(1.0 / np.median(np.diff(times)))
     if rest_frame is not None:
         meta["rest_frame"] = rest_frame
-    return Motion(sk, times, rots, trans, conf, groups, meta)
+    return Parsed(sk.names, sk.parents, sk.offsets, sk.rest, times, rots, trans, conf, groups, meta, up="y")
 
 
 def _relative_to_rest(reader, frames, world, valid, rest_frame, sk):

@@ -17,14 +17,13 @@ from pathlib import Path
 import numpy as np
 
 from formats.atomic import atomic_open
-from formats.axes import y_up
 from formats.errors import FormatError, warning
 from formats.text import decode_text
 from formats.units import detect as detect_units
 from formats.units import HUMAN_STATURE, UNITS, looks_human, parse_units, stature, unit_name
 from formats import rotations as rot
-from formats.motion import Motion, Skeleton
-from formats.skeletons import guess_groups
+from formats.motion import Motion
+from formats.parsed import Parsed
 
 CHANNELS = {c.lower(): c for c in ("Xposition", "Yposition", "Zposition", "Xrotation", "Yrotation", "Zrotation")}
 
@@ -280,14 +279,14 @@ def _parse_values(lines, start, channels, path, warnings):
     return values
 
 
-def read(path, scale: float | None = None, units=None, up: str | None = None, **_options) -> Motion:
-    """Read a BVH file into a ``Motion`` in metres.
+def parse(path, scale: float | None = None, units=None, **_options) -> Parsed:
+    """Read a BVH file into arrays (``formats.parsed``).
 
     ``units`` (a name of ``formats.units.UNITS`` or metres per unit) or ``scale``
     (metres per unit): the file's unit; detected from the rig's stature when None
     (``formats.units.detect``; the choice and why in ``meta``, a warning when it
-    is a guess). ``up``: the file's up axis ("y" or "z"); detected from the pose
-    when None (a Z-up file, as Blender and Vicon write, is turned Y up).
+    is a guess). BVH declares no up axis: ``to_motion`` detects it from the pose (a
+    Z-up file, as Blender and Vicon write, is turned Y up).
     """
     lines = decode_text(Path(path).read_bytes(), path).splitlines()
     tokens, motion_line = _tokens(lines, path)
@@ -341,7 +340,6 @@ def read(path, scale: float | None = None, units=None, up: str | None = None, **
         unit_source = "detected"
         if guess:
             warnings.append(warning(path, f"units: {why}; give --units to be sure"))
-    skeleton = Skeleton(names, parents, offsets * scale, rot.identity(len(names)))
     meta = {
         "format": "bvh",
         "source": str(path),
@@ -359,8 +357,8 @@ def read(path, scale: float | None = None, units=None, up: str | None = None, **
         },
         "warnings": warnings,
     }
-    times = np.arange(frames) / rate
-    return y_up(Motion(skeleton, times, rots, trans * scale, None, guess_groups(names), meta), up)
+    return Parsed(names, parents, offsets, rot.identity(len(names)), np.arange(frames) / rate, rots, trans,
+                  meta=meta, scale=scale)
 
 
 # -- writing ------------------------------------------------------------------

@@ -23,12 +23,12 @@ from pathlib import Path
 
 import numpy as np
 
-from formats.axes import y_up
 from formats.units import parse_units, unit_name
 from formats.atomic import atomic_path, quiet_native_output
 from formats.errors import FormatError
 from formats import rotations as rot
 from formats.motion import Motion, Skeleton
+from formats.parsed import Parsed
 from formats.skeletons import guess_groups
 
 ROOT = "/Root"
@@ -370,9 +370,9 @@ def _array(value, width: int) -> np.ndarray:
     return np.array(value, dtype=np.float64).reshape(-1, width) if value is not None else np.zeros((0, width))
 
 
-def read(path, units=None, up: str | None = None, skeleton: str | None = None, **_options) -> Motion:
+def parse(path, units=None, skeleton: str | None = None, **_options) -> Parsed:
     """Read a UsdSkel Skeleton of a stage (``skeleton``: its prim path; default the first
-    with joints) and its animation into a ``Motion`` as pxr poses it: the transforms of
+    with joints) and its animation into arrays (``formats.parsed``) as pxr poses it: the transforms of
     the prims above the Skeleton included, samples at their own times, in metres with
     Y up (the stage's ``metersPerUnit`` and ``upAxis`` unless ``units`` or ``up`` say
     otherwise). ``meta["skeletons"]`` lists every Skeleton of the stage."""
@@ -462,7 +462,6 @@ def read(path, units=None, up: str | None = None, skeleton: str | None = None, *
                         "(positions exact, the scale left out of the joint frames)")
     else:
         rest_q, offsets, rots, trans = _above_skeleton(skel.GetPrim(), codes, parents, rest_q, offsets, rots, trans)
-    skeleton = Skeleton(tuple(str(n) for n in names), parents, offsets * mpu, rest_q)
     meta = _read_meta(stage)
     groups = _read_groups(skel.GetPrim(), names)
     step = float(np.median(np.diff(codes))) if len(codes) > 1 else 1.0
@@ -475,7 +474,8 @@ def read(path, units=None, up: str | None = None, skeleton: str | None = None, *
     exact = anim_prim.GetAttribute("mocap:times").Get() if anim_prim and anim_prim.GetAttribute("mocap:times") else None
     if exact is not None and len(exact) == frames and np.allclose(np.array(exact), times, rtol=1e-12, atol=1e-12):
         times = np.array(exact, dtype=np.float64)
-    return y_up(Motion(skeleton, times, rots, trans * mpu, conf, groups, meta), up, stage_up)
+    return Parsed(tuple(str(n) for n in names), parents, offsets, rest_q, times, rots, trans, conf, groups, meta,
+                  scale=float(mpu), up=stage_up)
 
 
 def _read_meta(stage) -> dict:

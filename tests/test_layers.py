@@ -46,3 +46,26 @@ def test_help_does_not_import_numpy():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=ROOT)
     assert "Commands:" in out.stdout and "convert" in out.stdout
     assert out.stdout.splitlines()[-1] == "heavy=", f"mocap --help imported {out.stdout.splitlines()[-1]}"
+
+
+def motion_builders(path: Path) -> list[int]:
+    """Lines of ``path`` that call ``Motion(...)`` or ``Skeleton(...)``."""
+    return [node.lineno for node in ast.walk(ast.parse(path.read_text(), str(path)))
+            if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id in ("Motion", "Skeleton")]
+
+
+def test_readers_return_arrays_and_one_function_builds_the_motion(tmp_path):
+    """Every registered format module has ``parse`` (arrays) and no ``read``; only
+    ``formats/parsed.py`` (and the data model's own modules) build a Motion."""
+    import importlib
+
+    from formats import FORMATS
+
+    for fmt in FORMATS.values():
+        module = importlib.import_module(fmt.module)
+        assert hasattr(module, "parse") and not hasattr(module, "read"), fmt.module
+        assert motion_builders(Path(module.__file__)) == [], fmt.module
+    assert motion_builders(ROOT / "formats" / "parsed.py")
+    bad = tmp_path / "bad.py"
+    bad.write_text("def parse(p):\n    return Motion(sk, t, r)\n")
+    assert motion_builders(bad) == [2]
