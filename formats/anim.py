@@ -15,6 +15,7 @@ Missing data becomes confidence 0 and holds the previous local pose.
 
 from __future__ import annotations
 
+import io
 import re
 from pathlib import Path
 
@@ -235,15 +236,114 @@ def parse(path, rest_frame: int | None = None, **_options) -> Parsed:
     return parsed
 
 
-def _read(data: bytes, path, rest_frame: int | None) -> Parsed:
-    reader = _Reader(data, path)
+_KINDS = {b"time:": 0, b"root:": 1, b"hl{": 2, b"hr{": 3, b"f{": 4, b"b{": 5}
+_MARKS = b":{}(),"
+_MARK_BYTES = bytes(1 if c in _MARKS else 0 for c in range(256))
+_OPEN_AS_COMMA = bytes.maketrans(b"(", b",")
+_TO_NUMBERS = bytes(c if c in b"0123456789+-.eE" else 32 for c in range(256))  # all else: a space
+
+
+def _token_kinds(a: np.ndarray, marks: np.ndarray) -> np.ndarray:
+    """The token (``_KINDS``) that ends at each ':' or '{' of ``marks``; -1 for none."""
+    back = [a[np.maximum(marks - k, 0)] for k in (4, 3, 2, 1)]
+    word = np.stack(back, axis=1)
+    kinds = np.full(len(marks), -1)
+    for token, k in _KINDS.items():
+        name = np.frombuffer(token[:-1], np.uint8)
+        is_it = (a[marks] == token[-1]) & (word[:, 4 - len(name):] == name).all(axis=1)
+        if len(name) < 4:  # 'f{' and 'b{' must not be the end of a longer word
+            is_it &= (marks - len(name) - 1 < 0) | ~np.isin(word[:, 3 - len(name)], np.frombuffer(b"abcdefghijklmnopqrstuvwxyz", np.uint8))
+        kinds[is_it] = k
+    return kinds
+
+
+def _regular(data: bytes):
+    """The whole file at once when it has the writer's layout: every frame ``time:``,
+    ``root:`` and the same sections in file order, each full of ``(a, b, ...)`` entries,
+    no ``*``, no empty field. Returns what ``_scanned`` returns, or None for any other
+    file (the exact reader then reads it and names any fault)."""
+    if b"*" in data:
+        return None
+    letters = data.translate(None, delete=b"0123456789+-.eE:{}(),; \t\r\n")  # only the tokens' own
+    bounds = data.translate(_OPEN_AS_COMMA, delete=b" \t\r\n")
+    if b",," in bounds or b",)" in bounds:  # an empty field: '(,', ',,', ',)' or '()'
+        return None
+    a = np.frombuffer(data, np.uint8)
+    marks = np.flatnonzero(np.frombuffer(data.translate(_MARK_BYTES), np.uint8))
+    what = a[marks]
+    ends = (what == ord(":")) | (what == ord("{"))
+    kind = np.full(len(marks), -9)
+    kind[ends] = _token_kinds(a, marks[ends])
+    F = int(np.count_nonzero(kind == 0))
+    tokens = kind[ends]
+    if F == 0 or len(tokens) % F or tokens.min() < 0:
+        return None
+    row = tokens.reshape(F, -1)[0]
+    if not (row[0] == 0 and row[1] == 1 and np.all(np.diff(row) > 0) and (tokens.reshape(F, -1) == row).all()):
+        return None
+    sections = [token.decode().rstrip("{") for token, k in _KINDS.items() if k >= 2 and k in row]
+    if len(letters) != F * (len("tim" "root") + sum(len(n) for n in sections)):
+        return None
+    names = _entries()
+    # the marks of one frame, in order: ':' ':' '(' root ')' then per section '{' entries '}'
+    entry = [3] + [w for n in sections for w in [WIDTH[n]] * len(names[n])]
+    pattern = [b":", b":"] + [b"(", *[b","] * 2, b")"]
+    for n in sections:
+        pattern += [b"{"] + [b"(", *[b","] * (WIDTH[n] - 1), b")"] * len(names[n]) + [b"}"]
+    pattern = np.frombuffer(b"".join(pattern), np.uint8)
+    if len(what) != F * len(pattern) or not (what.reshape(F, -1) == pattern).all():
+        return None
+    text = bytearray(data.translate(_TO_NUMBERS))
+    view = np.frombuffer(text, np.uint8)
+    at = marks[kind == 0] - 4  # each frame is one line of numbers: 'time:' becomes its line break
+    view[at] = ord("\n")
+    view[at + 3] = ord(" ")  # the 'e' of 'time'
+    try:
+        flat = np.loadtxt(io.BytesIO(text), dtype=np.float64, comments=None, ndmin=2)
+    except ValueError:
+        return None
+    if flat.shape != (F, 1 + sum(entry)) or not np.all(np.isfinite(flat)):
+        return None
+    every, out, col = np.arange(F), {}, 4
+    for n in sections:
+        count, w = len(names[n]), WIDTH[n]
+        out[n] = (every, flat[:, col:col + count * w].reshape(F, count, w), np.ones((F, count), dtype=bool))
+        col += count * w
+    return flat[:, 0], at, flat[:, 1:4], np.ones(F, dtype=bool), out
+
+
+def _scanned(reader: _Reader):
+    """The exact reader's version of ``_regular``'s result, for any file: frame by frame,
+    naming the line of any fault."""
     frames = reader.scan()
     F = len(frames)
     times = np.array([reader.number(fr["time"], "a time in seconds after 'time:'") for fr in frames])
+    names = _entries()
+    found = {}
+    for name in SECTIONS:
+        rows = np.array([i for i, fr in enumerate(frames) if name in fr], dtype=np.int64)
+        if len(rows):
+            found[name] = (rows, *_section_values(reader, name, [frames[i][name] for i in rows], len(names[name])))
+    root = np.zeros((F, 3))
+    root_ok = np.zeros(F, dtype=bool)
+    for i, fr in enumerate(frames):
+        if "root" in fr:
+            v = reader.vector(fr["root"], 3, "the root position")
+            if v is not None:
+                root[i] = v
+                root_ok[i] = True
+    return times, np.array([fr["at"] for fr in frames]), root, root_ok, found
+
+
+def _read(data: bytes, path, rest_frame: int | None) -> Parsed:
+    reader = _Reader(data, path)
+    times, at, root_pos, root_ok, found = _regular(data) or _scanned(reader)
+    F = len(times)
     bad = np.flatnonzero(np.diff(times) <= 0)
     if bad.size:
         k = int(bad[0]) + 1
-        raise reader.error(frames[k]["at"], f"expected a time after {times[k - 1]:g}, found {times[k]:g}")
+        raise reader.error(int(at[k]), f"expected a time after {times[k - 1]:g}, found {times[k]:g}")
+    root_pos = root_pos * [-1.0, 1.0, 1.0]
 
     sk = skeletons.performer()
     J = len(sk)
@@ -252,15 +352,12 @@ def _read(data: bytes, path, rest_frame: int | None) -> Parsed:
     face_pos = np.zeros((F, skeletons.FACE_LANDMARKS, 3))
     face_ok = np.zeros((F, skeletons.FACE_LANDMARKS), dtype=bool)
     names = _entries()
-    present_sections: set[str] = set()
     warned: list[str] = []
     # body last, so its HandLeft/HandRight win over the hand sections' wrists
-    for name in ("hl", "hr", "f", "b"):
-        rows = [i for i, fr in enumerate(frames) if name in fr]
-        if not rows:
+    for name in SECTIONS:
+        if name not in found:
             continue
-        present_sections.add(name)
-        vals, ok = _section_values(reader, name, [frames[i][name] for i in rows], len(names[name]))
+        rows, vals, ok = found[name]
         if name == "f":
             face_pos[rows] = vals * [-1.0, 1.0, 1.0]
             face_ok[rows] = ok
@@ -276,24 +373,15 @@ def _read(data: bytes, path, rest_frame: int | None) -> Parsed:
         fix = ok & (np.abs(norm - 1.0) > 1e-6)  # the printed digits of a unit quaternion stay as they are
         q = q / np.where(fix, norm, 1.0)[..., None]
         idx = sk.indices(names[name])
-        sub_w = world[rows]
-        sub_v = valid[rows]
-        sub_w[:, idx] = np.where(ok[..., None], q, sub_w[:, idx])
+        every = len(rows) == F  # then views, not copies
+        sub_w, sub_v = (world, valid) if every else (world[rows], valid[rows])
+        sub_w[:, idx] = q if ok.all() else np.where(ok[..., None], q, sub_w[:, idx])
         sub_v[:, idx] |= ok
-        world[rows] = sub_w
-        valid[rows] = sub_v
-
-    root_pos = np.zeros((F, 3))
-    root_ok = np.zeros(F, dtype=bool)
-    for i, fr in enumerate(frames):
-        if "root" in fr:
-            v = reader.vector(fr["root"], 3, "the root position")
-            if v is not None:
-                root_pos[i] = v * [-1.0, 1.0, 1.0]
-                root_ok[i] = True
+        if not every:
+            world[rows], valid[rows] = sub_w, sub_v
 
     if rest_frame is not None:
-        world = _relative_to_rest(reader, frames, world, valid, rest_frame, sk)
+        world = _relative_to_rest(reader, world, valid, rest_frame)
 
     rots, trans = _local_pose(sk, world, valid, root_pos, root_ok, face_pos, face_ok)
     conf = valid.astype(np.float32)
@@ -301,7 +389,7 @@ def _read(data: bytes, path, rest_frame: int | None) -> Parsed:
     conf[:, face_idx] = face_ok
     conf[:, sk.index("FaceRoot")] = face_ok.any(axis=1)
     groups = skeletons.performer_groups(sk)
-    meta = {"format": "anim", "source": str(path), "units": "m", "sections": sorted(present_sections),
+    meta = {"format": "anim", "source": str(path), "units": "m", "sections": sorted(found),
             "warnings": warned}
     if F > 1:
         meta["fps"] = float(1.0 / np.median(np.diff(times)))
@@ -310,10 +398,10 @@ def _read(data: bytes, path, rest_frame: int | None) -> Parsed:
     return Parsed(sk.names, sk.parents, sk.offsets, sk.rest, times, rots, trans, conf, groups, meta, up="y")
 
 
-def _relative_to_rest(reader, frames, world, valid, rest_frame, sk):
+def _relative_to_rest(reader, world, valid, rest_frame):
     """World rotations relative to the T-pose frame ``rest_frame``: W(t) * W(rest)^-1."""
-    if not 0 <= rest_frame < len(frames):
-        raise FormatError(reader.path, f"expected a rest frame from 0 to {len(frames) - 1}, found {rest_frame}")
+    if not 0 <= rest_frame < len(world):
+        raise FormatError(reader.path, f"expected a rest frame from 0 to {len(world) - 1}, found {rest_frame}")
     have = valid[rest_frame]
     rest = np.where(have[:, None], world[rest_frame], rot.IDENTITY)
     out = rot.mul(world, rot.inverse(rest))
@@ -336,16 +424,38 @@ def _hold(values: np.ndarray, ok: np.ndarray, fallback: np.ndarray) -> np.ndarra
 def _local_pose(sk, world, valid, root_pos, root_ok, face_pos, face_ok):
     """Local rotations/translations from world rotations (rest = identity, world-aligned)."""
     F, J = valid.shape
+    parents = sk.parents
+    known, never = valid.all(axis=0), ~valid.any(axis=0)
+    simple = np.zeros(J, dtype=bool)  # known in every frame, and so is every ancestor
+    for j in range(J):
+        simple[j] = known[j] and (parents[j] < 0 or simple[parents[j]])
+    mixed = ~simple & ~never  # known in some frames only, or below such a joint
+    needed = mixed.copy()  # whose world rotation a mixed joint below depends on
+    root_parent = parents[sk.index(ROOT_JOINT)]
+    if root_parent >= 0:
+        needed[root_parent] |= not simple[root_parent]  # the root's position is solved in it
+    for j in reversed(range(J)):
+        if needed[j] and parents[j] >= 0:
+            needed[parents[j]] = True
     rots = np.empty((F, J, 4))
-    full = np.empty((F, J, 4))
-    depth = sk.depths()
-    for d in range(int(depth.max()) + 1):  # one hierarchy level at a time
-        js = np.flatnonzero(depth == d)
-        ps = sk.parents[js]
-        parent = full[:, ps] if d > 0 else np.broadcast_to(rot.IDENTITY, (F, len(js), 4))
-        local = rot.mul(rot.inverse(parent), world[:, js])
-        rots[:, js] = _hold(local, valid[:, js], sk.rest[js])
-        full[:, js] = np.where(valid[:, js, None], world[:, js], rot.mul(parent, rots[:, js]))
+    rots[:, never] = sk.rest[never]  # no data at all: the rest pose throughout
+    rots[:, simple] = world[:, simple]  # roots: local is world
+    inner = simple & (parents >= 0)  # each local at once: the parent's inverse times it
+    rots[:, inner] = rot.mul(rot.inverse(world[:, parents[inner]]), world[:, inner])
+    full = world
+    if needed.any():
+        full = np.empty((F, J, 4))
+        full[:, simple] = world[:, simple]
+        depth = sk.depths()
+        for d in range(int(depth.max()) + 1):  # the rest level by level: an unknown rotation holds its local pose
+            js = np.flatnonzero((depth == d) & needed & ~simple)
+            if not len(js):
+                continue
+            ps = parents[js]
+            parent = full[:, ps] if d > 0 else np.broadcast_to(rot.IDENTITY, (F, len(js), 4))
+            local = rot.mul(rot.inverse(parent), world[:, js])
+            rots[:, js] = _hold(local, valid[:, js], sk.rest[js])
+            full[:, js] = np.where(valid[:, js, None], world[:, js], rot.mul(parent, rots[:, js]))
     trans = np.broadcast_to(sk.offsets, (F, J, 3)).copy()
     r = sk.index(ROOT_JOINT)
     p = sk.parents[r]

@@ -3,15 +3,16 @@
 Layout written: ``/Root`` SkelRoot (the default prim) holding ``Skeleton``
 (joint paths, ``jointNames`` with the original names, world-space
 ``bindTransforms`` = concatenated local ``restTransforms``) and
-``Animation`` (time-sampled joint-local translations, rotations, scales),
-bound through ``SkelBindingAPI`` on both the SkelRoot and the Skeleton. The
-face group is also written as an animated ``Face`` Points prim.
+``Animation`` (time-sampled joint-local translations and rotations, scales
+authored once), bound through ``SkelBindingAPI`` on both the SkelRoot and the
+Skeleton; per-joint confidence is the Skeleton's ``primvars:mocap:confidence``.
+The face group is also written as an animated ``Face`` Points prim.
 
 Sample times are time codes (``timeCodesPerSecond`` = the frame rate;
-irregular times stay irregular). Confidence, groups and the double-precision
-samples (``mocap:*`` custom attributes) make USD -> USD lossless; other
-tools ignore them, and the reader uses the precise samples only while they
-still agree with the standard float ones.
+irregular times stay irregular). USD -> USD keeps everything within float32
+precision; the optional double-precision copies (``mocap:*Double``, ignored
+by other tools) make it bit-exact, and the reader uses them only while they
+still agree with the standard float samples.
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ from formats.skeletons import guess_groups
 
 ROOT = "/Root"
 META_KEY = "mocap:meta"
+CONFIDENCE = "mocap:confidence"  # a constant primvar of the Skeleton: one value per joint
 FRAMES_KEY = "mocap:frames"  # so a take of no frames reads back as none, not as one static pose
 FACE_POINT_WIDTH = 0.004  # metres
 
@@ -185,10 +187,14 @@ def _json_safe(value):
     return value if isinstance(value, (str, int, float, bool, type(None))) else str(value)
 
 
-def write(path, motion: Motion, precise: bool = True, progress=None, replace: bool = True, **_options) -> None:
+def write(path, motion: Motion, precise: bool = False, progress=None, replace: bool = True, **_options) -> None:
     """Write ``motion`` as UsdSkel; the extension picks text (.usda) or crate (.usdc/.usd).
 
-    ``precise``: also store double-precision samples for lossless USD round trips.
+    Per frame, only what a UsdSkel consumer reads: rotations (quatf), translations
+    (float3) and the confidence primvar (float per joint, on the Skeleton); scales
+    and an unchanging confidence are authored once. ``precise``: also store
+    double-precision copies (``mocap:*Double``), for USD -> USD round trips that
+    must be bit-exact (twice the size; other tools ignore them).
     ``progress``: called with the number of frames written so far.
     """
     if Path(path).suffix.lower() == ".usdz":
@@ -228,9 +234,14 @@ def write(path, motion: Motion, precise: bool = True, progress=None, replace: bo
         anim.CreateJointsAttr(joints)
         t_attr = anim.CreateTranslationsAttr()
         r_attr = anim.CreateRotationsAttr()
-        s_attr = anim.CreateScalesAttr()
+        anim.CreateScalesAttr().Set(Vt.Vec3hArray.FromNumpy(np.ones((len(sk), 3), dtype=np.float16)))
         aprim = anim.GetPrim()
-        c_attr = aprim.CreateAttribute("mocap:confidence", Sdf.ValueTypeNames.FloatArray, custom=True)
+        conf = motion.confidence
+        steady = not motion.frames or bool(np.all(conf == conf[:1]))
+        c_attr = UsdGeom.PrimvarsAPI(sprim).CreatePrimvar(CONFIDENCE, Sdf.ValueTypeNames.FloatArray,
+                                                         UsdGeom.Tokens.constant, len(sk))
+        if steady and motion.frames:
+            c_attr.Set(Vt.FloatArray.FromNumpy(conf[0]))
         if precise:
             pr_attr = aprim.CreateAttribute("mocap:rotationsDouble", Sdf.ValueTypeNames.QuatdArray, custom=True)
             pt_attr = aprim.CreateAttribute("mocap:translationsDouble", Sdf.ValueTypeNames.Double3Array, custom=True)
@@ -238,14 +249,14 @@ def write(path, motion: Motion, precise: bool = True, progress=None, replace: bo
         aprim.CreateAttribute("mocap:times", Sdf.ValueTypeNames.DoubleArray, custom=True) \
             .Set(Vt.DoubleArray.FromNumpy(motion.times))
         xyzw = motion.rotations[..., [1, 2, 3, 0]]
-        ones = Vt.Vec3hArray.FromNumpy(np.ones((len(sk), 3), dtype=np.float16))
+        xyzw32, trans32 = xyzw.astype(np.float32), motion.translations.astype(np.float32)
         face = _face_points(stage, motion, UsdGeom, Vt, Sdf)
         for f, code in enumerate(codes):
             tc = Usd.TimeCode(float(code))
-            t_attr.Set(Vt.Vec3fArray.FromNumpy(motion.translations[f].astype(np.float32)), tc)
-            r_attr.Set(Vt.QuatfArray.FromNumpy(xyzw[f].astype(np.float32)), tc)
-            s_attr.Set(ones, tc)
-            c_attr.Set(Vt.FloatArray.FromNumpy(motion.confidence[f]), tc)
+            t_attr.Set(Vt.Vec3fArray.FromNumpy(trans32[f]), tc)
+            r_attr.Set(Vt.QuatfArray.FromNumpy(xyzw32[f]), tc)
+            if not steady:
+                c_attr.Set(Vt.FloatArray.FromNumpy(conf[f]), tc)
             if precise:
                 pr_attr.Set(Vt.QuatdArray.FromNumpy(np.ascontiguousarray(xyzw[f])), tc)
                 pt_attr.Set(Vt.Vec3dArray.FromNumpy(np.ascontiguousarray(motion.translations[f])), tc)
@@ -431,7 +442,8 @@ def parse(path, units=None, skeleton: str | None = None, **_options) -> Parsed:
         sel = cols >= 0
         precise_r = anim_prim.GetAttribute("mocap:rotationsDouble")
         precise_t = anim_prim.GetAttribute("mocap:translationsDouble")
-        c_attr = anim_prim.GetAttribute("mocap:confidence")
+        primvar = UsdGeom.PrimvarsAPI(skel.GetPrim()).GetPrimvar(CONFIDENCE)
+        c_attr = primvar.GetAttr() if primvar else anim_prim.GetAttribute(CONFIDENCE)  # older files: on the Animation
         for f, code in enumerate(codes):
             tc = Usd.TimeCode(code)
             t, r, s = anim_query.ComputeJointLocalTransformComponents(tc)

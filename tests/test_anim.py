@@ -87,9 +87,10 @@ def test_stars_and_zero_quaternions_are_missing_and_hold_the_pose(tmp_path):
 
 
 def test_full_take_survives_anim_usd_anim_exactly(take, tmp_path):
+    """Bit-exact through USD with its double-precision copies."""
     a1, usd_path, a2 = tmp_path / "a.anim", tmp_path / "t.usdc", tmp_path / "b.anim"
     formats.write(a1, take)
-    formats.write(usd_path, formats.read(a1))
+    formats.write(usd_path, formats.read(a1), precise=True)
     formats.write(a2, formats.read(usd_path))
     first, second = a1.read_text(), a2.read_text()
     assert "*" not in first and "hl{" in first and "f{" in first and "b{" in first and "root:" in first

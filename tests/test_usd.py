@@ -62,8 +62,8 @@ def test_bind_is_concatenated_rest_with_rest_rotations(tmp_path):
     assert np.allclose(np.abs(np.sum(back.skeleton.rest * m.skeleton.rest, -1)), 1.0)
 
 
-def test_usd_round_trip_is_lossless(take, tmp_path):
-    formats.write(tmp_path / "t.usdc", take)
+def test_usd_round_trip_with_double_copies_is_lossless(take, tmp_path):
+    formats.write(tmp_path / "t.usdc", take, precise=True)
     back = formats.read(tmp_path / "t.usdc")
     assert back.skeleton.names == take.skeleton.names
     np.testing.assert_array_equal(back.times, take.times)  # irregular times kept as time codes
@@ -72,6 +72,27 @@ def test_usd_round_trip_is_lossless(take, tmp_path):
     np.testing.assert_array_equal(back.confidence, take.confidence)
     assert {k: list(v) for k, v in back.groups.items()} == {k: list(v) for k, v in take.groups.items()}
     np.testing.assert_allclose(back.skeleton.offsets, take.skeleton.offsets, atol=1e-15)
+
+
+def test_standard_usd_is_the_payload_and_keeps_float32_precision(take, tmp_path):
+    """Without the double copies: rotations (quatf), translations (float3) and confidence
+    (float) per joint and frame, face points (float3 + confidence), within 1.3x of that
+    payload; read back within float32 precision; confidence as a Skeleton primvar."""
+    path = tmp_path / "t.usdc"
+    formats.write(path, take)
+    face = len(take.groups["face"])
+    payload = take.frames * len(take.skeleton) * 32 + take.frames * face * 16
+    assert path.stat().st_size <= 1.3 * payload, (path.stat().st_size, payload)
+    stage = Usd.Stage.Open(str(path))
+    anim = stage.GetPrimAtPath("/Root/Animation")
+    assert not [a.GetName() for a in anim.GetAttributes() if a.GetName().endswith("Double")]
+    assert not anim.GetAttribute("scales").GetNumTimeSamples()  # authored once
+    conf = UsdGeom.PrimvarsAPI(stage.GetPrimAtPath("/Root/Skeleton")).GetPrimvar("mocap:confidence")
+    assert conf and conf.GetAttr().GetNumTimeSamples() == take.frames
+    back = formats.read(path)
+    np.testing.assert_array_equal(back.confidence, take.confidence)
+    np.testing.assert_allclose(back.world()[1], take.world()[1], atol=2e-6)  # metres
+    np.testing.assert_allclose(np.abs(np.sum(back.rotations * take.rotations, -1)), 1.0, atol=1e-6)
 
 
 def test_face_points_prim(take, tmp_path):
@@ -91,7 +112,7 @@ def test_face_points_prim(take, tmp_path):
 
 def test_edited_float_samples_win_over_stale_precise_ones(take, tmp_path):
     path = tmp_path / "t.usda"
-    formats.write(path, take)
+    formats.write(path, take, precise=True)
     stage = Usd.Stage.Open(str(path))
     anim = UsdSkel.Animation(stage.GetPrimAtPath("/Root/Animation"))
     code = anim.GetRotationsAttr().GetTimeSamples()[0]

@@ -38,9 +38,12 @@ def to_performer_for_anim(target: Path, motion):
               help="Euler order of a BVH output (default: the source's per-joint orders, else ZXY).")
 @click.option("--out-units", metavar="UNIT",
               help="Unit of a BVH output: m, dm, cm, mm, in, cmu or metres per unit (default: cm for a human rig).")
+@click.option("--usd-double", is_flag=True,
+              help="Also store double-precision copies in a USD output, so USD -> USD is bit-exact "
+                   "(about three times the size; other tools read the standard float samples).")
 @input_options
 @force_option
-def command(source, target, fps, scale, rest_frame, rotation_order, out_units, force, units, up, skeleton):
+def command(source, target, fps, scale, rest_frame, rotation_order, out_units, usd_double, force, units, up, skeleton):
     """Convert SOURCE to TARGET; formats from the extensions (.anim, .bvh, .usda, .usdc, .usd).
 
     A skeleton other than the thesis performer is retargeted onto it when
@@ -50,6 +53,7 @@ def command(source, target, fps, scale, rest_frame, rotation_order, out_units, f
     \b
     Examples:
       mocap convert walk.bvh walk.usdc
+      mocap convert take.usdc copy.usdc --usd-double
       mocap convert take.anim take.bvh --fps 60
       mocap convert cmu_01_01.bvh take.anim
       mocap convert old_take.anim take.usda --rest-frame 0
@@ -62,6 +66,8 @@ def command(source, target, fps, scale, rest_frame, rotation_order, out_units, f
         motion = Resample(fps)(motion)
     motion = to_performer_for_anim(target, motion)
     options = {"rotation_order": rotation_order.upper()} if rotation_order else {}
+    if usd_double:
+        options["precise"] = True
     if out_units:
         from formats.units import parse_units
 
