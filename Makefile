@@ -23,7 +23,7 @@ test: $(STAMP)
 	if [ $$status -eq 5 ]; then echo "error: pytest collected no tests"; exit 1; fi; exit $$status
 
 bench: $(STAMP)
-	$(BIN)/python bench/convert.py
+	$(BIN)/python bench/formats.py
 	$(BIN)/python bench/filters.py
 	$(BIN)/python bench/record.py
 	$(BIN)/python bench/accuracy.py

@@ -32,6 +32,8 @@ from formats.parsed import Parsed
 SECTIONS = ("hl", "hr", "f", "b")  # file order within a frame
 WIDTH = {"hl": 4, "hr": 4, "f": 3, "b": 4}
 ROOT_JOINT = "SpineBase"
+BLOCK = 2048  # frames per block of the array passes that make temporaries
+CHUNK = 1 << 24  # bytes per chunk of the whole-file passes
 # Tokens outside sections. The leading character class lets the regex engine
 # skip other bytes fast; inside a section the reader jumps to its '}'.
 _TOKEN = re.compile(rb"[trhfb}](?:(?<=t)ime:|(?<=r)oot:|(?<=h)[lr]\s*\{|(?<=[fb])\s*\{|(?<=\}))")
@@ -268,14 +270,17 @@ def _regular(data: bytes):
     bounds = data.translate(_OPEN_AS_COMMA, delete=b" \t\r\n")
     if b",," in bounds or b",)" in bounds:  # an empty field: '(,', ',,', ',)' or '()'
         return None
+    del bounds
     a = np.frombuffer(data, np.uint8)
-    marks = np.flatnonzero(np.frombuffer(data.translate(_MARK_BYTES), np.uint8))
-    what = a[marks]
-    ends = (what == ord(":")) | (what == ord("{"))
-    kind = np.full(len(marks), -9)
-    kind[ends] = _token_kinds(a, marks[ends])
+    what, marks = [], []  # every mark's byte, and the positions of the tokens' ':' and '{'
+    for lo in range(0, len(data), CHUNK):
+        at = np.flatnonzero(np.frombuffer(data[lo:lo + CHUNK].translate(_MARK_BYTES), np.uint8)) + lo
+        what.append(a[at])
+        marks.append(at[(what[-1] == ord(":")) | (what[-1] == ord("{"))])
+    what, marks = np.concatenate(what), np.concatenate(marks)
+    kind = _token_kinds(a, marks)
     F = int(np.count_nonzero(kind == 0))
-    tokens = kind[ends]
+    tokens = kind
     if F == 0 or len(tokens) % F or tokens.min() < 0:
         return None
     row = tokens.reshape(F, -1)[0]
@@ -293,17 +298,22 @@ def _regular(data: bytes):
     pattern = np.frombuffer(b"".join(pattern), np.uint8)
     if len(what) != F * len(pattern) or not (what.reshape(F, -1) == pattern).all():
         return None
-    text = bytearray(data.translate(_TO_NUMBERS))
-    view = np.frombuffer(text, np.uint8)
-    at = marks[kind == 0] - 4  # each frame is one line of numbers: 'time:' becomes its line break
-    view[at] = ord("\n")
-    view[at + 3] = ord(" ")  # the 'e' of 'time'
-    try:
-        flat = np.loadtxt(io.BytesIO(text), dtype=np.float64, comments=None, ndmin=2)
-    except ValueError:
-        return None
-    if flat.shape != (F, 1 + sum(entry)) or not np.all(np.isfinite(flat)):
-        return None
+    at = marks[kind == 0] - 4  # where each frame starts
+    flat = np.empty((F, 1 + sum(entry)))
+    for start in range(0, F, BLOCK):  # a block of frames at a time, into the one array
+        end = min(start + BLOCK, F)
+        lo, hi = at[start], at[end] if end < F else len(data)
+        text = bytearray(data[lo:hi].translate(_TO_NUMBERS))
+        view = np.frombuffer(text, np.uint8)
+        view[at[start:end] - lo] = ord("\n")  # each frame one line of numbers: 'time:' becomes its line break
+        view[at[start:end] - lo + 3] = ord(" ")  # the 'e' of 'time'
+        try:
+            block = np.loadtxt(io.BytesIO(text), dtype=np.float64, comments=None, ndmin=2)
+        except ValueError:
+            return None
+        if block.shape != (end - start, flat.shape[1]) or not np.all(np.isfinite(block)):
+            return None
+        flat[start:end] = block
     every, out, col = np.arange(F), {}, 4
     for n in sections:
         count, w = len(names[n]), WIDTH[n]
@@ -338,6 +348,7 @@ def _scanned(reader: _Reader):
 def _read(data: bytes, path, rest_frame: int | None) -> Parsed:
     reader = _Reader(data, path)
     times, at, root_pos, root_ok, found = _regular(data) or _scanned(reader)
+    times, root_pos = times.copy(), root_pos.copy()  # not views: the parsed numbers are freed below
     F = len(times)
     bad = np.flatnonzero(np.diff(times) <= 0)
     if bad.size:
@@ -379,6 +390,8 @@ def _read(data: bytes, path, rest_frame: int | None) -> Parsed:
         sub_v[:, idx] |= ok
         if not every:
             world[rows], valid[rows] = sub_w, sub_v
+    sections = sorted(found)
+    found = vals = ok = q = sub_w = sub_v = None  # the parsed numbers are no longer needed
 
     if rest_frame is not None:
         world = _relative_to_rest(reader, world, valid, rest_frame)
@@ -389,7 +402,7 @@ def _read(data: bytes, path, rest_frame: int | None) -> Parsed:
     conf[:, face_idx] = face_ok
     conf[:, sk.index("FaceRoot")] = face_ok.any(axis=1)
     groups = skeletons.performer_groups(sk)
-    meta = {"format": "anim", "source": str(path), "units": "m", "sections": sorted(found),
+    meta = {"format": "anim", "source": str(path), "units": "m", "sections": sections,
             "warnings": warned}
     if F > 1:
         meta["fps"] = float(1.0 / np.median(np.diff(times)))
@@ -413,6 +426,10 @@ def _hold(values: np.ndarray, ok: np.ndarray, fallback: np.ndarray) -> np.ndarra
 
     ``ok`` has the leading shape of ``values`` (one flag per vector).
     """
+    if ok.all():
+        return values
+    if not ok.any():
+        return np.broadcast_to(fallback, values.shape)
     F = len(values)
     frame = np.arange(F).reshape((F,) + (1,) * (ok.ndim - 1))
     last = np.maximum.accumulate(np.where(ok, frame, -1), axis=0)
@@ -437,26 +454,44 @@ def _local_pose(sk, world, valid, root_pos, root_ok, face_pos, face_ok):
     for j in reversed(range(J)):
         if needed[j] and parents[j] >= 0:
             needed[parents[j]] = True
-    rots = np.empty((F, J, 4))
-    rots[:, never] = sk.rest[never]  # no data at all: the rest pose throughout
-    rots[:, simple] = world[:, simple]  # roots: local is world
-    inner = simple & (parents >= 0)  # each local at once: the parent's inverse times it
-    rots[:, inner] = rot.mul(rot.inverse(world[:, parents[inner]]), world[:, inner])
-    full = world
-    if needed.any():
-        full = np.empty((F, J, 4))
-        full[:, simple] = world[:, simple]
-        depth = sk.depths()
-        for d in range(int(depth.max()) + 1):  # the rest level by level: an unknown rotation holds its local pose
-            js = np.flatnonzero((depth == d) & needed & ~simple)
-            if not len(js):
-                continue
-            ps = parents[js]
-            parent = full[:, ps] if d > 0 else np.broadcast_to(rot.IDENTITY, (F, len(js), 4))
-            local = rot.mul(rot.inverse(parent), world[:, js])
-            rots[:, js] = _hold(local, valid[:, js], sk.rest[js])
-            full[:, js] = np.where(valid[:, js, None], world[:, js], rot.mul(parent, rots[:, js]))
     trans = np.broadcast_to(sk.offsets, (F, J, 3)).copy()
+    face_idx = sk.indices(skeletons.face_names())
+    trans[:, face_idx] = _hold(face_pos, face_ok, sk.offsets[face_idx])
+    depth = sk.depths()
+    if not needed.any():  # every joint known throughout or never: the locals replace the worlds in place,
+        _root_translation(sk, world, root_pos, root_ok, trans)  # deepest level first, after the root is placed
+        for d in range(int(depth.max()), 0, -1):
+            js = np.flatnonzero(simple & (depth == d))
+            for start in range(0, F, BLOCK):  # in blocks of frames, so temporaries stay small
+                w = world[start:start + BLOCK]
+                w[:, js] = rot.mul(rot.inverse(w[:, parents[js]]), w[:, js])
+        world[:, never] = sk.rest[never]  # no data at all: the rest pose throughout
+        return world, trans
+    rots = np.empty((F, J, 4))
+    rots[:, never] = sk.rest[never]
+    rots[:, simple] = world[:, simple]  # roots: local is world
+    inner = np.flatnonzero(simple & (parents >= 0))  # each local at once: the parent's inverse times it
+    for start in range(0, F, BLOCK):
+        w = world[start:start + BLOCK]
+        rots[start:start + BLOCK, inner] = rot.mul(rot.inverse(w[:, parents[inner]]), w[:, inner])
+    full = np.empty((F, J, 4))
+    full[:, simple] = world[:, simple]
+    for d in range(int(depth.max()) + 1):  # the rest level by level: an unknown rotation holds its local pose
+        js = np.flatnonzero((depth == d) & needed & ~simple)
+        if not len(js):
+            continue
+        ps = parents[js]
+        parent = full[:, ps] if d > 0 else np.broadcast_to(rot.IDENTITY, (F, len(js), 4))
+        local = rot.mul(rot.inverse(parent), world[:, js])
+        rots[:, js] = _hold(local, valid[:, js], sk.rest[js])
+        full[:, js] = np.where(valid[:, js, None], world[:, js], rot.mul(parent, rots[:, js]))
+    _root_translation(sk, full, root_pos, root_ok, trans)
+    return rots, trans
+
+
+def _root_translation(sk, full, root_pos, root_ok, trans) -> None:
+    """The root's local translation into ``trans``, from its world position and its
+    parent's world rotation ``full``; held where the position is missing."""
     r = sk.index(ROOT_JOINT)
     p = sk.parents[r]
     parent_pos = sk.offsets[p] if p >= 0 else np.zeros(3)
@@ -465,9 +500,6 @@ def _local_pose(sk, world, valid, root_pos, root_ok, face_pos, face_ok):
     local_root = np.linalg.solve(rot.to_matrix(full[:, p]), (root_pos - parent_pos)[..., None])[..., 0] \
         if p >= 0 else root_pos
     trans[:, r] = _hold(local_root, root_ok, sk.offsets[r])
-    face_idx = sk.indices(skeletons.face_names())
-    trans[:, face_idx] = _hold(face_pos, face_ok, sk.offsets[face_idx])
-    return rots, trans
 
 
 # -- writing ------------------------------------------------------------------

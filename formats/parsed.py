@@ -41,9 +41,11 @@ class Parsed:
 def to_motion(parsed: Parsed, up: str | None = None) -> Motion:
     """The ``Motion`` of ``parsed``: metres, Y up (``up`` overrides the file's axis)."""
     s = float(parsed.scale)
+    translations = np.asarray(parsed.translations, dtype=np.float64)
+    if s != 1.0:
+        translations = translations * s
     skeleton = Skeleton(tuple(parsed.names), parsed.parents, np.asarray(parsed.offsets, dtype=np.float64) * s,
                         parsed.rest)
     groups = parsed.groups if parsed.groups is not None else guess_groups(skeleton.names)
-    motion = Motion(skeleton, parsed.times, parsed.rotations, np.asarray(parsed.translations, dtype=np.float64) * s,
-                    parsed.confidence, groups, parsed.meta)
+    motion = Motion(skeleton, parsed.times, parsed.rotations, translations, parsed.confidence, groups, parsed.meta)
     return y_up(motion, up, parsed.up)

@@ -162,3 +162,40 @@ def test_a_limited_take_is_still_limited_after_anim(tmp_path):
     formats.write(tmp_path / "l.anim", limited)
     _, violations = lim.enforce(formats.read(tmp_path / "l.anim"))
     assert max((v["max_degrees"] for v in violations), default=0.0) < 0.01
+
+
+def test_whole_file_reader_agrees_with_the_exact_one_and_refuses_what_it_refuses(take, tmp_path):
+    """The fast path (``_regular``) reads the writer's layout in whole-file passes; it must
+    give what the exact, frame-by-frame reader gives, and hand every fault to it."""
+    from formats import anim
+    from formats.anim import _Reader, _regular, _scanned
+
+    path = tmp_path / "a.anim"
+    formats.write(path, take)
+    data = path.read_bytes()
+    fast = _regular(data)
+    exact = _scanned(_Reader(data, path))
+    assert fast is not None
+    for a, b in zip(fast[:4], exact[:4]):
+        np.testing.assert_array_equal(a, b)
+    assert sorted(fast[4]) == sorted(exact[4])
+    for name in fast[4]:
+        for a, b in zip(fast[4][name], exact[4][name]):
+            np.testing.assert_array_equal(a, b)
+    line3 = data.split(b"\n")[2]  # the first frame's hl{ section
+    assert line3.startswith(b"hl{(")
+    faults = {
+        "a letter between entries": line3.replace(b");(", b");x(", 1),
+        "an entry of five numbers": line3.replace(b"(", b"(0.5, ", 1),
+        "an entry of three numbers": line3[:4] + line3[line3.index(b", ") + 2:],
+    }
+    lenient = data.replace(line3, line3.replace(b", ", b", , ", 1), 1)  # an empty field: the exact reader's call
+    assert _regular(lenient) is None
+    for why, bad in faults.items():
+        broken = data.replace(line3, bad, 1)
+        assert _regular(broken) is None, why
+        bad_path = tmp_path / "b.anim"
+        bad_path.write_bytes(broken)
+        with pytest.raises(formats.FormatError) as e:
+            anim.parse(bad_path)
+        assert e.value.line == 3, (why, str(e.value))
