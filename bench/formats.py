@@ -11,7 +11,8 @@
    a quatf, a float3 and a float confidence; goal for ``.usdc``: <= 1.3x).
 4. Peak memory (the child process's max RSS) of ``mocap convert`` of a long
    performer ``.anim`` (``--long-frames``, default 27,000) to BVH, against the
-   take's ``Motion`` arrays (goal: <= 2x of them + 200 MB).
+   take's ``Motion`` arrays (goal: <= 2x of them + 200 MB), and of ``mocap
+   filter`` of it.
 
 Run: ``python bench/formats.py [--repeat 3] [--long-frames 27000]``.
 """
@@ -126,6 +127,11 @@ def peak_memory(motion, frames: int, d: Path) -> None:
           f"scipy and the formats {interpreter / 1e6:.0f} MB")
     print(f"   peak / (2 x arrays + 200 MB) = {peak / (2 * arrays + 200e6):.2f} (goal <= 1); "
           f"(peak - interpreter) / arrays = {(peak - interpreter) / arrays:.2f}")
+    t = time.perf_counter()
+    peak = max_rss("from mocap_cli.cli import main\ntry:\n    main(['filter', %r, '-o', %r, '--method', 'savgol'])\n"
+                   "except SystemExit:\n    pass" % (str(source), str(d / "smooth.anim")))
+    print(f"   mocap filter --method savgol of it: {time.perf_counter() - t:.1f} s, peak RSS {peak / 1e6:.0f} MB "
+          f"({(peak - interpreter) / arrays:.2f}x the arrays above the interpreter)")
 
 
 def main():

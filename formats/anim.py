@@ -26,7 +26,7 @@ from formats.errors import FormatError
 from formats.text import check_text
 from formats import rotations as rot
 from formats import skeletons
-from formats.motion import Motion
+from formats.motion import Motion, forward_kinematics
 from formats.parsed import Parsed
 
 SECTIONS = ("hl", "hr", "f", "b")  # file order within a frame
@@ -527,44 +527,52 @@ def write(path, motion: Motion, precision: int = 8, progress=None, replace: bool
         raise FormatError(path, f"'.anim' holds the thesis performer only; this skeleton ({len(sk)} joints, "
                                 f"root {sk.names[0]!r}) needs retargeting onto it first ('mocap retarget')")
     names = _entries()
-    wr, wp = motion.world()
     conf = motion.confidence
     present = set(sk.names)
     wrists = {names["hl"][0], names["hr"][0]}
-    blocks = {}
+    written = {}  # section -> joint index of each entry (-1: not in the skeleton)
     for name in SECTIONS:
-        if name == "f":
-            idx = [sk.index(n) if n in present else -1 for n in names["f"]]
-            vals = np.array([motion.translations[:, j] if j >= 0 else np.zeros((motion.frames, 3)) for j in idx])
-            vals = np.swapaxes(vals, 0, 1) * [-1.0, 1.0, 1.0]
-        else:
-            idx = [sk.index(n) if n in present else -1 for n in names[name]]
-            q = np.array([wr[:, j] if j >= 0 else np.broadcast_to(rot.IDENTITY, (motion.frames, 4)) for j in idx])
-            q = np.swapaxes(q, 0, 1)
-            vals = q[..., [1, 2, 3, 0]] * [1.0, -1.0, -1.0, 1.0]
-        ok = np.array([conf[:, j] > 0 if j >= 0 else np.ones(motion.frames, dtype=bool) for j in idx]).T
-        # what makes the section present in a frame: its own joints, not the wrists
+        idx = np.array([sk.index(n) if n in present else -1 for n in names[name]])
+        ok = np.where(idx >= 0, conf[:, np.maximum(idx, 0)] > 0, True)
+        # what makes the section present: its own joints tracked somewhere, not the wrists
         # it shares with the hand sections (a glove alone must not invent a body)
         own = np.array([j >= 0 and not (name == "b" and sk.names[j] in wrists) for j in idx])
-        if not np.any(ok[:, own]):
-            continue
-        blocks[name] = np.where(np.abs(vals) < 0.5 * 10.0 ** -precision, 0.0, vals)
-    root = sk.index(ROOT_JOINT)
-    root_pos = wp[:, root] * [-1.0, 1.0, 1.0]
-    root_pos = np.where(np.abs(root_pos) < 0.5 * 10.0 ** -precision, 0.0, root_pos)
+        if np.any(ok[:, own]):
+            written[name] = idx
     num = f"%.{precision}f"
     entry = {4: f"({num}, {num}, {num}, {num});", 3: f"({num}, {num}, {num});"}
-    fmts = {name: f"{name}{{" + entry[WIDTH[name]] * len(names[name]) + "}" for name in blocks}
+    fmts = {name: f"{name}{{" + entry[WIDTH[name]] * len(names[name]) + "}" for name in written}
     root_fmt = f"root:({num}, {num}, {num})"
+    tiny = 0.5 * 10.0 ** -precision  # what prints as -0.000...: written as 0
+    root = sk.index(ROOT_JOINT)
     with atomic_open(path, "w", replace=replace, newline="\n") as fh:
-        for f in range(motion.frames):
-            out = [f"time:{_format_time(motion.times[f], precision)}"]
-            if "b" in blocks:
-                out.append(root_fmt % tuple(root_pos[f]))
-            for name in SECTIONS:
-                if name not in blocks:
-                    continue
-                out.append(fmts[name] % tuple(blocks[name][f].ravel()))
-            fh.write("\n".join(out) + "\n")
-            if progress and f % 1000 == 999:
-                progress(f + 1)
+        for start in range(0, motion.frames, BLOCK):  # a block of frames at a time: bounded memory
+            part = slice(start, start + BLOCK)
+            wr, wp = forward_kinematics(sk.parents, motion.rotations[part], motion.translations[part])
+            blocks = {name: _entry_values(name, idx, wr, motion.translations[part], tiny)
+                      for name, idx in written.items()}
+            root_pos = wp[:, root] * [-1.0, 1.0, 1.0]
+            root_pos = np.where(np.abs(root_pos) < tiny, 0.0, root_pos)
+            lines = []
+            for f, t in enumerate(motion.times[part]):
+                out = [f"time:{_format_time(t, precision)}"]
+                if "b" in blocks:
+                    out.append(root_fmt % tuple(root_pos[f]))
+                out.extend(fmts[name] % tuple(blocks[name][f].ravel()) for name in SECTIONS if name in blocks)
+                lines.append("\n".join(out) + "\n")
+            fh.write("".join(lines))
+            if progress:
+                progress(min(start + BLOCK, motion.frames))
+
+
+def _entry_values(name: str, idx: np.ndarray, wr: np.ndarray, translations: np.ndarray, tiny: float):
+    """One section's numbers for a block of frames, (F, count, width), in Unity's frame:
+    face vectors (x negated), else world quaternions (x, y, z, w with y, z negated);
+    identity or zero for joints the skeleton lacks."""
+    have = (idx >= 0)[None, :, None]
+    if name == "f":
+        vals = np.where(have, translations[:, np.maximum(idx, 0)], 0.0) * [-1.0, 1.0, 1.0]
+    else:
+        q = np.where(have, wr[:, np.maximum(idx, 0)], rot.IDENTITY)
+        vals = q[..., [1, 2, 3, 0]] * [1.0, -1.0, -1.0, 1.0]
+    return np.where(np.abs(vals) < tiny, 0.0, vals)

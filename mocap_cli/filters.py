@@ -28,6 +28,7 @@ from mocap_cli.errors import InputError, ParamError
 from mocap_cli.params import Param, check_all
 
 METHODS = ("one-euro", "holt", "butterworth", "savgol")
+BLOCK_SAMPLES = 1 << 20  # frames x joints filtered together (joints are independent): bounds the temporaries
 CAUSAL = ("one-euro", "holt")
 
 
@@ -365,13 +366,19 @@ def filter_motion(motion, method: str, groups=None, **params):
     out_t = motion.translations.copy()
     if len(use) and motion.frames >= 3:
         fps = motion.fps
-        conf = motion.confidence[:, use]
-        q = rot.continuous(motion.rotations[:, use], axis=0)
-        q = rot.normalize(bridge(q, valid[:, use]))
-        out_r[:, use] = _rotation_filter(method, motion.times, fps, params)(q, conf)
-        moving = use[np.any(np.ptp(motion.translations[:, use], axis=0) > 0, axis=-1)]
-        if len(moving):
-            t = bridge(motion.translations[:, moving], valid[:, moving])
-            out_t[:, moving] = _vector_filter(method, motion.times, fps, params)(t, motion.confidence[:, moving])
+        rotations = _rotation_filter(method, motion.times, fps, params)
+        vectors = _vector_filter(method, motion.times, fps, params)
+        # joints are filtered independently: a few at a time keeps the temporaries small, except
+        # for Butterworth's 'auto' cutoff, which is found from all the joints' residuals together
+        together = method == "butterworth" and params["cutoff"] == "auto"
+        per_block = max(1, BLOCK_SAMPLES // motion.frames)  # a long take: a few joints at a time
+        for part in [use] if together else np.array_split(use, -(-len(use) // per_block)):
+            q = rot.continuous(motion.rotations[:, part], axis=0)
+            q = rot.normalize(bridge(q, valid[:, part]))
+            out_r[:, part] = rotations(q, motion.confidence[:, part])
+            moving = part[np.any(np.ptp(motion.translations[:, part], axis=0) > 0, axis=-1)]
+            if len(moving):
+                t = bridge(motion.translations[:, moving], valid[:, moving])
+                out_t[:, moving] = vectors(t, motion.confidence[:, moving])
     meta = {**motion.meta, "filter": {"method": method, "groups": list(groups) if groups else None, **params}}
     return motion.replace(rotations=out_r, translations=out_t, meta=meta)

@@ -157,3 +157,17 @@ def test_a_lone_sample_is_never_moved_and_groups_are_respected():
 def test_jitter_is_rms_of_second_difference():
     x = np.array([0.0, 1.0, 0.0, 1.0, 0.0])
     assert filters.jitter(x) == pytest.approx(np.sqrt(np.mean(np.array([-2.0, 2.0, -2.0]) ** 2)))
+
+
+@pytest.mark.parametrize("method", ["one-euro", "holt", "butterworth", "savgol"])
+def test_filtering_a_few_joints_at_a_time_gives_the_same_take(take, method, monkeypatch):
+    """Long takes are filtered in blocks of joints to bound memory; joints are independent,
+    so the result is the one of filtering them all together."""
+    from mocap_cli import filters
+
+    whole = filters.filter_motion(take, method)
+    monkeypatch.setattr(filters, "BLOCK_SAMPLES", take.frames * 3)  # three joints per block
+    blocks = filters.filter_motion(take, method)
+    np.testing.assert_allclose(blocks.rotations, whole.rotations, atol=1e-12)  # SIMD may round the last bit
+    np.testing.assert_allclose(blocks.translations, whole.translations, atol=1e-12)
+    assert np.abs(whole.rotations - take.rotations).max() > 1e-3  # it did filter
