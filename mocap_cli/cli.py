@@ -25,6 +25,7 @@ EXIT_BUG = 70  # EX_SOFTWARE: an internal error, not the user's input
 COMMANDS = {
     "info": ("mocap_cli.commands.info", "Describe an animation file or a raw take."),
     "convert": ("mocap_cli.commands.convert", "Convert between .anim, BVH and USD."),
+    "batch": ("mocap_cli.commands.batch", "Convert and clean many files, on every core or a Dask cluster."),
     "filter": ("mocap_cli.commands.filter", "Smooth jitter out of a take."),
     "limits": ("mocap_cli.commands.limits", "Enforce anatomical joint limits."),
     "retarget": ("mocap_cli.commands.retarget", "Transfer a take onto another skeleton."),

@@ -21,7 +21,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import signal
 
 from formats import rotations as rot
 from mocap_cli.errors import InputError, ParamError
@@ -181,6 +180,8 @@ def butterworth(values, fps: float, cutoff: float | str = 6.0, order: int = 4) -
     nyquist = 0.5 * fps
     if not 0 < cutoff < nyquist:
         raise ValueError(f"cutoff must be between 0 and the Nyquist frequency {nyquist:g} Hz, got {cutoff:g}")
+    from scipy import signal  # on use: importing scipy.signal takes a second
+
     b, a = signal.butter(order, cutoff / nyquist)
     padlen = min(3 * max(len(a), len(b)), len(x) - 1)
     if padlen < 1:
@@ -211,6 +212,8 @@ def savgol(values, window: int = 11, order: int = 2) -> np.ndarray:
     window = min(window | 1, len(x) if len(x) % 2 else len(x) - 1)
     if window <= order:
         return x.copy()
+    from scipy import signal
+
     return signal.savgol_filter(x, window, order, axis=0, mode="interp")
 
 

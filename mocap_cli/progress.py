@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import sys
+import time
 
 import click
 
@@ -11,17 +12,25 @@ MIN_ITEMS = 2000  # shorter jobs finish before a bar is worth drawing
 
 
 @contextlib.contextmanager
-def progress(label: str, total: int, stream=None):
-    """Yield ``update(done)`` for work of ``total`` items (frames).
+def progress(label: str, total: int, stream=None, min_items: int = MIN_ITEMS, unit: str | None = None):
+    """Yield ``update(done)`` for work of ``total`` items (frames, or ``unit``s).
 
-    Draws a click progress bar on ``stream`` (stderr) only when it is a
-    terminal and the job is long; otherwise ``update`` does nothing.
+    Draws a click progress bar with the time left on ``stream`` (stderr) only when it
+    is a terminal and the job has ``min_items`` or more; otherwise ``update`` does
+    nothing. With ``unit``, the bar also shows the rate (``unit``/s).
     """
     stream = stream or sys.stderr
-    if total < MIN_ITEMS or not stream.isatty():
+    if total < min_items or not stream.isatty():
         yield lambda done: None
         return
-    with click.progressbar(length=total, label=label, file=stream) as bar:
+    start = time.perf_counter()
+
+    def rate(_item):
+        secs = time.perf_counter() - start
+        return f"{bar.pos / secs:.1f} {unit}/s" if unit and secs > 0 and bar.pos else ""
+
+    with click.progressbar(length=total, label=label, file=stream, show_eta=True,
+                           item_show_func=rate if unit else None) as bar:
         shown = 0
 
         def update(done: int) -> None:

@@ -312,3 +312,11 @@ def test_real_rigs_upper_and_lower_limbs_follow_their_source(name):
             angle = np.degrees(np.arccos(np.clip(np.sum(upper * lower, -1) / np.linalg.norm(upper, axis=-1)
                                                  / np.linalg.norm(lower, axis=-1), -1, 1)))
             assert np.ptp(angle) > 5.0
+
+
+def test_cli_retargets_a_usd_source(tmp_path):
+    """The USD reader's --skeleton option and the target skeleton are different things."""
+    src = DATA / "usd" / "pixar_testUsdImagingGLSkeleton_skeleton.usda"
+    r = CliRunner().invoke(cli, ["retarget", str(src), "--to", "performer", "-o", str(tmp_path / "p.anim")])
+    assert r.exit_code == 0, r.output
+    assert formats.read(tmp_path / "p.anim").frames == 3

@@ -48,8 +48,8 @@ def command(source, to, target, map_file, force, units, up, skeleton):
     from mocap_cli.targets import load_target
 
     check_output(source, target, force)
-    skeleton, meta = load_target(to)
-    out = Retarget(skeleton, load_map(map_file), meta)(read(source, units=units, up=up, skeleton=skeleton))
+    target_skeleton, meta = load_target(to)
+    out = Retarget(target_skeleton, load_map(map_file), meta)(read(source, units=units, up=up, skeleton=skeleton))
     info = out.meta["retarget"]
     rest = "a T-pose" if info["source_tpose"] else f"corrected to a T-pose ({info['source_rest_deviation_deg']:.0f}° off)"
     click.echo(f"mapped {info['mapped']} of {info['target_joints']} target joints; source rest {rest}; "

@@ -1,0 +1,312 @@
+"""Batch conversion: many sources through the same pipeline steps, on local processes
+or a Dask distributed cluster, with one JSON record per source.
+
+The driver holds jobs and records, never motions: each job (``Job``) is read,
+processed and written by ``run_one`` wherever it runs, which returns a small
+record dict. ``BatchLog`` appends the records to ``OUTDIR/batch.jsonl`` as they
+arrive, so a killed batch keeps what it finished, and ``--resume`` finds it.
+"""
+
+from __future__ import annotations
+
+import functools
+import glob
+import hashlib
+import json
+import os
+import sys
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Callable, Iterable, Iterator
+
+LOG_NAME = "batch.jsonl"
+WINDOW_PER_WORKER = 4  # jobs in flight per worker: enough to keep it busy, few enough to keep the driver small
+
+
+@dataclass(frozen=True)
+class Options:
+    """What is done to every source; its ``digest`` tells a resumed batch whether an
+    earlier record was made the same way."""
+
+    ext: str  # the output format's extension, with the dot
+    retarget: str | None = None  # a target as ``--to`` takes it
+    filter: str | None = None  # a method of mocap_cli.filters
+    filter_params: tuple = ()  # (name, value) pairs
+    limits: bool = False
+    fps: float | None = None
+    units: str | None = None
+    up: str | None = None
+
+    def digest(self) -> str:
+        return hashlib.sha1(json.dumps(asdict(self), sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
+@dataclass(frozen=True)
+class Job:
+    """One source to its target. The target is written over when there: the driver
+    submits only jobs whose output did not exist before the batch (or ``--force``), so
+    what is there is an earlier attempt of this batch (a lost worker's)."""
+
+    source: str
+    target: str
+    options: Options
+
+
+def find_sources(patterns: Iterable[str], readable: Callable[[Path], bool]) -> list[tuple[Path, Path]]:
+    """(source, path relative to its folder) for files, folders (searched recursively for
+    every ``readable`` file) and glob patterns, in sorted order, each source once."""
+    found: dict[Path, Path] = {}
+    for pattern in patterns:
+        p = Path(pattern)
+        if p.is_dir():
+            for f in sorted(p.rglob("*")):
+                if f.is_file() and readable(f):
+                    found.setdefault(f.resolve(), f.relative_to(p))
+        elif p.is_file():
+            found.setdefault(p.resolve(), Path(p.name))
+        else:
+            matches = sorted(glob.glob(pattern, recursive=True))
+            if not matches:
+                raise FileNotFoundError(f"{pattern}: no such file, folder or matching files")
+            base = _fixed_part(pattern)
+            for m in matches:
+                f = Path(m)
+                if f.is_file() and readable(f):
+                    found.setdefault(f.resolve(), Path(os.path.relpath(f, base)))
+    return sorted(((s, r) for s, r in found.items()), key=lambda sr: str(sr[1]))
+
+
+def _fixed_part(pattern: str) -> Path:
+    """The folder part of a glob pattern before its first wildcard."""
+    parts = []
+    for part in Path(pattern).parts:
+        if glob.has_magic(part):
+            break
+        parts.append(part)
+    return Path(*parts) if parts else Path(".")
+
+
+def plan(sources: list[tuple[Path, Path]], outdir: Path, options: Options) -> list[Job]:
+    """A job per source, its output at ``outdir/<relative path>`` with the new extension;
+    ValueError when two sources would write the same output."""
+    jobs = [Job(str(s), str((outdir / rel).with_suffix(options.ext)), options) for s, rel in sources]
+    seen: dict[str, str] = {}
+    for job in jobs:
+        if job.target in seen:
+            raise ValueError(f"{seen[job.target]} and {job.source} would both be written to {job.target}; "
+                             "give their folders as separate batches or rename one")
+        seen[job.target] = job.source
+    return jobs
+
+
+# -- one job, wherever it runs ------------------------------------------------------
+
+
+@functools.lru_cache(maxsize=8)
+def _target(spec: str):
+    from mocap_cli.targets import load_target
+
+    return load_target(spec)
+
+
+def steps_for(options: Options) -> list:
+    """The pipeline steps of ``options``, the same the single-file commands use."""
+    from mocap_cli import steps
+
+    out = []
+    if options.retarget:
+        skeleton, meta = _target(options.retarget)
+        out.append(steps.Retarget(skeleton, None, meta))
+    if options.filter:
+        out.append(steps.Filter(options.filter, None, dict(options.filter_params)))
+    if options.limits:
+        out.append(steps.Limits())
+    if options.fps:
+        out.append(steps.Resample(options.fps))
+    return out
+
+
+def _worker() -> str:
+    """The Dask worker's name when on one (distributed is then loaded), else the process."""
+    if "distributed" in sys.modules:
+        from distributed import get_worker
+
+        try:
+            w = get_worker()
+            return str(w.name if w.name is not None else w.address)
+        except ValueError:  # not inside a Dask task
+            pass
+    return f"process {os.getpid()}"
+
+
+def error_line(e: BaseException, source: str) -> str:
+    """The one line a failure is reported by: ``FILE:LINE: message`` where the error knows
+    its place, else the source and the message; a bug says it is one."""
+    from devices.errors import DeviceError
+    from formats.errors import FormatError
+    from mocap_cli.errors import InputError, ParamError
+
+    text = (f"{e.filename}: {e.strerror}" if isinstance(e, OSError) and e.filename and e.strerror
+            else str(e) or type(e).__name__)
+    if isinstance(e, ParamError):
+        text = f"--{e.name.replace('_', '-')}: {e.message}"
+    if not isinstance(e, (FormatError, DeviceError, InputError, ParamError, OSError, ImportError, ValueError)):
+        text = f"internal error, a bug in mocap: {type(e).__name__}: {text}"
+    return text if text.startswith(source) else f"{source}: {text}"
+
+
+def warm_up(options: Options) -> None:
+    """Import what ``run_one`` will need for ``options`` (and build its steps' tables);
+    not pxr, whose threads a forked process must not inherit."""
+    import formats.anim  # noqa: F401
+    import formats.bvh  # noqa: F401
+    from mocap_cli import retarget, steps  # noqa: F401
+
+    steps_for(options)
+    if options.filter in ("butterworth", "savgol"):
+        import scipy.signal  # noqa: F401
+
+
+def run_one(job: Job) -> dict:
+    """Read, process and write one source; a record of what happened, never an exception."""
+    import formats
+    from formats import skeletons
+    from mocap_cli import steps
+
+    start = time.perf_counter()
+    record = {"source": job.source, "target": job.target, "status": "ok", "error": None,
+              "options": job.options.digest(), "worker": _worker()}
+    try:
+        target = Path(job.target)
+        opts = job.options
+        motion = formats.read(job.source, units=opts.units, up=opts.up)
+        motion = steps.run(steps_for(opts), motion)
+        if opts.ext == ".anim" and not skeletons.is_performer(motion.skeleton):
+            motion = steps.Retarget(skeletons.performer())(motion)  # as convert does: .anim holds the performer
+        target.parent.mkdir(parents=True, exist_ok=True)
+        formats.write(target, motion)
+    except Exception as e:  # one file's failure is its record, never the batch's end
+        record.update(status="failed", error=error_line(e, job.source))
+    record["seconds"] = round(time.perf_counter() - start, 4)
+    return record
+
+
+# -- the log ------------------------------------------------------------------------
+
+
+class BatchLog:
+    """``OUTDIR/batch.jsonl``: one JSON object per line, appended and flushed per record."""
+
+    def __init__(self, outdir: Path):
+        self.path = Path(outdir) / LOG_NAME
+
+    def last_records(self) -> dict[str, dict]:
+        """The last record of each source; a line cut off by a killed batch is ignored."""
+        out: dict[str, dict] = {}
+        if not self.path.exists():
+            return out
+        for line in self.path.read_text(errors="replace").splitlines():
+            try:
+                r = json.loads(line)
+            except json.JSONDecodeError:
+                continue
+            if isinstance(r, dict) and "source" in r:
+                out[r["source"]] = r
+        return out
+
+    def __enter__(self):
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._fh = open(self.path, "a", encoding="utf-8")
+        if self._fh.tell() and not self.path.read_bytes().endswith(b"\n"):
+            self._fh.write("\n")  # a line cut off by a killed batch stays alone on its line
+        return self
+
+    def write(self, record: dict) -> None:
+        self._fh.write(json.dumps(record, sort_keys=True) + "\n")
+        self._fh.flush()
+
+    def __exit__(self, *exc):
+        self._fh.close()
+
+
+def _record(job: Job, status: str, error: str | None = None) -> dict:
+    return {"source": job.source, "target": job.target, "status": status, "error": error,
+            "options": job.options.digest(), "worker": None, "seconds": 0.0}
+
+
+def triage(jobs: list[Job], log: BatchLog, resume: bool, force: bool) -> tuple[list[Job], list[dict]]:
+    """The jobs to run, and the records of those not run: with ``resume``, ``skipped``
+    for each output that exists and whose last record is ``ok`` with the same options;
+    without ``force``, ``failed`` for every other output that exists (never replaced)."""
+    last = log.last_records() if resume else {}
+    todo, settled = [], []
+    for job in jobs:
+        r = last.get(job.source)
+        if not Path(job.target).exists() or force:
+            todo.append(job)
+        elif r and r.get("status") == "ok" and r.get("options") == job.options.digest():
+            settled.append(_record(job, "skipped"))
+        else:
+            why = "made with other options or not ok; --force redoes it" if resume else \
+                "--force replaces it, --resume keeps it"
+            settled.append(_record(job, "failed", f"{job.source}: {job.target}: the output exists; {why}"))
+    return todo, settled
+
+
+# -- runners: each yields records as jobs finish -----------------------------------------
+
+
+def run_local(jobs: list[Job], workers: int) -> Iterator[dict]:
+    """On ``workers`` processes (1: in this process), each one file at a time."""
+    if workers <= 1:
+        for job in jobs:
+            yield run_one(job)
+        return
+    import multiprocessing
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+
+    if jobs:
+        warm_up(jobs[0].options)
+    # forked workers start with the modules the driver has loaded: no second of imports each
+    method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
+    pending = iter(jobs)
+    with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context(method)) as pool:
+        running = {pool.submit(run_one, job) for job in _take(pending, workers * WINDOW_PER_WORKER)}
+        while running:
+            done, running = wait(running, return_when=FIRST_COMPLETED)
+            running |= {pool.submit(run_one, job) for job in _take(pending, len(done))}
+            for future in done:
+                yield future.result()
+
+
+def run_dask(jobs: list[Job], address: str) -> Iterator[dict]:
+    """On a running Dask distributed cluster at ``address``. Dask reschedules the jobs of
+    a worker that is lost; results stream back as they complete."""
+    try:
+        from distributed import Client, as_completed
+    except ImportError:
+        raise ImportError("--scheduler needs Dask: pip install 'mocap-cli[dask]'") from None
+    try:
+        client = Client(address, timeout="10s")
+    except (OSError, TimeoutError) as e:
+        raise OSError(f"--scheduler {address}: no Dask scheduler answers there ({e})") from None
+    with client:
+        workers = max(1, len(client.scheduler_info().get("workers", {})))
+        pending = iter(jobs)
+        futures = as_completed([client.submit(run_one, job, pure=False)
+                                for job in _take(pending, workers * WINDOW_PER_WORKER)])
+        for future in futures:
+            yield future.result()
+            for job in _take(pending, 1):
+                futures.add(client.submit(run_one, job, pure=False))
+
+
+def _take(it: Iterator, n: int) -> list:
+    out = []
+    for _ in range(n):
+        try:
+            out.append(next(it))
+        except StopIteration:
+            break
+    return out

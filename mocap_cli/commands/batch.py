@@ -1,0 +1,122 @@
+"""``mocap batch``: convert and clean many files on every core or a Dask cluster."""
+
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+
+import click
+
+from mocap_cli.commands.common import UserError
+from mocap_cli.commands.filter import _options as filter_options
+from mocap_cli.filters import METHODS
+
+
+def _readable(path: Path) -> bool:
+    import formats
+
+    try:
+        formats.lookup(path)
+    except formats.FormatError:
+        return False
+    return True
+
+
+@click.command(short_help="Convert and clean many files, on every core or a Dask cluster.")
+@click.argument("sources", nargs=-1, required=True)
+@click.option("-o", "--output", "outdir", required=True, type=click.Path(file_okay=False, path_type=Path),
+              help="Folder the outputs go to, mirroring the sources' folders; batch.jsonl records each file.")
+@click.option("--to", "ext", required=True, help="Output format: anim, bvh, usda, usdc or usd.")
+@click.option("--retarget", "retarget_to", metavar="TARGET",
+              help="Retarget every file onto TARGET (performer, kinect_v2 or a skeleton file).")
+@click.option("--filter", "method", type=click.Choice(METHODS), help="Filter every file with this method.")
+@filter_options
+@click.option("--limits", is_flag=True, help="Enforce the performer's joint limits (after --retarget performer).")
+@click.option("--fps", type=click.FloatRange(min=0, min_open=True), help="Resample every file to this rate.")
+@click.option("--units", metavar="UNIT", help="The inputs' unit (default: detected per file).")
+@click.option("--up", type=click.Choice(["y", "z"], case_sensitive=False), help="The inputs' up axis.")
+@click.option("--jobs", type=click.IntRange(min=1), default=None,
+              help="Local worker processes, each one file at a time (default: the number of cores).")
+@click.option("--scheduler", metavar="ADDRESS", help="Run on the Dask cluster at ADDRESS (tcp://HOST:PORT).")
+@click.option("--resume", is_flag=True, help="Skip files whose output exists and was made ok with the same options.")
+@click.option("--force", is_flag=True, help="Redo every file, replacing existing outputs.")
+def command(sources, outdir, ext, retarget_to, method, limits, fps, units, up, jobs, scheduler, resume, force,
+            **params):
+    """Run every readable file of SOURCES (files, folders searched recursively, or glob
+    patterns) through the same steps as convert, retarget, filter and limits, writing
+    OUTDIR/<path relative to its source folder> with the new extension.
+
+    Each file's record (source, target, status ok/failed/skipped, error, seconds,
+    worker) is appended to OUTDIR/batch.jsonl as it finishes; a failing file never
+    stops the others. Exit 0 when every file is ok or skipped, 2 when any failed.
+    With --scheduler, the workers need the same mocap installed and the sources
+    and OUTDIR on a filesystem they share.
+
+    \b
+    Examples:
+      mocap batch mocap-dataset/ -o out/ --to usdc
+      mocap batch 'cmu/**/*.bvh' -o cleaned/ --to bvh --filter butterworth --cutoff 6 --jobs 2
+      mocap batch takes/ -o perf/ --to anim --retarget performer --limits --resume
+      mocap batch dataset/ -o out/ --to usdc --scheduler tcp://10.0.0.5:8786
+    """
+    import formats
+    from mocap_cli import batch
+    from mocap_cli.progress import progress
+
+    if resume and force:
+        raise UserError("--resume and --force contradict each other: give one")
+    ext = "." + ext.lower().lstrip(".")
+    try:
+        formats.lookup(Path("x" + ext))
+    except formats.FormatError:
+        raise UserError(f"--to {ext[1:]}: expected anim, bvh, usda, usdc or usd") from None
+    if ext == ".usdz":
+        raise UserError("--to usdz: USDZ packages are read, not written; use usdc")
+    chosen = {k: v for k, v in params.items() if v is not None}
+    if chosen and not method:
+        raise UserError(f"--{next(iter(chosen)).replace('_', '-')} is a filter option: give --filter METHOD too")
+    if method:
+        from mocap_cli.steps import Filter
+
+        Filter(method, None, chosen)  # check the parameters before any work
+    if retarget_to:
+        batch._target(retarget_to)  # a bad target is one error now, not one per file
+    options = batch.Options(ext, retarget_to, method, tuple(sorted(chosen.items())), limits, fps, units,
+                            up.lower() if up else None)
+    found = batch.find_sources(sources, _readable)
+    shown, outdir = outdir / batch.LOG_NAME, outdir.resolve()
+    found = [(s, r) for s, r in found if not s.is_relative_to(outdir)]  # never our own outputs
+    if not found:
+        raise UserError(f"no readable files in {', '.join(sources)} (formats: .anim, .bvh, .usd, .usda, .usdc, .usdz)")
+    try:
+        jobs_list = batch.plan(found, outdir, options)
+    except ValueError as e:
+        raise UserError(str(e)) from None
+    log = batch.BatchLog(outdir)
+    todo, settled = batch.triage(jobs_list, log, resume, force)
+    counts = {"ok": 0, "failed": 0, "skipped": 0}
+    workers = jobs or os.cpu_count() or 1
+    where = f"the Dask cluster at {scheduler}" if scheduler else f"{workers} process{'es' if workers > 1 else ''}"
+    click.echo(f"batch: {len(jobs_list)} files, {len(todo)} to do, on {where}", err=True)
+    start = time.perf_counter()
+    runner = batch.run_dask(todo, scheduler) if scheduler else batch.run_local(todo, workers)
+
+    def note(record: dict) -> None:
+        log.write(record)
+        counts[record["status"]] += 1
+        if record["status"] == "failed":
+            click.echo(f"error: {record['error']}", err=True)
+
+    with log, progress("files", len(todo), min_items=2, unit="files") as update:
+        for record in settled:
+            note(record)
+        for done, record in enumerate(runner, 1):
+            note(record)
+            update(done)
+    secs = time.perf_counter() - start
+    rate = f", {len(todo) / secs:.1f} files/s" if todo and secs > 0 else ""
+    click.echo(f"batch: {counts['ok']} ok, {counts['failed']} failed, {counts['skipped']} skipped in {secs:.1f} s"
+               f"{rate}; records in {shown}", err=True)
+    if counts["failed"]:
+        raise click.exceptions.Exit(2)

@@ -1,0 +1,174 @@
+"""``mocap batch``: a mixed tree with broken files, local processes, --resume after a
+SIGKILL, and a real Dask scheduler with two workers (one killed mid-batch), all on
+127.0.0.1 and stopped by the tests."""
+
+import json
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+
+from mocap_cli.cli import cli
+from tests.conftest import DATA
+
+BVH = DATA / "bvh"
+SMALL = ["bvhtoolbox_walk01.bvh", "fairmotion_sinusoidal.bvh", "bvhio_example.bvh", "usdbvhanim_test_bvh.bvh"]
+
+
+def tree(root: Path, copies: int = 1) -> list[Path]:
+    """Sources in nested folders, a broken BVH, a non-motion file and a USD file; the good files."""
+    good = []
+    for k in range(copies):
+        for i, name in enumerate(SMALL):
+            dest = root / f"set{k}" / ("deep" if i % 2 else "") / f"{k}_{name}"
+            dest.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy(BVH / name, dest)
+            good.append(dest)
+    (root / "set0" / "broken.bvh").write_text("HIERARCHY\nROOT Hips\n{\n  OFFSET 0 0\n")
+    (root / "set0" / "notes.txt").write_text("not motion")
+    shutil.copy(DATA / "usd" / "pixar_testUsdSkelBakeSkinning_lbs.usda", root / "set0" / "pixar.usda")
+    return good + [root / "set0" / "pixar.usda"]
+
+
+def records(outdir: Path) -> list[dict]:
+    return [json.loads(line) for line in (outdir / "batch.jsonl").read_text().splitlines() if line.strip()]
+
+
+def outputs(outdir: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(outdir)): p.read_bytes() for p in sorted(outdir.rglob("*.bvh"))}
+
+
+def run(args):
+    return CliRunner().invoke(cli, ["batch", *map(str, args)])
+
+
+def test_a_mixed_tree_mirrors_records_and_fails_only_the_broken_file(tmp_path):
+    good = tree(tmp_path / "src")
+    r = run([tmp_path / "src", "-o", tmp_path / "one", "--to", "bvh", "--jobs", "1"])
+    assert r.exit_code == 2, r.output
+    recs = {Path(x["source"]).name: x for x in records(tmp_path / "one")}
+    assert set(recs) == {p.name for p in good} | {"broken.bvh"}  # notes.txt is not a motion format
+    assert recs["broken.bvh"]["status"] == "failed"
+    assert recs["broken.bvh"]["error"].startswith(f"{(tmp_path / 'src' / 'set0' / 'broken.bvh').resolve()}:4: ")
+    assert all(recs[p.name]["status"] == "ok" for p in good)
+    assert all(set(x) >= {"source", "target", "status", "error", "seconds", "worker"} for x in recs.values())
+    for p in good:  # the tree is mirrored
+        assert (tmp_path / "one" / p.relative_to(tmp_path / "src")).with_suffix(".bvh").is_file()
+    assert "3 ok" not in r.output and f"{len(good)} ok, 1 failed, 0 skipped" in r.output
+    # two processes: the same bytes
+    r2 = run([tmp_path / "src", "-o", tmp_path / "two", "--to", "bvh", "--jobs", "2"])
+    assert r2.exit_code == 2
+    assert outputs(tmp_path / "two") == outputs(tmp_path / "one")
+    assert len({x["worker"] for x in records(tmp_path / "two")}) == 2
+    # again without --force: every existing output is a failure that says so, and is kept
+    before = outputs(tmp_path / "one")
+    r3 = run([tmp_path / "src", "-o", tmp_path / "one", "--to", "bvh", "--jobs", "1"])
+    assert r3.exit_code == 2
+    last = records(tmp_path / "one")[-len(recs):]
+    assert sum("the output exists" in (x["error"] or "") for x in last) == len(good)
+    assert outputs(tmp_path / "one") == before
+    assert run([tmp_path / "src", "-o", tmp_path / "one", "--to", "bvh", "--force", "--jobs", "1"]).exit_code == 2
+    assert outputs(tmp_path / "one") == before  # redone, the same
+
+
+def test_bad_options_are_one_line_before_any_work(tmp_path):
+    tree(tmp_path / "src")
+    for args, says in [(["--to", "fbx"], "--to fbx"), (["--to", "bvh", "--cutoff", "6"], "give --filter"),
+                       (["--to", "bvh", "--filter", "savgol", "--window", "4"], "--window"),
+                       (["--to", "bvh", "--resume", "--force"], "contradict"),
+                       (["--to", "bvh", "--retarget", "nowhere.glb"], "nowhere.glb")]:
+        r = run([tmp_path / "src", "-o", tmp_path / "out", *args])
+        assert r.exit_code == 2 and says in r.output, (args, r.output)
+        assert not (tmp_path / "out").exists()
+    (tmp_path / "empty").mkdir()
+    assert "no readable files" in run([tmp_path / "empty", "-o", tmp_path / "o", "--to", "bvh"]).output
+    named = run([tmp_path / "src" / "set0" / "notes.txt", "-o", tmp_path / "o", "--to", "bvh"])  # named: tried
+    assert named.exit_code == 2 and records(tmp_path / "o")[0]["status"] == "failed"
+
+
+def test_resume_after_sigkill_skips_what_was_done(tmp_path):
+    tree(tmp_path / "src", copies=6)
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "mocap_cli.cli", "batch", str(tmp_path / "src"), "-o", str(out), "--to", "usda",
+           "--jobs", "1"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:
+            if (out / "batch.jsonl").exists() and len(records(out)) >= 3:
+                break
+            time.sleep(0.02)
+        proc.send_signal(signal.SIGKILL)
+    finally:
+        proc.wait()
+    done = {x["source"] for x in records(out) if x["status"] == "ok"}
+    assert 3 <= len(done) < 26
+    r = run([tmp_path / "src", "-o", out, "--to", "usda", "--resume", "--jobs", "1"])
+    assert r.exit_code == 2  # the broken file
+    resumed = records(out)[-26:]
+    assert {x["source"] for x in resumed if x["status"] == "skipped"} == done
+    assert all(x["status"] == "ok" for x in resumed if x["source"] not in done and "broken" not in x["source"])
+    assert len(list(out.rglob("*.usda"))) == 25
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture
+def dask_cluster(tmp_path):
+    """A Dask scheduler and two single-thread workers (w1, w2) on 127.0.0.1."""
+    pytest.importorskip("distributed")
+    port = free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    dask = [sys.executable, "-m", "distributed.cli.dask_scheduler"]
+    procs = {"scheduler": subprocess.Popen(dask + ["--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
+                                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)}
+    for name in ("w1", "w2"):
+        procs[name] = subprocess.Popen(
+            [sys.executable, "-m", "distributed.cli.dask_worker", address, "--nthreads", "1", "--name", name,
+             "--host", "127.0.0.1", "--no-dashboard", "--local-directory", str(tmp_path / name)],
+            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    from distributed import Client
+
+    with Client(address, timeout="30s") as client:
+        client.wait_for_workers(2, timeout=60)
+    try:
+        yield address, procs
+    finally:
+        for p in procs.values():
+            p.kill()
+            p.wait()
+
+
+def test_a_dask_cluster_losing_a_worker_finishes_every_file_as_the_local_run(tmp_path, dask_cluster):
+    address, procs = dask_cluster
+    tree(tmp_path / "src", copies=10)
+    local = run([tmp_path / "src", "-o", tmp_path / "local", "--to", "bvh", "--jobs", "1"])
+    assert local.exit_code == 2
+    out = tmp_path / "dask"
+    batch = subprocess.Popen([sys.executable, "-m", "mocap_cli.cli", "batch", str(tmp_path / "src"), "-o", str(out),
+                              "--to", "bvh", "--scheduler", address], stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:  # kill w1 once it has finished a file
+        if (out / "batch.jsonl").exists() and any(x["worker"] == "w1" for x in records(out)):
+            break
+        time.sleep(0.01)
+    os.kill(procs["w1"].pid, signal.SIGKILL)
+    assert len(records(out)) < 30  # mid-batch: most files were still to do
+    _, err = batch.communicate(timeout=180)
+    assert batch.returncode == 2, err  # only the broken file
+    recs = records(out)
+    assert len(recs) == 42
+    assert all(x["status"] == "ok" for x in recs if "broken" not in x["source"])
+    assert {x["worker"] for x in recs} >= {"w1", "w2"}
+    assert outputs(out) == outputs(tmp_path / "local")
