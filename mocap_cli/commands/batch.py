@@ -9,7 +9,7 @@ from pathlib import Path
 import click
 
 from mocap_cli.commands.common import UserError
-from mocap_cli.commands.filter import _options as filter_options
+from mocap_cli.commands.filter import parameter_options
 from mocap_cli.filters import METHODS
 
 
@@ -31,7 +31,7 @@ def _readable(path: Path) -> bool:
 @click.option("--retarget", "retarget_to", metavar="TARGET",
               help="Retarget every file onto TARGET (performer, kinect_v2 or a skeleton file).")
 @click.option("--filter", "method", type=click.Choice(METHODS), help="Filter every file with this method.")
-@filter_options
+@parameter_options
 @click.option("--limits", is_flag=True, help="Enforce the performer's joint limits (after --retarget performer).")
 @click.option("--fps", type=click.FloatRange(min=0, min_open=True), help="Resample every file to this rate.")
 @click.option("--units", metavar="UNIT", help="The inputs' unit (default: detected per file).")

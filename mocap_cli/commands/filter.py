@@ -10,7 +10,7 @@ from mocap_cli.commands.common import (check_output, force_option, groups_option
 from mocap_cli.filters import METHODS, PARAMETERS
 
 
-def _options(f):
+def parameter_options(f):
     """One click option per parameter name, its help naming each method that takes it."""
     by_name: dict[str, list] = {}
     for method, params in PARAMETERS.items():
@@ -29,7 +29,7 @@ def _options(f):
 @output_option
 @click.option("--method", type=click.Choice(METHODS), default="one-euro", show_default=True,
               help="Causal (one-euro, holt) or zero-phase (butterworth, savgol).")
-@_options
+@parameter_options
 @groups_option
 @click.option("--report", is_flag=True, help="Print jitter before/after and the largest change, per group.")
 @input_options
