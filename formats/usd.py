@@ -403,7 +403,7 @@ def parse(path, units=None, skeleton: str | None = None, **_options) -> Parsed:
         names = unique_names(joints)
     rest_m = skel.GetRestTransformsAttr().Get()
     if rest_m is None or len(rest_m) != len(joints):
-        bind = np.array(skel.GetBindTransformsAttr().Get(), dtype=np.float64).reshape(-1, 4, 4)
+        bind = np.array(skel.GetBindTransformsAttr().Get() or [], dtype=np.float64).reshape(-1, 4, 4)
         if len(bind) != len(joints):
             raise FormatError(path, "expected restTransforms or bindTransforms for every joint")
         local = bind.copy()

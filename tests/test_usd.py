@@ -145,8 +145,8 @@ def zup_stage(path, mirror_joint=False):
     UsdGeom.SetStageUpAxis(st, UsdGeom.Tokens.z)
     UsdGeom.SetStageMetersPerUnit(st, 0.01)
     st.SetTimeCodesPerSecond(24)
+    world = UsdGeom.Xform.Define(st, "/World")  # an Xform: pxr composes its ops (a typeless prim's it ignores)
     UsdSkel.Root.Define(st, "/World/Char")
-    world = UsdGeom.Xformable(st.GetPrimAtPath("/World"))
     world.AddTranslateOp().Set(Gf.Vec3d(10, 20, 0))
     world.AddRotateXOp().Set(90.0)
     world.AddScaleOp().Set(Gf.Vec3f(2, 2, 2))
@@ -193,8 +193,9 @@ def test_a_z_up_stage_under_transforms_reads_as_pxr_poses_it(tmp_path):
     assert m.meta["skeletons"] == {"/World/Char/Empty": 0, "/World/Char/Skel": 3}
     assert m.meta["units"] == "cm" and m.meta["unit_reason"] == "the stage's metersPerUnit"
     _, wp = m.world()
-    np.testing.assert_allclose(wp, pxr_world_positions(tmp_path / "zup.usda", m), atol=1e-6)
-    assert wp[0, 2, 1] > wp[0, 0, 1]  # upright: the head above the hips
+    expect = pxr_world_positions(tmp_path / "zup.usda", m)
+    assert expect[0, 0, 0] == pytest.approx(0.1)  # the Xform above moves the root 10 cm along X: it counts
+    np.testing.assert_allclose(wp, expect, atol=1e-6)
     with pytest.raises(formats.FormatError, match="no Skeleton there"):
         formats.read(tmp_path / "zup.usda", skeleton="/World/Nope")
     with pytest.raises(formats.FormatError, match="expected joints"):
@@ -226,3 +227,41 @@ def test_files_of_other_tools_pose_as_pxr_poses_them(path):
     m = formats.read(path)
     assert m.frames >= 1
     np.testing.assert_allclose(m.world()[1], pxr_world_positions(path, m), atol=1e-6)
+
+
+def skeleton_stage(path, joints, rest=None, bind=None, animate=True):
+    from pxr import Gf, Vt
+
+    st = Usd.Stage.CreateNew(str(path))
+    UsdSkel.Root.Define(st, "/R")
+    sk = UsdSkel.Skeleton.Define(st, "/R/Skel")
+    sk.CreateJointsAttr(joints)
+    if rest is not None:
+        sk.CreateRestTransformsAttr([Gf.Matrix4d(1).SetTranslate(Gf.Vec3d(*t)) for t in rest])
+    if bind is not None:
+        sk.CreateBindTransformsAttr([Gf.Matrix4d(1).SetTranslate(Gf.Vec3d(*t)) for t in bind])
+    if animate:
+        anim = UsdSkel.Animation.Define(st, "/R/Skel/Anim")
+        anim.CreateJointsAttr(joints)
+        UsdSkel.BindingAPI.Apply(sk.GetPrim()).CreateAnimationSourceRel().SetTargets([anim.GetPath()])
+        anim.CreateTranslationsAttr().Set(Vt.Vec3fArray([(0, 1, 0)] * len(joints)), 0)
+        anim.CreateRotationsAttr().Set(Vt.QuatfArray([Gf.Quatf(1)] * len(joints)), 0)
+    st.GetRootLayer().Save()
+
+
+def test_rest_from_bind_transforms_and_skeleton_faults_name_the_file(tmp_path):
+    """Without restTransforms the rest pose comes from the world-space bind transforms;
+    a skeleton pxr calls invalid, or one without joints, is one error naming the file."""
+    p = tmp_path / "bind.usda"
+    skeleton_stage(p, ["a", "a/b", "a/b/c"], bind=[(0, 1, 0), (0, 1.5, 0), (0, 2.25, 0)])
+    m = formats.read(p)
+    # no metersPerUnit: USD's fallback of centimetres
+    np.testing.assert_allclose(m.skeleton.offsets * 100, [[0, 1, 0], [0, 0.5, 0], [0, 0.75, 0]], atol=1e-9)
+    np.testing.assert_allclose(m.skeleton.rest_world()[1][:, 1] * 100, [1, 1.5, 2.25], atol=1e-9)
+    for name, joints, says in [("order.usda", ["a/b", "a"], "invalid skeleton topology"),
+                               ("none.usda", [], "expected joints"),
+                               ("norest.usda", ["a", "a/b"], "expected restTransforms or bindTransforms")]:
+        skeleton_stage(tmp_path / name, joints, animate=bool(joints) and name != "order.usda")
+        with pytest.raises(formats.FormatError, match=says) as e:
+            formats.read(tmp_path / name)
+        assert str(e.value).startswith(str(tmp_path / name)), str(e.value)
