@@ -264,7 +264,7 @@ def _regular(data: bytes):
     ``root:`` and the same sections in file order, each full of ``(a, b, ...)`` entries,
     no ``*``, no empty field. Returns what ``_scanned`` returns, or None for any other
     file (the exact reader then reads it and names any fault)."""
-    if b"*" in data:
+    if not data or b"*" in data:
         return None
     letters = data.translate(None, delete=b"0123456789+-.eE:{}(),; \t\r\n")  # only the tokens' own
     bounds = data.translate(_OPEN_AS_COMMA, delete=b" \t\r\n")
@@ -284,7 +284,7 @@ def _regular(data: bytes):
     if F == 0 or len(tokens) % F or tokens.min() < 0:
         return None
     row = tokens.reshape(F, -1)[0]
-    if not (row[0] == 0 and row[1] == 1 and np.all(np.diff(row) > 0) and (tokens.reshape(F, -1) == row).all()):
+    if not (len(row) >= 2 and row[0] == 0 and row[1] == 1 and np.all(np.diff(row) > 0) and (tokens.reshape(F, -1) == row).all()):
         return None
     sections = [token.decode().rstrip("{") for token, k in _KINDS.items() if k >= 2 and k in row]
     if len(letters) != F * (len("tim" "root") + sum(len(n) for n in sections)):

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import contextlib
 import errno
+import glob
 import os
 import sys
 import tempfile
@@ -54,6 +55,13 @@ def quiet_native_output(fds=(2,)):
             for fd, copy in zip(fds, saved):
                 os.dup2(copy, fd)
                 os.close(copy)
+
+
+def partial_files(path) -> list[Path]:
+    """Temporary files ``atomic_path`` left beside ``path`` when its process was killed
+    (SIGKILL, power loss) before it could remove them."""
+    path = Path(path)
+    return sorted(path.parent.glob(f".{glob.escape(path.name)}.*.part*"))
 
 
 @contextlib.contextmanager

@@ -238,10 +238,15 @@ def _record(job: Job, status: str, error: str | None = None) -> dict:
 def triage(jobs: list[Job], log: BatchLog, resume: bool, force: bool) -> tuple[list[Job], list[dict]]:
     """The jobs to run, and the records of those not run: with ``resume``, ``skipped``
     for each output that exists and whose last record is ``ok`` with the same options;
-    without ``force``, ``failed`` for every other output that exists (never replaced)."""
+    without ``force``, ``failed`` for every other output that exists (never replaced).
+    Temporary files of writes a killed batch cut off are removed."""
+    from formats.atomic import partial_files
+
     last = log.last_records() if resume else {}
     todo, settled = [], []
     for job in jobs:
+        for part in partial_files(job.target):  # a write cut off by a killed batch
+            part.unlink(missing_ok=True)
         r = last.get(job.source)
         if not Path(job.target).exists() or force:
             todo.append(job)

@@ -203,3 +203,29 @@ def test_an_anim_cut_off_mid_frame_reads_up_to_the_last_whole_frame(tmp_path):
         motion = formats.read(cut)
         assert motion.frames == 5 and any("cut off" in w for w in motion.meta["warnings"])
         np.testing.assert_array_equal(motion.rotations, formats.read(whole).rotations[:5])
+
+
+def test_the_whole_file_anim_reader_agrees_with_the_exact_one_on_mutated_files(take, tmp_path):
+    """On 600 mutations of a file as the writer writes it, ``.anim``'s fast path either
+    declines (the exact reader then decides) or reads exactly what the exact,
+    frame-by-frame reader reads."""
+    from formats.anim import _Reader, _regular, _scanned
+
+    formats.write(tmp_path / "t.anim", take.slice(0, take.times[4]))
+    source = (tmp_path / "t.anim").read_bytes()
+    assert _regular(source) is not None
+    accepted = 0
+    for seed in range(600):
+        data = mutate(source, seed, 1 + seed % 3)
+        fast = _regular(data)
+        if fast is None:
+            continue
+        accepted += 1
+        exact = _scanned(_Reader(data, "m.anim"))  # must not raise: the fast path took it as whole
+        for a, b in zip(fast[:4], exact[:4]):
+            np.testing.assert_array_equal(a, b)
+        assert sorted(fast[4]) == sorted(exact[4])
+        for name in fast[4]:
+            for a, b in zip(fast[4][name], exact[4][name]):
+                np.testing.assert_array_equal(a, b)
+    assert accepted > 30  # the edits that keep a file whole (a digit for a digit) take the fast path

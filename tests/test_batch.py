@@ -102,7 +102,7 @@ def test_resume_after_sigkill_skips_what_was_done(tmp_path):
     try:
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline:
-            if (out / "batch.jsonl").exists() and len(records(out)) >= 3:
+            if (out / "batch.jsonl").exists() and sum(x["status"] == "ok" for x in records(out)) >= 3:
                 break
             time.sleep(0.02)
         proc.send_signal(signal.SIGKILL)
@@ -115,7 +115,8 @@ def test_resume_after_sigkill_skips_what_was_done(tmp_path):
     resumed = records(out)[-26:]
     assert {x["source"] for x in resumed if x["status"] == "skipped"} == done
     assert all(x["status"] == "ok" for x in resumed if x["source"] not in done and "broken" not in x["source"])
-    assert len(list(out.rglob("*.usda"))) == 25
+    assert len(list(out.rglob("[!.]*.usda"))) == 25
+    assert not list(out.rglob(".*.part*"))  # what the killed write left was removed
 
 
 def free_port() -> int:
