@@ -11,6 +11,7 @@ size (or takes ``scale``, metres per file unit) and returns metres.
 
 from __future__ import annotations
 
+import io
 import re
 from pathlib import Path
 
@@ -253,30 +254,56 @@ def _diagnose(lines, start, channels, path):
     raise FormatError(path, "could not read the frame data", start + 1)
 
 
-def _parse_values(lines, start, channels, path, warnings):
-    """The frame values (F, channels). A last line with too few values is a file cut off
-    mid-frame (a crashed exporter): it is dropped with a warning; anywhere else it is an error."""
-    rows = [ln for ln in lines[start:] if ln.strip()]
-    if rows and channels and len(rows[-1].split()) < channels:
-        last = max(k for k in range(start, len(lines)) if lines[k].strip())
-        warnings.append(warning(path, f"the last frame is cut off ({len(rows[-1].split())} of {channels} values); "
-                                      f"read up to the frame before", last + 1))
-        rows = rows[:-1]
-        lines = lines[:last]
-    if not rows:
+def _parse_values(body: bytes, start: int, channels: int, path, warnings):
+    """The frame values (F, channels) of the bytes after the Frame Time line (line index
+    ``start``), parsed whole into one array. A last line with too few values is a file
+    cut off mid-frame (a crashed exporter): it is dropped with a warning; anywhere else
+    it is an error naming its line."""
+    end = len(body)
+    while end and body[end - 1] in b" \t\n\v\f":
+        end -= 1
+    cut = body.rfind(b"\n", 0, end) + 1
+    last = body[cut:end].split()
+    if last and channels and len(last) < channels:
+        line = start + body.count(b"\n", 0, cut) + 1
+        warnings.append(warning(path, f"the last frame is cut off ({len(last)} of {channels} values); "
+                                      f"read up to the frame before", line))
+        end = cut
+    if not body[:end].strip():
         return np.zeros((0, channels))
+    data = memoryview(body)[:end]
+
+    def fault():  # the slow path: find the first bad line for the message
+        _diagnose([""] * start + bytes(data).decode("latin-1").split("\n"), start, channels, path)
+
     if channels == 0:
-        _diagnose(lines, start, 0, path)
+        fault()
     try:
-        values = np.loadtxt(rows, dtype=np.float64, comments=None, ndmin=2)
+        values = np.loadtxt(io.BytesIO(data), dtype=np.float64, comments=None, ndmin=2)
     except ValueError:
-        _diagnose(lines, start, channels, path)
+        fault()
         raise
-    if values.shape[1] != channels:
-        _diagnose(lines, start, channels, path)
-    if not np.all(np.isfinite(values)):
-        _diagnose(lines, start, channels, path)
+    if values.shape[1] != channels or not np.all(np.isfinite(values)):
+        fault()
     return values
+
+
+BLOCK = 4096  # frames per block of the array passes that make temporaries
+_MOTION = re.compile(rb"^[ \t]*MOTION(?=\s|$)", re.M)
+_FRAME_TIME = re.compile(rb"^[ \t]*Frame\s+Time\s*:[^\n]*(?:\n|$)", re.M | re.I)
+
+
+def _split(data: bytes, path) -> tuple[list[str], bytes]:
+    """The header's lines (to the Frame Time line) and the frame data's bytes, so the
+    data is never decoded nor split into a list of lines; a file without them is all
+    header. Line ends become LF (CRLF and CR files)."""
+    if b"\r" in data:
+        data = data.replace(b"\r\n", b"\n").replace(b"\r", b"\n")
+    motion = _MOTION.search(data)
+    ft = _FRAME_TIME.search(data, motion.end()) if motion else None
+    if ft is None:
+        return decode_text(data, path).splitlines(), b""
+    return decode_text(data[:ft.end()], path).splitlines(), data[ft.end():]
 
 
 def parse(path, scale: float | None = None, units=None, **_options) -> Parsed:
@@ -288,7 +315,7 @@ def parse(path, scale: float | None = None, units=None, **_options) -> Parsed:
     is a guess). BVH declares no up axis: ``to_motion`` detects it from the pose (a
     Z-up file, as Blender and Vicon write, is turned Y up).
     """
-    lines = decode_text(Path(path).read_bytes(), path).splitlines()
+    lines, body = _split(Path(path).read_bytes(), path)
     tokens, motion_line = _tokens(lines, path)
     joints = _parse_hierarchy(tokens, path, motion_line)
     warnings: list[str] = []
@@ -296,7 +323,7 @@ def parse(path, scale: float | None = None, units=None, **_options) -> Parsed:
     declared, ft_text, data_start = _motion_header(lines, motion_line, path)
 
     channel_count = sum(len(j.channels) for j in joints)
-    values = _parse_values(lines, data_start, channel_count, path, warnings)
+    values = _parse_values(body, data_start, channel_count, path, warnings)
     frames = len(values)
     if frames == 0 and declared > 0:
         raise FormatError(path, f"expected {declared} frames of data after 'Frame Time', found none", data_start)
@@ -329,7 +356,8 @@ def parse(path, scale: float | None = None, units=None, **_options) -> Parsed:
     for order, items in by_order.items():
         idx = [j for j, _ in items]
         cols = np.array([c for _, c in items])
-        rots[:, idx] = rot.from_euler(values[:, cols], order, degrees=True)
+        for start in range(0, frames, BLOCK):  # in blocks of frames, so the temporaries stay small
+            rots[start:start + BLOCK, idx] = rot.from_euler(values[start:start + BLOCK, cols], order, degrees=True)
 
     if units is not None or scale is not None:
         scale = parse_units(units) if units is not None else float(scale)
