@@ -24,7 +24,7 @@ EXIT_BUG = 70  # EX_SOFTWARE: an internal error, not the user's input
 # name -> (module, short help); the short help is here so that listing commands imports none
 COMMANDS = {
     "info": ("mocap_cli.commands.info", "Describe an animation file or a raw take."),
-    "convert": ("mocap_cli.commands.convert", "Convert between .anim, BVH and USD."),
+    "convert": ("mocap_cli.commands.convert", "Convert between .anim, BVH, USD and glTF."),
     "batch": ("mocap_cli.commands.batch", "Convert and clean many files, on every core or a Dask cluster."),
     "filter": ("mocap_cli.commands.filter", "Smooth jitter out of a take."),
     "limits": ("mocap_cli.commands.limits", "Enforce anatomical joint limits."),

@@ -1,5 +1,6 @@
-"""Files written by other tools read as their source: Blender 5's BVH and USD exports of
-a Y-up BVH it imported (both Z up; the USD's Skeleton under Xforms), compared with an
+"""Files written by other tools read as their source: Blender 5's BVH, USD and glTF
+exports of a Y-up BVH it imported (BVH and USD Z up, the USD's Skeleton under Xforms;
+the GLB Y up, its armature a node above the skin's joints), compared with an
 independent forward kinematics of the original file."""
 
 import numpy as np
@@ -17,11 +18,12 @@ def truth():
     return names, positions * 0.01
 
 
-@pytest.mark.parametrize("name", ["blender_walk01_export.bvh", "blender_walk01_export.usda"])
+@pytest.mark.parametrize("name", ["blender_walk01_export.bvh", "blender_walk01_export.usda",
+                                  "blender_walk01_export.glb"])
 def test_blender_exports_read_upright_and_where_the_source_was(truth, name):
     names, expect = truth
     m = formats.read(DATA / "blender" / name)
-    assert m.meta["up_axis"] == "z"  # turned Y up
+    assert m.meta["up_axis"] == ("y" if name.endswith(".glb") else "z")  # glTF is Y up; the others turned
     assert m.meta["units"] == "m"
     _, world = m.world()
     ours = [j for j, n in enumerate(m.skeleton.names) if n in names]

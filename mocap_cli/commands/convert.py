@@ -26,7 +26,7 @@ def to_performer_for_anim(target: Path, motion):
     return out
 
 
-@click.command(short_help="Convert between .anim, BVH and USD.")
+@click.command(short_help="Convert between .anim, BVH, USD and glTF.")
 @source_argument
 @click.argument("target", type=click.Path(dir_okay=False, path_type=Path))
 @click.option("--fps", type=click.FloatRange(min=0, min_open=True), help="Resample to this frame rate.")
@@ -38,12 +38,14 @@ def to_performer_for_anim(target: Path, motion):
               help="Euler order of a BVH output (default: the source's per-joint orders, else ZXY).")
 @click.option("--out-units", metavar="UNIT",
               help="Unit of a BVH output: m, dm, cm, mm, in, cmu or metres per unit (default: cm for a human rig).")
+@click.option("--no-mesh", is_flag=True, help="Leave the mannequin mesh out of a glTF/GLB output (the skin and animation only).")
 @click.option("--usd-double", is_flag=True,
               help="Also store double-precision copies in a USD output, so USD -> USD is bit-exact "
                    "(about three times the size; other tools read the standard float samples).")
 @input_options
 @force_option
-def command(source, target, fps, scale, rest_frame, rotation_order, out_units, usd_double, force, units, up, skeleton):
+def command(source, target, fps, scale, rest_frame, rotation_order, out_units, no_mesh, usd_double, force, units, up,
+            skeleton):
     """Convert SOURCE to TARGET; formats from the extensions (.anim, .bvh, .usda, .usdc, .usd).
 
     A skeleton other than the thesis performer is retargeted onto it when
@@ -54,6 +56,7 @@ def command(source, target, fps, scale, rest_frame, rotation_order, out_units, u
     Examples:
       mocap convert walk.bvh walk.usdc
       mocap convert take.usdc copy.usdc --usd-double
+      mocap convert take.bvh take.glb
       mocap convert take.anim take.bvh --fps 60
       mocap convert cmu_01_01.bvh take.anim
       mocap convert old_take.anim take.usda --rest-frame 0
@@ -68,6 +71,8 @@ def command(source, target, fps, scale, rest_frame, rotation_order, out_units, u
     options = {"rotation_order": rotation_order.upper()} if rotation_order else {}
     if usd_double:
         options["precise"] = True
+    if no_mesh:
+        options["mesh"] = False
     if out_units:
         from formats.units import parse_units
 

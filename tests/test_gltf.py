@@ -1,0 +1,136 @@
+"""glTF/GLB: checked by the Khronos glTF-Validator and by an evaluator written here from
+the glTF 2.0 specification (not our reader), then read back."""
+
+import json
+import shutil
+import struct
+import subprocess
+
+import numpy as np
+import pytest
+
+import formats
+from formats import gltf
+from tests.conftest import DATA
+
+CMU = DATA / "bvh" / "assimp_01_01.bvh"
+
+
+@pytest.fixture(scope="session")
+def validator(tmp_path_factory):
+    """The Khronos glTF-Validator (npm ``gltf-validator``), installed for the session."""
+    if shutil.which("node") is None or shutil.which("npm") is None:
+        pytest.skip("node and npm are needed for the Khronos glTF-Validator")
+    where = tmp_path_factory.mktemp("gltf-validator")
+    subprocess.run(["npm", "install", "--silent", "--prefix", str(where), "gltf-validator@2.0.0-dev.3.10"], check=True,
+                   capture_output=True, timeout=300)
+    script = where / "validate.js"
+    script.write_text(
+        "const v = require('gltf-validator'); const fs = require('fs'); const path = require('path');\n"
+        "const file = process.argv[2];\n"
+        "v.validateBytes(new Uint8Array(fs.readFileSync(file)), {uri: path.basename(file)})\n"
+        "  .then(r => console.log(JSON.stringify(r.issues)));\n")
+
+    def run(path):
+        out = subprocess.run(["node", str(script), str(path)], check=True, capture_output=True, text=True,
+                             cwd=where, timeout=120)
+        return json.loads(out.stdout)
+
+    return run
+
+
+def spec_world_positions(path, frames):
+    """World joint positions at key ``frames`` of the first animation, by the glTF spec:
+    node = T * R * S (column vectors), world = parent world * node; accessors read from the
+    GLB binary chunk with struct."""
+    data = path.read_bytes()
+    magic, _, _ = struct.unpack_from("<4sII", data, 0)
+    assert magic == b"glTF"
+    jlen, _ = struct.unpack_from("<II", data, 12)
+    doc = json.loads(data[20:20 + jlen])
+    blen, _ = struct.unpack_from("<II", data, 20 + jlen)
+    binary = data[28 + jlen:28 + jlen + blen]
+
+    def floats(i):
+        acc = doc["accessors"][i]
+        view = doc["bufferViews"][acc["bufferView"]]
+        n = {"SCALAR": 1, "VEC3": 3, "VEC4": 4}[acc["type"]]
+        start = view.get("byteOffset", 0) + acc.get("byteOffset", 0)
+        return np.array(struct.unpack_from(f"<{acc['count'] * n}f", binary, start)).reshape(acc["count"], n)
+
+    nodes = doc["nodes"]
+    anim = doc["animations"][0]
+    keyed = {(c["target"]["node"], c["target"]["path"]): floats(anim["samplers"][c["sampler"]]["output"])
+             for c in anim["channels"]}
+
+    def local(i, f):
+        x, y, z, w = keyed[(i, "rotation")][f] if (i, "rotation") in keyed else nodes[i].get("rotation", [0, 0, 0, 1])
+        t = keyed[(i, "translation")][f] if (i, "translation") in keyed else nodes[i].get("translation", [0, 0, 0])
+        r = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                      [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                      [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]]) / (x * x + y * y + z * z + w * w)
+        m = np.eye(4)
+        m[:3, :3], m[:3, 3] = r, t
+        return m
+
+    out = {}
+    for f in frames:
+        world = {}
+
+        def walk(i, parent):
+            world[i] = parent @ local(i, f)
+            for c in nodes[i].get("children", []):
+                walk(c, world[i])
+
+        for root in doc["scenes"][doc.get("scene", 0)]["nodes"]:
+            walk(root, np.eye(4))
+        out[f] = {nodes[i].get("name"): m[:3, 3] for i, m in world.items()}
+    return out
+
+
+def test_glb_validates_and_poses_as_the_spec_says(tmp_path, validator):
+    m = formats.read(CMU).slice(0, 5.0)
+    path = tmp_path / "cmu.glb"
+    formats.write(path, m)
+    issues = validator(path)
+    assert issues["numErrors"] == 0 and issues["numWarnings"] == 0, issues["messages"][:5]
+    frames = [0, m.frames // 2, m.frames - 1]
+    truth = spec_world_positions(path, frames)
+    _, wp = m.world()
+    size = m.skeleton.height()
+    for f in frames:
+        got = np.array([truth[f][n] for n in m.skeleton.names])
+        np.testing.assert_allclose(got, wp[f], atol=1e-4 * size)
+    doc = gltf.load(path)[0]
+    assert doc["meshes"][0]["name"] == "mannequin" and len(doc["skins"][0]["joints"]) == len(m.skeleton)
+
+
+def test_gltf_json_and_glb_read_back_with_the_take_s_own_times(take, tmp_path, validator):
+    for ext in ("gltf", "glb"):
+        path = tmp_path / f"t.{ext}"
+        formats.write(path, take, mesh=ext == "glb")
+        assert validator(path)["numErrors"] == 0
+        back = formats.read(path)
+        assert back.skeleton.names == take.skeleton.names
+        np.testing.assert_allclose(back.times, take.times, atol=1e-6)  # irregular stays irregular
+        np.testing.assert_allclose(back.world()[1], take.world()[1], atol=1e-5)
+    cmu = formats.read(CMU).slice(0, 2.0)
+    formats.write(tmp_path / "c.glb", cmu)
+    back = formats.read(tmp_path / "c.glb")
+    assert back.fps == cmu.fps and back.is_regular()  # float32 key times of a regular rate come back exact
+
+
+def test_bad_gltf_files_are_one_line(tmp_path):
+    m = formats.read(CMU).slice(0, 1.0)
+    formats.write(tmp_path / "a.glb", m)
+    data = (tmp_path / "a.glb").read_bytes()
+    (tmp_path / "cut.glb").write_bytes(data[: len(data) // 2])
+    (tmp_path / "junk.glb").write_bytes(b"glTF" + b"\x00" * 30)
+    formats.write(tmp_path / "b.gltf", m)
+    doc = json.loads((tmp_path / "b.gltf").read_text())
+    doc["buffers"][0]["uri"] = "missing.bin"
+    (tmp_path / "nobin.gltf").write_text(json.dumps(doc))
+    for name, says in [("cut.glb", "cut off"), ("junk.glb", "not a readable glTF"), ("nobin.gltf", "missing")]:
+        with pytest.raises(formats.FormatError, match=says) as e:
+            formats.read(tmp_path / name)
+        assert str(e.value).startswith(str(tmp_path / name)) and "\n" not in str(e.value)
