@@ -340,13 +340,16 @@ def skeleton_of(doc: dict, path) -> tuple[list[int], list[str], np.ndarray, np.n
     return order, names, np.array(parents), np.array(rests), np.array(offsets), above
 
 
-def _sample(times: np.ndarray, keys: np.ndarray, values: np.ndarray, rotation: bool) -> np.ndarray:
-    """Linear (slerp for rotations) interpolation of keyed values at ``times``; held
-    outside the keys."""
+def _sample(times: np.ndarray, keys: np.ndarray, values: np.ndarray, rotation: bool, step: bool) -> np.ndarray:
+    """Keyed values at ``times``: linear (slerp for rotations), or the last key's with
+    ``step``; held outside the keys. (Cubic-spline keys are sampled linearly between
+    their values.)"""
     if len(keys) == 1:
         return np.broadcast_to(values[0], (len(times),) + values.shape[1:]).copy()
     k = np.clip(np.searchsorted(keys, times, side="right") - 1, 0, len(keys) - 2)
     a = np.clip((times - keys[k]) / np.maximum(keys[k + 1] - keys[k], 1e-12), 0.0, 1.0)
+    if step:
+        a = (a >= 1.0).astype(np.float64)
     if rotation:
         return rot.slerp(values[k], values[k + 1], a)
     return values[k] + a[:, None] * (values[k + 1] - values[k])
@@ -390,16 +393,16 @@ def parse(path, animation: int = 0, **_options) -> Parsed:
                 values = values.reshape(len(keys), 3, -1)[:, 1]  # the keyed values, not the tangents
             if len(keys) == 0 or len(values) != len(keys) or np.any(np.diff(keys) <= 0):
                 raise FormatError(path, f"animation {animation}: a sampler's times must increase, one key per value")
-            tracks[(index[target["node"]], target["path"])] = (keys, values)
-    times = np.unique(np.concatenate([k for k, _ in tracks.values()])) if tracks else np.zeros(1)
+            tracks[(index[target["node"]], target["path"])] = (keys, values, sampler.get("interpolation") == "STEP")
+    times = np.unique(np.concatenate([k for k, _, _ in tracks.values()])) if tracks else np.zeros(1)
     F, J = len(times), len(order)
     rots = np.broadcast_to(rest, (F, J, 4)).copy()
     trans = np.broadcast_to(offsets, (F, J, 3)).copy()
-    for (j, what), (keys, values) in tracks.items():
+    for (j, what), (keys, values, step) in tracks.items():
         if what == "rotation":
-            rots[:, j] = _sample(times, keys, rot.normalize(values[:, [3, 0, 1, 2]]), True)
+            rots[:, j] = _sample(times, keys, rot.normalize(values[:, [3, 0, 1, 2]]), True, step)
         else:
-            trans[:, j] = _sample(times, keys, values[:, :3], False)
+            trans[:, j] = _sample(times, keys, values[:, :3], False, step)
     rest, offsets = rest.copy(), offsets.copy()
     for j, (aq, at) in above.items():  # the roots' non-joint ancestors (static nodes) composed in
         rots[:, j] = rot.mul(aq, rots[:, j])

@@ -134,3 +134,42 @@ def test_bad_gltf_files_are_one_line(tmp_path):
         with pytest.raises(formats.FormatError, match=says) as e:
             formats.read(tmp_path / name)
         assert str(e.value).startswith(str(tmp_path / name)) and "\n" not in str(e.value)
+
+
+def test_channels_at_their_own_times_step_keys_and_sparse_accessors(tmp_path):
+    """A hand-made file: a root under an armature node turned 90° about X, its translation
+    keyed at 0, 1, 2 s (a sparse accessor replaces the last value) and its rotation keyed
+    at 0.5 and 1.5 s with STEP; read at the union of the times."""
+    f32 = lambda a: np.asarray(a, dtype=np.float32).tobytes()  # noqa: E731
+    t_keys, t_vals = f32([0, 1, 2]), f32([[0, 0, 0], [1, 0, 0], [2, 0, 0]])
+    r_keys = f32([0.5, 1.5])
+    r_vals = f32([[0, 0, 0, 1], [0, 0, np.sin(np.pi / 4), np.cos(np.pi / 4)]])  # 0 then 90° about Z
+    sp_idx, sp_val = np.asarray([2], dtype=np.uint32).tobytes(), f32([[5, 0, 0]])
+    blob = t_keys + t_vals + r_keys + r_vals + sp_idx + sp_val
+    offs = np.cumsum([0] + [len(b) for b in (t_keys, t_vals, r_keys, r_vals, sp_idx, sp_val)]).tolist()
+    views = [{"buffer": 0, "byteOffset": offs[i], "byteLength": offs[i + 1] - offs[i]} for i in range(6)]
+    acc = [{"bufferView": 0, "componentType": 5126, "count": 3, "type": "SCALAR"},
+           {"bufferView": 1, "componentType": 5126, "count": 3, "type": "VEC3",
+            "sparse": {"count": 1, "indices": {"bufferView": 4, "componentType": 5125},
+                       "values": {"bufferView": 5}}},
+           {"bufferView": 2, "componentType": 5126, "count": 2, "type": "SCALAR"},
+           {"bufferView": 3, "componentType": 5126, "count": 2, "type": "VEC4"}]
+    doc = {"asset": {"version": "2.0"}, "scene": 0, "scenes": [{"nodes": [0]}],
+           "nodes": [{"name": "Armature", "rotation": [np.sin(np.pi / 4), 0, 0, np.cos(np.pi / 4)], "children": [1]},
+                     {"name": "root", "children": [2]}, {"name": "tip", "translation": [0, 1, 0]}],
+           "skins": [{"joints": [1, 2]}], "accessors": acc, "bufferViews": views,
+           "buffers": [{"byteLength": len(blob), "uri": "data:application/octet-stream;base64,"
+                        + __import__("base64").b64encode(blob).decode()}],
+           "animations": [{"samplers": [{"input": 0, "output": 1}, {"input": 2, "output": 3, "interpolation": "STEP"}],
+                           "channels": [{"sampler": 0, "target": {"node": 1, "path": "translation"}},
+                                        {"sampler": 1, "target": {"node": 1, "path": "rotation"}}]}]}
+    path = tmp_path / "hand.gltf"
+    path.write_text(json.dumps(doc))
+    m = formats.read(path)
+    np.testing.assert_allclose(m.times, [0, 0.5, 1, 1.5, 2])
+    _, wp = m.world()
+    root, tip = m.skeleton.index("root"), m.skeleton.index("tip")
+    np.testing.assert_allclose(wp[:, root, 0], [0, 0.5, 1, 3, 5], atol=1e-6)  # linear; the sparse 5 at 2 s
+    # the armature turns the tip's +Y to +Z; the STEP rotation (90° about Z, from 1.5 s) turns it to -X first
+    np.testing.assert_allclose(wp[:, tip] - wp[:, root], [[0, 0, 1], [0, 0, 1], [0, 0, 1], [-1, 0, 0], [-1, 0, 0]],
+                               atol=1e-6)
