@@ -199,3 +199,62 @@ def test_whole_file_reader_agrees_with_the_exact_one_and_refuses_what_it_refuses
         with pytest.raises(formats.FormatError) as e:
             anim.parse(bad_path)
         assert e.value.line == 3, (why, str(e.value))
+
+
+def test_a_missing_entry_holds_its_local_pose_and_its_tracked_child_keeps_its_world(take, tmp_path):
+    """``*`` for the left elbow in frame 5 (and from the start for the right one): the elbow
+    holds its local rotation from frame 4 (the rest where it never was), while the wrist
+    below it, still in the file, keeps the world rotation the file gives it."""
+    from formats import skeletons
+
+    path = tmp_path / "a.anim"
+    formats.write(path, take)
+    lines = path.read_text().split("\n")
+    body = skeletons.anim_body_order()
+    left, right = body.index("ElbowLeft"), body.index("ElbowRight")
+    b_lines = [i for i, line in enumerate(lines) if line.startswith("b{")]
+
+    def star(line, k):
+        entries = line[2:-1].split(";")
+        entries[k] = "*"
+        return "b{" + ";".join(entries) + "}"
+
+    lines[b_lines[5]] = star(lines[b_lines[5]], left)
+    for i in b_lines:
+        lines[i] = star(lines[i], right)
+    path.write_text("\n".join(lines))
+    full = tmp_path / "full.anim"
+    formats.write(full, take)
+    whole, holed = formats.read(full), formats.read(path)
+    sk = holed.skeleton
+    e, w, r = sk.index("ElbowLeft"), sk.index("WristLeft"), sk.index("ElbowRight")
+    assert holed.confidence[5, e] == 0 and holed.confidence[4, e] > 0 and np.all(holed.confidence[:, r] == 0)
+    np.testing.assert_allclose(holed.rotations[5, e], holed.rotations[4, e], atol=1e-12)  # held
+    np.testing.assert_allclose(holed.rotations[:, r], np.broadcast_to(sk.rest[r], (holed.frames, 4)), atol=1e-12)
+    hw, _ = holed.world()
+    ww, _ = whole.world()
+    np.testing.assert_allclose(np.abs(np.sum(hw[:, w] * ww[:, w], -1)), 1.0, atol=1e-9)  # the wrist, as in the file
+    others = [j for j in range(len(sk)) if j not in (e, r)]
+    np.testing.assert_allclose(np.abs(np.sum(hw[:, others] * ww[:, others], -1)), 1.0, atol=1e-9)
+
+
+def test_sections_out_of_the_writer_s_order_read_the_same(take, tmp_path):
+    """Each frame's hr{ before its hl{: the whole-file path must not read it (it takes the
+    writer's order), and the exact reader puts every section where its name says."""
+    from formats.anim import _regular
+
+    path = tmp_path / "a.anim"
+    formats.write(path, take)
+    text = path.read_text()
+    frames = text.split("time:")[1:]
+    swapped = []
+    for fr in frames:
+        lines = fr.split("\n")
+        hl = next(i for i, line in enumerate(lines) if line.startswith("hl{"))
+        hr = next(i for i, line in enumerate(lines) if line.startswith("hr{"))
+        lines[hl], lines[hr] = lines[hr], lines[hl]
+        swapped.append("\n".join(lines))
+    (tmp_path / "b.anim").write_text("time:" + "time:".join(swapped))
+    assert _regular((tmp_path / "b.anim").read_bytes()) is None
+    a, b = formats.read(path), formats.read(tmp_path / "b.anim")
+    np.testing.assert_array_equal(a.rotations, b.rotations)
