@@ -230,6 +230,19 @@ class BatchLog:
         self._fh.close()
 
 
+def remove_partials(jobs: list[Job]) -> int:
+    """Remove what killed writes left beside the jobs' targets (a lost Dask worker's, a
+    SIGKILLed batch's); only while no job is running. Returns how many."""
+    from formats.atomic import partial_files
+
+    removed = 0
+    for job in jobs:
+        for part in partial_files(job.target):
+            part.unlink(missing_ok=True)
+            removed += 1
+    return removed
+
+
 def _record(job: Job, status: str, error: str | None = None) -> dict:
     return {"source": job.source, "target": job.target, "status": status, "error": error,
             "options": job.options.digest(), "worker": None, "seconds": 0.0}
@@ -240,13 +253,10 @@ def triage(jobs: list[Job], log: BatchLog, resume: bool, force: bool) -> tuple[l
     for each output that exists and whose last record is ``ok`` with the same options;
     without ``force``, ``failed`` for every other output that exists (never replaced).
     Temporary files of writes a killed batch cut off are removed."""
-    from formats.atomic import partial_files
-
+    remove_partials(jobs)  # writes a killed batch cut off
     last = log.last_records() if resume else {}
     todo, settled = [], []
     for job in jobs:
-        for part in partial_files(job.target):  # a write cut off by a killed batch
-            part.unlink(missing_ok=True)
         r = last.get(job.source)
         if not Path(job.target).exists() or force:
             todo.append(job)

@@ -172,4 +172,4 @@ def test_a_dask_cluster_losing_a_worker_finishes_every_file_as_the_local_run(tmp
     assert len(recs) == 42
     assert all(x["status"] == "ok" for x in recs if "broken" not in x["source"])
     assert {x["worker"] for x in recs} >= {"w1", "w2"}
-    assert outputs(out) == outputs(tmp_path / "local")
+    assert outputs(out) == outputs(tmp_path / "local")  # and no part-written file of the lost worker left

@@ -114,6 +114,7 @@ def command(sources, outdir, ext, retarget_to, method, limits, fps, units, up, j
         for done, record in enumerate(runner, 1):
             note(record)
             update(done)
+    batch.remove_partials(todo)  # a lost worker's cut-off writes, now that every job is done
     secs = time.perf_counter() - start
     rate = f", {len(todo) / secs:.1f} files/s" if todo and secs > 0 else ""
     click.echo(f"batch: {counts['ok']} ok, {counts['failed']} failed, {counts['skipped']} skipped in {secs:.1f} s"
