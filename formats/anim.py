@@ -266,10 +266,10 @@ def _regular(data: bytes):
     file (the exact reader then reads it and names any fault)."""
     if not data or b"*" in data:
         return None
-    letters = data.translate(None, delete=b"0123456789+-.eE:{}(),; \t\r\n")  # only the tokens' own
     bounds = data.translate(_OPEN_AS_COMMA, delete=b" \t\r\n")
     if b",," in bounds or b",)" in bounds:  # an empty field: '(,', ',,', ',)' or '()'
         return None
+    letters = bounds.translate(None, delete=b"0123456789+-.eE:{},);")  # only the tokens' own ('(' is ',' here)
     del bounds
     a = np.frombuffer(data, np.uint8)
     what, marks = [], []  # every mark's byte, and the positions of the tokens' ':' and '{'
