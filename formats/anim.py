@@ -241,7 +241,8 @@ def parse(path, rest_frame: int | None = None, **_options) -> Parsed:
 _KINDS = {b"time:": 0, b"root:": 1, b"hl{": 2, b"hr{": 3, b"f{": 4, b"b{": 5}
 _MARKS = b":{}(),"
 _MARK_BYTES = bytes(1 if c in _MARKS else 0 for c in range(256))
-_OPEN_AS_COMMA = bytes.maketrans(b"(", b",")
+_STARTS_NUMBER = np.zeros(256, dtype=bool)
+_STARTS_NUMBER[np.frombuffer(b"0123456789+-.", np.uint8)] = True
 _TO_NUMBERS = bytes(c if c in b"0123456789+-.eE" else 32 for c in range(256))  # all else: a space
 
 
@@ -266,17 +267,20 @@ def _regular(data: bytes):
     file (the exact reader then reads it and names any fault)."""
     if not data or b"*" in data:
         return None
-    bounds = data.translate(_OPEN_AS_COMMA, delete=b" \t\r\n")
-    if b",," in bounds or b",)" in bounds:  # an empty field: '(,', ',,', ',)' or '()'
-        return None
-    letters = bounds.translate(None, delete=b"0123456789+-.eE:{},);")  # only the tokens' own ('(' is ',' here)
-    del bounds
+    letters = data.translate(None, delete=b"0123456789+-.eE:{}(),; \t\r\n")  # only the tokens' own
     a = np.frombuffer(data, np.uint8)
     what, marks = [], []  # every mark's byte, and the positions of the tokens' ':' and '{'
     for lo in range(0, len(data), CHUNK):
         at = np.flatnonzero(np.frombuffer(data[lo:lo + CHUNK].translate(_MARK_BYTES), np.uint8)) + lo
-        what.append(a[at])
-        marks.append(at[(what[-1] == ord(":")) | (what[-1] == ord("{"))])
+        w = a[at]
+        what.append(w)
+        marks.append(at[(w == ord(":")) | (w == ord("{"))])
+        # every field (after '(' or ',') starts with a number within two bytes: else (an empty
+        # field, or wide spacing) the exact reader decides
+        opens = at[(w == ord("(")) | (w == ord(","))]
+        opens = opens[opens + 2 < len(a)]
+        if not np.all(_STARTS_NUMBER[a[opens + 1]] | _STARTS_NUMBER[a[opens + 2]]):
+            return None
     what, marks = np.concatenate(what), np.concatenate(marks)
     kind = _token_kinds(a, marks)
     F = int(np.count_nonzero(kind == 0))
