@@ -24,6 +24,7 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python bench/formats.py
+	$(BIN)/python bench/batch.py
 	$(BIN)/python bench/filters.py
 	$(BIN)/python bench/record.py
 	$(BIN)/python bench/accuracy.py
