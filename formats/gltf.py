@@ -18,6 +18,7 @@ times. Draco-compressed meshes are not decoded (the skeleton needs none).
 from __future__ import annotations
 
 import base64
+import binascii
 import json
 import struct
 from pathlib import Path
@@ -257,7 +258,10 @@ def accessor(path, doc: dict, i: int, chunk: bytes | None, cache: dict) -> np.nd
             raise FormatError(path, f"accessor {i} reaches past its buffer ({need} > {len(data)} bytes)")
         raw = np.frombuffer(data, dtype=np.uint8, count=need - start, offset=start) if count else np.zeros(0, np.uint8)
         rows = np.lib.stride_tricks.as_strided(raw, (count, dtype.itemsize * width), (stride, 1)) if count else raw
-        out = np.ascontiguousarray(rows).view(dtype).reshape(count, width).astype(np.float64)
+        with np.errstate(invalid="ignore"):
+            out = np.ascontiguousarray(rows).view(dtype).reshape(count, width).astype(np.float64)
+        if not np.all(np.isfinite(out)):
+            raise FormatError(path, f"accessor {i} holds numbers that are not finite")
         if acc.get("normalized") and dtype.kind in "iu":
             out /= float(np.iinfo(dtype).max)
     sparse = acc.get("sparse")
@@ -288,6 +292,10 @@ def rest_of(path) -> tuple[tuple[str, ...], np.ndarray, np.ndarray, np.ndarray]:
     """Names, parents, rest rotations and offsets (non-joint ancestors composed into the
     roots) of a glTF character's skin: a retargeting target. Buffers are not read, so a
     Draco-compressed or buffer-less file is no obstacle."""
+    return _checked(_rest_of, path)
+
+
+def _rest_of(path):
     doc, _ = load(path)
     _, names, parents, rest, offsets, above = skeleton_of(doc, path)
     rest, offsets = rest.copy(), offsets.copy()
@@ -370,8 +378,25 @@ def _regular(times: np.ndarray, fps: float | None) -> tuple[np.ndarray, float | 
     return times, None
 
 
+def _checked(read, path, *args):
+    """``read(path, *args)``, a document missing what the specification requires (a key,
+    an index in range, a value of the right type) turned into one FormatError."""
+    try:
+        return read(path, *args)
+    except FormatError:
+        raise
+    except KeyError as e:
+        raise FormatError(path, f"not a valid glTF document: a required {e} is missing") from None
+    except (IndexError, TypeError, ValueError, AttributeError, binascii.Error) as e:
+        raise FormatError(path, f"not a valid glTF document: {e}") from None
+
+
 def parse(path, animation: int = 0, **_options) -> Parsed:
     """Read a glTF/GLB skin's joints and its ``animation``-th animation into arrays."""
+    return _checked(_parse, path, animation)
+
+
+def _parse(path, animation: int) -> Parsed:
     doc, chunk = load(path)
     order, names, parents, rest, offsets, above = skeleton_of(doc, path)
     index = {j: i for i, j in enumerate(order)}

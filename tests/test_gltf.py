@@ -173,3 +173,24 @@ def test_channels_at_their_own_times_step_keys_and_sparse_accessors(tmp_path):
     # the armature turns the tip's +Y to +Z; the STEP rotation (90° about Z, from 1.5 s) turns it to -X first
     np.testing.assert_allclose(wp[:, tip] - wp[:, root], [[0, 0, 1], [0, 0, 1], [0, 0, 1], [-1, 0, 0], [-1, 0, 0]],
                                atol=1e-6)
+
+
+def test_mutated_gltf_files_raise_format_error_or_read(tmp_path):
+    """Damage anywhere in a .gltf or .glb (bytes deleted, inserted, replaced, cut, repeated):
+    one FormatError line naming the file, or a whole motion; never another exception."""
+    from tests.test_bad_input import mutate
+
+    m = formats.read(DATA / "bvh" / "bvhio_example.bvh")
+    for ext in ("gltf", "glb"):
+        formats.write(tmp_path / f"s.{ext}", m, mesh=False)
+        source = (tmp_path / f"s.{ext}").read_bytes()
+        for seed in range(300):
+            path = tmp_path / f"m.{ext}"
+            path.write_bytes(mutate(source, seed, 1 + seed % 4))
+            try:
+                back = formats.read(path)
+            except formats.FormatError as e:
+                assert str(e).startswith(str(path)) and "\n" not in str(e)
+            else:
+                assert np.isfinite(back.rotations).all() and np.isfinite(back.translations).all()
+                assert np.all(np.diff(back.times) > 0)
