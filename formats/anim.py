@@ -284,11 +284,11 @@ def _regular(data: bytes):
     what, marks = np.concatenate(what), np.concatenate(marks)
     kind = _token_kinds(a, marks)
     F = int(np.count_nonzero(kind == 0))
-    tokens = kind
-    if F == 0 or len(tokens) % F or tokens.min() < 0:
+    if F == 0 or len(kind) % F or kind.min() < 0:
         return None
-    row = tokens.reshape(F, -1)[0]
-    if not (len(row) >= 2 and row[0] == 0 and row[1] == 1 and np.all(np.diff(row) > 0) and (tokens.reshape(F, -1) == row).all()):
+    rows = kind.reshape(F, -1)
+    row = rows[0]  # every frame: time, root, then its sections in file order, as the first one
+    if not (len(row) >= 2 and row[0] == 0 and row[1] == 1 and np.all(np.diff(row) > 0) and (rows == row).all()):
         return None
     sections = [token.decode().rstrip("{") for token, k in _KINDS.items() if k >= 2 and k in row]
     if len(letters) != F * (len("tim" "root") + sum(len(n) for n in sections)):

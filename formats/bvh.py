@@ -269,7 +269,7 @@ def _parse_values(body: bytes, start: int, channels: int, path, warnings):
         warnings.append(warning(path, f"the last frame is cut off ({len(last)} of {channels} values); "
                                       f"read up to the frame before", line))
         end = cut
-    if not body[:end].strip():
+    if end == 0:  # nothing but whitespace (trimmed above) after the Frame Time line
         return np.zeros((0, channels))
     data = memoryview(body)[:end]
 

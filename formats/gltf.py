@@ -82,7 +82,7 @@ def _mannequin(motion: Motion, blob: _Blob) -> dict | None:
     import trimesh
 
     sk = motion.skeleton
-    wr, wp = sk.rest_world()
+    _, wp = sk.rest_world()
     positions, normals, joints, faces = [], [], [], []
     count = 0
     for j, p in enumerate(sk.parents):
@@ -298,10 +298,18 @@ def rest_of(path) -> tuple[tuple[str, ...], np.ndarray, np.ndarray, np.ndarray]:
 def _rest_of(path):
     doc, _ = load(path)
     _, names, parents, rest, offsets, above = skeleton_of(doc, path)
-    rest, offsets = rest.copy(), offsets.copy()
-    for j, (aq, at) in above.items():
-        rest[j], offsets[j] = rot.mul(aq, rest[j]), at + rot.apply(aq, offsets[j])
+    rest, offsets = _composed(above, rest, offsets)
     return tuple(names), parents, rest, offsets
+
+
+def _composed(above: dict, q: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Rotations and translations (..., J, 4 / 3) with each root's non-joint ancestors
+    (``above``: joint -> rotation, translation) composed in."""
+    q, t = q.copy(), t.copy()
+    for j, (aq, at) in above.items():
+        q[..., j, :] = rot.mul(aq, q[..., j, :])
+        t[..., j, :] = at + rot.apply(aq, t[..., j, :])
+    return q, t
 
 
 def skeleton_of(doc: dict, path) -> tuple[list[int], list[str], np.ndarray, np.ndarray, np.ndarray, dict]:
@@ -428,11 +436,8 @@ def _parse(path, animation: int) -> Parsed:
             rots[:, j] = _sample(times, keys, rot.normalize(values[:, [3, 0, 1, 2]]), True, step)
         else:
             trans[:, j] = _sample(times, keys, values[:, :3], False, step)
-    rest, offsets = rest.copy(), offsets.copy()
-    for j, (aq, at) in above.items():  # the roots' non-joint ancestors (static nodes) composed in
-        rots[:, j] = rot.mul(aq, rots[:, j])
-        trans[:, j] = at + rot.apply(aq, trans[:, j])
-        rest[j], offsets[j] = rot.mul(aq, rest[j]), at + rot.apply(aq, offsets[j])
+    rots, trans = _composed(above, rots, trans)  # the roots' non-joint ancestors (static nodes)
+    rest, offsets = _composed(above, rest, offsets)
     times, rate = _regular(times, (anims[animation].get("extras") or {}).get("fps") if anims else None)
     step = float(np.median(np.diff(times))) if F > 1 else 0.0
     meta = {"format": "gltf", "source": str(path), "units": "m", "fps": rate or (1.0 / step if step > 0 else 30.0),

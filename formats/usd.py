@@ -94,20 +94,19 @@ def _above(prim, codes) -> np.ndarray:
     return np.array([np.array(xf.ComputeLocalToWorldTransform(Usd.TimeCode(c))) for c in (codes or [0.0])])
 
 
-def _above_is_rigid(prim, codes) -> bool:
-    """Whether the transforms above the Skeleton are rotations, moves and one constant
-    uniform scale, which fold into the roots exactly."""
-    linear = _above(prim, codes)[:, :3, :3]
+def _above_is_rigid(mats: np.ndarray) -> bool:
+    """Whether the transforms above the Skeleton (``_above``) are rotations, moves and one
+    constant uniform scale, which fold into the roots exactly."""
+    linear = mats[:, :3, :3]
     sv = np.linalg.svd(linear, compute_uv=False)
     return bool(np.all(np.linalg.det(linear) > 0) and np.all(sv.max(axis=1) <= sv.min(axis=1) * (1 + 1e-4))
                 and np.ptp(sv[:, 0]) <= 1e-4 * sv[0, 0])
 
 
-def _above_skeleton(prim, codes, parents, rest_q, offsets, rots, trans):
-    """Fold the rigid transforms above the Skeleton (``_above_is_rigid``) into the roots as
-    pxr's world transforms hold them: rotation and translation into the roots, the
-    uniform scale into every bone."""
-    mats = _above(prim, codes)
+def _above_skeleton(mats, parents, rest_q, offsets, rots, trans):
+    """Fold the rigid transforms above the Skeleton (``_above``, ``_above_is_rigid``) into
+    the roots as pxr's world transforms hold them: rotation and translation into the
+    roots, the uniform scale into every bone."""
     if np.allclose(mats, np.eye(4), atol=1e-12):
         return rest_q, offsets, rots, trans
     linear = mats[:, :3, :3]
@@ -152,11 +151,10 @@ def _locals_of_worlds(parents, worlds: np.ndarray) -> tuple[np.ndarray, np.ndarr
     return rot.normalize(q), t
 
 
-def _posed_by_pxr(skel, query, codes, parents, rest_m):
-    """Rest and per-code poses from pxr's own world transforms (ancestor prims included),
-    for skeletons whose joints or ancestors scale, shear or mirror."""
+def _posed_by_pxr(query, codes, parents, rest_m, above):
+    """Rest and per-code poses from pxr's own world transforms (the transforms ``above``
+    the Skeleton included), for skeletons whose joints or ancestors scale, shear or mirror."""
     _, _, Usd, UsdGeom, _, _ = _pxr()
-    above = _above(skel.GetPrim(), codes)
     rest_world = rest_m.copy()
     for j, p in enumerate(parents):  # parents come first; row vectors: world = local @ parentWorld
         rest_world[j] = rest_m[j] @ (rest_world[p] if p >= 0 else above[0])
@@ -194,7 +192,7 @@ def write(path, motion: Motion, precise: bool = False, progress=None, replace: b
     (float3) and the confidence primvar (float per joint, on the Skeleton); scales
     and an unchanging confidence are authored once. ``precise``: also store
     double-precision copies (``mocap:*Double``), for USD -> USD round trips that
-    must be bit-exact (twice the size; other tools ignore them).
+    must be bit-exact (about three times the size; other tools ignore them).
     ``progress``: called with the number of frames written so far.
     """
     if Path(path).suffix.lower() == ".usdz":
@@ -383,10 +381,10 @@ def _array(value, width: int) -> np.ndarray:
 
 def parse(path, units=None, skeleton: str | None = None, **_options) -> Parsed:
     """Read a UsdSkel Skeleton of a stage (``skeleton``: its prim path; default the first
-    with joints) and its animation into arrays (``formats.parsed``) as pxr poses it: the transforms of
-    the prims above the Skeleton included, samples at their own times, in metres with
-    Y up (the stage's ``metersPerUnit`` and ``upAxis`` unless ``units`` or ``up`` say
-    otherwise). ``meta["skeletons"]`` lists every Skeleton of the stage."""
+    with joints) and its animation into arrays (``formats.parsed``) as pxr poses it: the
+    transforms of the prims above the Skeleton included, samples at their own times, in
+    stage units (``metersPerUnit`` unless ``units`` says otherwise) with the stage's
+    ``upAxis`` for ``to_motion``. ``meta["skeletons"]`` lists every Skeleton of the stage."""
     Gf, Sdf, Usd, UsdGeom, UsdSkel, Vt = _pxr()
     stage = _open(path)
     skel, found = _find_skeleton(stage, path, UsdSkel, skeleton)
@@ -447,8 +445,8 @@ def parse(path, units=None, skeleton: str | None = None, **_options) -> Parsed:
         for f, code in enumerate(codes):
             tc = Usd.TimeCode(code)
             t, r, s = anim_query.ComputeJointLocalTransformComponents(tc)
-            if s is not None and len(s):
-                scaled |= np.isin(np.arange(J), cols[sel][~np.isclose(_array(s, 3), 1.0, atol=1e-3).all(axis=1)[sel]])
+            if s is not None and len(s) == len(cols):
+                scaled[cols[sel & ~np.isclose(_array(s, 3), 1.0, atol=1e-3).all(axis=1)]] = True
             t = _array(t, 3)
             r = rot.normalize(_array(r, 4)[:, [3, 0, 1, 2]])
             if precise_r and precise_t:
@@ -466,14 +464,15 @@ def parse(path, units=None, skeleton: str | None = None, **_options) -> Parsed:
                 if c is not None and len(c) == J:
                     conf[f] = np.array(c, dtype=np.float32)
     warnings = []
-    if scaled.any() or not _above_is_rigid(skel.GetPrim(), codes):
-        rest_q, offsets, rots, trans = _posed_by_pxr(skel, query, codes, parents, rest_m)
+    above = _above(skel.GetPrim(), codes)
+    if scaled.any() or not _above_is_rigid(above):
+        rest_q, offsets, rots, trans = _posed_by_pxr(query, codes, parents, rest_m, above)
         which = ("joints " + ", ".join(repr(str(names[j])) for j in np.flatnonzero(scaled)[:5])
                  if scaled.any() else "the prims above the Skeleton")
         warnings.append(f"{which} scale, shear or mirror: read as the rotations and positions pxr poses "
                         "(positions exact, the scale left out of the joint frames)")
     else:
-        rest_q, offsets, rots, trans = _above_skeleton(skel.GetPrim(), codes, parents, rest_q, offsets, rots, trans)
+        rest_q, offsets, rots, trans = _above_skeleton(above, parents, rest_q, offsets, rots, trans)
     meta = _read_meta(stage)
     groups = _read_groups(skel.GetPrim(), names)
     step = float(np.median(np.diff(codes))) if len(codes) > 1 else 1.0

@@ -104,7 +104,8 @@ def plan(sources: list[tuple[Path, Path]], outdir: Path, options: Options) -> li
 
 
 @functools.lru_cache(maxsize=8)
-def _target(spec: str):
+def target_skeleton(spec: str):
+    """The retargeting target of ``--retarget``, loaded once per process."""
     from mocap_cli.targets import load_target
 
     return load_target(spec)
@@ -116,7 +117,7 @@ def steps_for(options: Options) -> list:
 
     out = []
     if options.retarget:
-        skeleton, meta = _target(options.retarget)
+        skeleton, meta = target_skeleton(options.retarget)
         out.append(steps.Retarget(skeleton, None, meta))
     if options.filter:
         out.append(steps.Filter(options.filter, None, dict(options.filter_params)))
@@ -141,17 +142,14 @@ def _worker() -> str:
 
 
 def error_line(e: BaseException, source: str) -> str:
-    """The one line a failure is reported by: ``FILE:LINE: message`` where the error knows
-    its place, else the source and the message; a bug says it is one."""
+    """The one line a failure is reported by, as the CLI words it: ``FILE:LINE: message``
+    where the error knows its place, else the source and the message; a bug says it is one."""
     from devices.errors import DeviceError
     from formats.errors import FormatError
-    from mocap_cli.errors import InputError, ParamError
+    from mocap_cli.errors import InputError, message
 
-    text = (f"{e.filename}: {e.strerror}" if isinstance(e, OSError) and e.filename and e.strerror
-            else str(e) or type(e).__name__)
-    if isinstance(e, ParamError):
-        text = f"--{e.name.replace('_', '-')}: {e.message}"
-    if not isinstance(e, (FormatError, DeviceError, InputError, ParamError, OSError, ImportError, ValueError)):
+    text = message(e)
+    if not isinstance(e, (FormatError, DeviceError, InputError, OSError, ImportError, ValueError)):
         text = f"internal error, a bug in mocap: {type(e).__name__}: {text}"
     return text if text.startswith(source) else f"{source}: {text}"
 

@@ -16,7 +16,7 @@ import click
 
 from devices.errors import DeviceError
 from formats.errors import FormatError
-from mocap_cli.errors import InputError, ParamError
+from mocap_cli.errors import InputError, ParamError, message
 
 EXIT_BAD_INPUT = 2
 EXIT_BUG = 70  # EX_SOFTWARE: an internal error, not the user's input
@@ -36,12 +36,6 @@ COMMANDS = {
     "preview": ("mocap_cli.commands.preview", "Draw a stick-figure preview (PNG contact sheet or MP4)."),
     "demo": ("mocap_cli.commands.demo", "The embedded default: simulate, record, solve, filter, limit, write."),
 }
-
-
-def _message(e: BaseException) -> str:
-    if isinstance(e, OSError) and e.filename and e.strerror:
-        return f"{e.filename}: {e.strerror}"
-    return str(e) or type(e).__name__
 
 
 class Main(click.Group):
@@ -81,11 +75,11 @@ class Main(click.Group):
         except (FormatError, DeviceError, InputError, ImportError, OSError) as e:
             if debug:
                 traceback.print_exc()
-            raise UserError(_message(e)) from None
+            raise UserError(message(e)) from None
         except Exception as e:
             if debug:
                 traceback.print_exc()
-            bug = click.ClickException(f"internal error, a bug in mocap: {type(e).__name__}: {_message(e)}; "
+            bug = click.ClickException(f"internal error, a bug in mocap: {type(e).__name__}: {message(e)}; "
                                        "run 'mocap --debug ...' for the traceback and report it")
             bug.exit_code = EXIT_BUG
             bug.show = lambda file=None: click.echo(f"error: {bug.format_message()}", err=True)

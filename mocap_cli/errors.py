@@ -18,3 +18,11 @@ class ParamError(InputError):
         self.name = name
         self.message = message
         super().__init__(f"--{name.replace('_', '-')}: {message}")
+
+
+def message(e: BaseException) -> str:
+    """The one-line text of an exception: ``FILE: reason`` for an OSError that names its
+    file, else its own message (its type's name when it has none)."""
+    if isinstance(e, OSError) and e.filename and e.strerror:
+        return f"{e.filename}: {e.strerror}"
+    return str(e) or type(e).__name__

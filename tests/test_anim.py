@@ -164,6 +164,16 @@ def test_a_limited_take_is_still_limited_after_anim(tmp_path):
     assert max((v["max_degrees"] for v in violations), default=0.0) < 0.01
 
 
+def assert_same_reading(fast, exact):
+    """``anim._regular`` and ``anim._scanned`` results hold the same numbers."""
+    for a, b in zip(fast[:4], exact[:4]):
+        np.testing.assert_array_equal(a, b)
+    assert sorted(fast[4]) == sorted(exact[4])
+    for name in fast[4]:
+        for a, b in zip(fast[4][name], exact[4][name]):
+            np.testing.assert_array_equal(a, b)
+
+
 def test_whole_file_reader_agrees_with_the_exact_one_and_refuses_what_it_refuses(take, tmp_path):
     """The fast path (``_regular``) reads the writer's layout in whole-file passes; it must
     give what the exact, frame-by-frame reader gives, and hand every fault to it."""
@@ -176,12 +186,7 @@ def test_whole_file_reader_agrees_with_the_exact_one_and_refuses_what_it_refuses
     fast = _regular(data)
     exact = _scanned(_Reader(data, path))
     assert fast is not None
-    for a, b in zip(fast[:4], exact[:4]):
-        np.testing.assert_array_equal(a, b)
-    assert sorted(fast[4]) == sorted(exact[4])
-    for name in fast[4]:
-        for a, b in zip(fast[4][name], exact[4][name]):
-            np.testing.assert_array_equal(a, b)
+    assert_same_reading(fast, exact)
     line3 = data.split(b"\n")[2]  # the first frame's hl{ section
     assert line3.startswith(b"hl{(")
     faults = {

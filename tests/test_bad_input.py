@@ -210,6 +210,7 @@ def test_the_whole_file_anim_reader_agrees_with_the_exact_one_on_mutated_files(t
     declines (the exact reader then decides) or reads exactly what the exact,
     frame-by-frame reader reads."""
     from formats.anim import _Reader, _regular, _scanned
+    from tests.test_anim import assert_same_reading
 
     formats.write(tmp_path / "t.anim", take.slice(0, take.times[4]))
     source = (tmp_path / "t.anim").read_bytes()
@@ -222,10 +223,5 @@ def test_the_whole_file_anim_reader_agrees_with_the_exact_one_on_mutated_files(t
             continue
         accepted += 1
         exact = _scanned(_Reader(data, "m.anim"))  # must not raise: the fast path took it as whole
-        for a, b in zip(fast[:4], exact[:4]):
-            np.testing.assert_array_equal(a, b)
-        assert sorted(fast[4]) == sorted(exact[4])
-        for name in fast[4]:
-            for a, b in zip(fast[4][name], exact[4][name]):
-                np.testing.assert_array_equal(a, b)
+        assert_same_reading(fast, exact)
     assert accepted > 30  # the edits that keep a file whole (a digit for a digit) take the fast path

@@ -27,7 +27,7 @@ def _readable(path: Path) -> bool:
 @click.argument("sources", nargs=-1, required=True)
 @click.option("-o", "--output", "outdir", required=True, type=click.Path(file_okay=False, path_type=Path),
               help="Folder the outputs go to, mirroring the sources' folders; batch.jsonl records each file.")
-@click.option("--to", "ext", required=True, help="Output format: anim, bvh, usda, usdc or usd.")
+@click.option("--to", "ext", required=True, help="Output format: anim, bvh, glb, gltf, usda, usdc or usd.")
 @click.option("--retarget", "retarget_to", metavar="TARGET",
               help="Retarget every file onto TARGET (performer, kinect_v2 or a skeleton file).")
 @click.option("--filter", "method", type=click.Choice(METHODS), help="Filter every file with this method.")
@@ -67,10 +67,9 @@ def command(sources, outdir, ext, retarget_to, method, limits, fps, units, up, j
     if resume and force:
         raise UserError("--resume and --force contradict each other: give one")
     ext = "." + ext.lower().lstrip(".")
-    try:
-        formats.lookup(Path("x" + ext))
-    except formats.FormatError:
-        raise UserError(f"--to {ext[1:]}: expected anim, bvh, usda, usdc or usd") from None
+    known = [e for f in formats.FORMATS.values() for e in f.extensions]
+    if ext not in known:
+        raise UserError(f"--to {ext[1:]}: expected one of {', '.join(e[1:] for e in known if e != '.usdz')}")
     if ext == ".usdz":
         raise UserError("--to usdz: USDZ packages are read, not written; use usdc")
     chosen = {k: v for k, v in params.items() if v is not None}
@@ -81,14 +80,14 @@ def command(sources, outdir, ext, retarget_to, method, limits, fps, units, up, j
 
         Filter(method, None, chosen)  # check the parameters before any work
     if retarget_to:
-        batch._target(retarget_to)  # a bad target is one error now, not one per file
+        batch.target_skeleton(retarget_to)  # a bad target is one error now, not one per file
     options = batch.Options(ext, retarget_to, method, tuple(sorted(chosen.items())), limits, fps, units,
                             up.lower() if up else None)
     found = batch.find_sources(sources, _readable)
     shown, outdir = outdir / batch.LOG_NAME, outdir.resolve()
     found = [(s, r) for s, r in found if not s.is_relative_to(outdir)]  # never our own outputs
     if not found:
-        raise UserError(f"no readable files in {', '.join(sources)} (formats: .anim, .bvh, .usd, .usda, .usdc, .usdz)")
+        raise UserError(f"no readable files in {', '.join(sources)} (formats: {', '.join(known)})")
     try:
         jobs_list = batch.plan(found, outdir, options)
     except ValueError as e:
