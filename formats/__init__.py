@@ -20,6 +20,7 @@ from formats.registry import FORMATS, Format, lookup, register
 
 register(Format("anim", (".anim",), "formats.anim", "thesis text format (world rotations, Unity frame)"))
 register(Format("bvh", (".bvh",), "formats.bvh", "Biovision hierarchy"))
+register(Format("fbx", (".fbx",), "formats.fbx", "FBX skeleton and animation (binary 7.4 written; 7.x binary and ASCII read)"))
 register(Format("gltf", (".glb", ".gltf"), "formats.gltf", "glTF 2.0 skin and animation"))
 register(Format("usd", (".usda", ".usdc", ".usd", ".usdz"), "formats.usd", "USD skeletal animation (UsdSkel)"))
 

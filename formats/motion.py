@@ -111,6 +111,30 @@ def forward_kinematics(parents: np.ndarray, local_rot: np.ndarray, local_pos: np
     return wr, wp
 
 
+def locals_of_worlds(parents, linear: np.ndarray, positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Local rotations and translations that put every joint where world transforms put
+    it: ``linear`` (..., J, 3, 3) the world linear parts (column vectors), ``positions``
+    (..., J, 3). Each joint's world rotation is the nearest rotation to its linear part
+    (a mirror is turned into the rotation of its negation), so positions are exact while
+    scale, shear and mirror leave the frames."""
+    lin = np.array(linear, dtype=np.float64)
+    gram = np.swapaxes(lin, -1, -2) @ lin
+    off = np.abs(gram - np.eye(3)).max(axis=(-1, -2)) > 1e-9
+    bad = off | (np.linalg.det(lin) < 0)
+    if np.any(bad):  # scaled, sheared or mirrored: the nearest rotation (rigid ones are rotations already)
+        m = np.where((np.linalg.det(lin[bad]) < 0)[..., None, None], -lin[bad], lin[bad])
+        u, _, vt = np.linalg.svd(m)
+        lin[bad] = u @ vt
+    world_q = rot.from_matrix(lin)
+    parents = np.asarray(parents)
+    q, t = world_q.copy(), np.array(positions, dtype=np.float64)
+    has = parents >= 0
+    inv_parent = rot.conjugate(world_q[..., parents[has], :])
+    q[..., has, :] = rot.mul(inv_parent, world_q[..., has, :])
+    t[..., has, :] = rot.apply(inv_parent, positions[..., has, :] - positions[..., parents[has], :])
+    return rot.normalize(q), t
+
+
 def _as_index_groups(groups) -> dict[str, np.ndarray]:
     return {str(k): np.asarray(v, dtype=np.int64).reshape(-1) for k, v in (groups or {}).items()}
 

@@ -28,7 +28,7 @@ from formats.units import parse_units, unit_name
 from formats.atomic import atomic_path, quiet_native_output
 from formats.errors import FormatError
 from formats import rotations as rot
-from formats.motion import Motion, Skeleton
+from formats.motion import Motion, Skeleton, locals_of_worlds
 from formats.parsed import Parsed
 from formats.skeletons import guess_groups
 
@@ -82,7 +82,7 @@ def _matrices(q: np.ndarray, t: np.ndarray) -> np.ndarray:
 def _from_matrices(m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Rotations (w, x, y, z) and translations from USD row-vector matrices (scale removed)."""
     r = np.swapaxes(m[..., :3, :3], -1, -2)
-    r = np.where((np.linalg.det(r) < 0)[..., None, None], -r, r)  # a mirror: see _locals_of_worlds
+    r = np.where((np.linalg.det(r) < 0)[..., None, None], -r, r)  # a mirror: see motion.locals_of_worlds
     r = r / np.linalg.norm(r, axis=-2, keepdims=True)
     return rot.from_matrix(r), m[..., 3, :3].copy()
 
@@ -132,23 +132,9 @@ def _unscaled(matrices: np.ndarray) -> np.ndarray:
     return bad.reshape(-1, matrices.shape[-3]).any(axis=0)
 
 
-def _locals_of_worlds(parents, worlds: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Local rotations and translations (column convention) that put every joint where the
-    world matrices (row-vector 4x4, frames x joints) put it: each joint's rotation is the
-    nearest rotation to its world linear part (a mirror is turned into the rotation of its
-    negation), so positions are exact while scale, shear and mirror leave the frames."""
-    lin = np.swapaxes(worlds[..., :3, :3], -1, -2)
-    lin = np.where((np.linalg.det(lin) < 0)[..., None, None], -lin, lin)
-    u, _, vt = np.linalg.svd(lin)
-    world_q = rot.from_matrix(u @ vt)
-    pos = worlds[..., 3, :3]
-    parents = np.asarray(parents)
-    q, t = world_q.copy(), pos.copy()
-    has = parents >= 0
-    inv_parent = rot.conjugate(world_q[..., parents[has], :])
-    q[..., has, :] = rot.mul(inv_parent, world_q[..., has, :])
-    t[..., has, :] = rot.apply(inv_parent, pos[..., has, :] - pos[..., parents[has], :])
-    return rot.normalize(q), t
+def _locals_of_rows(parents, worlds: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``locals_of_worlds`` of row-vector 4x4 world matrices (pxr's convention)."""
+    return locals_of_worlds(parents, np.swapaxes(worlds[..., :3, :3], -1, -2), worlds[..., 3, :3])
 
 
 def _posed_by_pxr(query, codes, parents, rest_m, above):
@@ -158,10 +144,10 @@ def _posed_by_pxr(query, codes, parents, rest_m, above):
     rest_world = rest_m.copy()
     for j, p in enumerate(parents):  # parents come first; row vectors: world = local @ parentWorld
         rest_world[j] = rest_m[j] @ (rest_world[p] if p >= 0 else above[0])
-    rest_q, offsets = _locals_of_worlds(parents, rest_world)
+    rest_q, offsets = _locals_of_rows(parents, rest_world)
     worlds = np.array([np.array(query.ComputeJointWorldTransforms(UsdGeom.XformCache(Usd.TimeCode(c))),
                                 dtype=np.float64).reshape(-1, 4, 4) for c in codes]).reshape(len(codes), len(parents), 4, 4)
-    rots, trans = _locals_of_worlds(parents, worlds)
+    rots, trans = _locals_of_rows(parents, worlds)
     return rest_q, offsets, rots, trans
 
 
