@@ -14,18 +14,18 @@ translation curves. ``GlobalSettings``: Y up, +Z front, X right, one unit =
 model's group is a user property ``mocapGroup``.
 
 Read: the models that are limbs (``LimbNode``, ``Root``, ``Limb``) and the
-``Null`` models below them (every ``Null`` model when there are no limbs), with
+``Null`` models below them (every ``Null`` model when there are no limbs, every
+model when there are neither: objects animated as rigid transforms), with
 their world transforms evaluated as the FBX SDK defines them::
 
     World = ParentWorld * T * Roff * Rp * Rpre * R * Rpost^-1 * Rp^-1 * Soff * Sp * S * Sp^-1
 
-(pre/post rotations in XYZ order, ``R`` in the model's ``RotationOrder``; pre/post
-rotation and order ignored when ``RotationActive`` is stated off, as ufbx and the
-SDK do), property templates as defaults, the inherit type (a parent's scale not
-inherited with ``eInheritRrs``), the file's axes and unit, and one take
+(pre/post rotations in XYZ order, ``R`` in the model's ``RotationOrder``, both applied
+whatever ``RotationActive`` says, as ufbx does), property templates as defaults, the
+inherit type (``_world``), the file's axes and unit, and one take
 (``take``: an ``AnimationStack`` by name, default the document's active one)
 sampled at its keys (filled to the file's frame grid when keys are sparse):
-constant, linear and cubic (Hermite on the stored slopes) keys. Positions are
+constant, linear and cubic keys (``formats.fbx_curves``). Positions are
 exact; a scale leaves the joint frames (their nearest rotation is kept).
 """
 
@@ -37,15 +37,15 @@ from pathlib import Path
 
 import numpy as np
 
-from formats import rotations as rot
+from formats import fbx_curves, rotations as rot
 from formats.atomic import atomic_path
 from formats.errors import FormatError
+from formats.fbx_curves import LINEAR, TICKS
 from formats.fbx_nodes import Int64, Node, NodeError, encode_binary, parse as parse_nodes
 from formats.motion import Motion, locals_of_worlds
 from formats.parsed import Parsed
 from formats.units import unit_name
 
-TICKS = 46186158000  # FBX time units per second
 VERSION = 7400
 # FileId, CreationTime and the footer code: a matching triple, as the FBX SDK writes it
 FILE_ID = bytes.fromhex("2bb72ee6b82ac2c9b4c3b82bad2bfdf4")
@@ -59,7 +59,6 @@ CUSTOM_MODE = 14
 # RotationOrder enum (FbxEuler::EOrder): the axis applied first comes first
 ORDERS = {0: "XYZ", 1: "XZY", 2: "YZX", 3: "YXZ", 4: "ZXY", 5: "ZYX", 6: "XYZ"}
 LIMBS = {"LimbNode", "Root", "Limb"}
-CONSTANT, LINEAR, CUBIC, CONSTANT_NEXT = 0x2, 0x4, 0x8, 0x100
 AXIS = np.eye(3)
 
 
@@ -144,7 +143,7 @@ def document(motion: Motion) -> list[Node]:
                                          Node("Matrix", [np.ascontiguousarray(world[j].T).reshape(16)])]))
     objects.append(_object("Pose", next(ids), "BindPose", "Pose", "BindPose",
                            [Node("Type", ["BindPose"]), Node("Version", [100]), Node("NbPoseNodes", [J])] + pose))
-    take = str(motion.meta.get("take_name") or "Take 001")
+    take = str(motion.meta.get("take") or "Take 001")
     start, stop = Int64(int(ticks[0])), Int64(int(ticks[-1]))
     stack, layer = next(ids), next(ids)
     objects.append(_object("AnimationStack", stack, take, "AnimStack", "", [Node("Properties70", [], [
@@ -309,7 +308,9 @@ def _num(props: dict, name: str, default):
 
 
 def _joints(scene: _Scene) -> list[int]:
-    """Ids of the models that make the skeleton, parents first in the file's order."""
+    """Ids of the models that make the skeleton, parents first in the file's order: the
+    limbs and the Null models below them; without limbs every Null model; without either
+    every model (objects animated as rigid transforms)."""
     models = [oid for oid, o in scene.objects.items() if o[0] == "Model"]
     attr_sub = {}
     for kind, child, parent, _ in scene.links:
@@ -326,9 +327,9 @@ def _joints(scene: _Scene) -> list[int]:
             k = scene.parents.get(k)
         return False
 
-    chosen = limb | {m for m in null if under_limb(m)} if limb else null
+    chosen = limb | {m for m in null if under_limb(m)} if limb else null or set(models)
     if not chosen:
-        raise FormatError(scene.path, "expected a skeleton: the file holds no LimbNode (bone) or Null models")
+        raise FormatError(scene.path, "expected a skeleton: the file holds no models")
     kids = {}
     for m in models:
         kids.setdefault(scene.parents.get(m, 0), []).append(m)
@@ -347,12 +348,10 @@ def _joints(scene: _Scene) -> list[int]:
 
 def _model_transform(props: dict) -> dict:
     """A model's static transform properties."""
-    active = _num(props, "RotationActive", 1)
     return {"T": _vec(props, "Lcl Translation"), "R": _vec(props, "Lcl Rotation"),
             "S": _vec(props, "Lcl Scaling", (1.0, 1.0, 1.0)),
-            "pre": _vec(props, "PreRotation") if active else np.zeros(3),
-            "post": _vec(props, "PostRotation") if active else np.zeros(3),
-            "order": ORDERS.get(_num(props, "RotationOrder", 0), "XYZ") if active else "XYZ",
+            "pre": _vec(props, "PreRotation"), "post": _vec(props, "PostRotation"),
+            "order": ORDERS.get(_num(props, "RotationOrder", 0), "XYZ"),
             "Roff": _vec(props, "RotationOffset"), "Rp": _vec(props, "RotationPivot"),
             "Soff": _vec(props, "ScalingOffset"), "Sp": _vec(props, "ScalingPivot"),
             "inherit": _num(props, "InheritType", 0)}
@@ -374,21 +373,40 @@ def _affine(linear: np.ndarray, shift: np.ndarray) -> np.ndarray:
     return m
 
 
-def _local_matrices(x: dict, T: np.ndarray, R: np.ndarray, S: np.ndarray) -> np.ndarray:
-    """(F, 4, 4) local matrices of a model from its (F, 3) translation, rotation and scale."""
+def _local(x: dict, T: np.ndarray, R: np.ndarray, S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(F, 4, 4) local matrices of a model from its (F, 3) translation, rotation and scale,
+    and (F, 3, 3) its rotation alone (Rpre R Rpost^-1)."""
     eye = np.eye(3)
-
-    def shift(v):
-        return _affine(eye, v)
-
-    m = _affine(eye, T + x["Roff"] + x["Rp"])
-    m = m @ _affine(_euler_matrix(x["pre"], "XYZ"), np.zeros(3))
-    m = m @ _affine(_euler_matrix(R, x["order"]), np.zeros(3))
-    m = m @ _affine(_euler_matrix(x["post"], "XYZ").T, np.zeros(3))
-    m = m @ shift(-x["Rp"] + x["Soff"] + x["Sp"])
+    rotation = _euler_matrix(x["pre"], "XYZ") @ _euler_matrix(R, x["order"]) @ _euler_matrix(x["post"], "XYZ").T
     scale = np.zeros(S.shape + (3,))
     scale[..., [0, 1, 2], [0, 1, 2]] = S
-    return m @ _affine(scale, np.zeros(3)) @ shift(-x["Sp"])
+    m = _affine(eye, T + x["Roff"] + x["Rp"]) @ _affine(rotation, np.zeros(3))
+    m = m @ _affine(eye, -x["Rp"] + x["Soff"] + x["Sp"]) @ _affine(scale, np.zeros(3)) @ _affine(eye, -x["Sp"])
+    return m, rotation
+
+
+def _world(x: dict, T, R, S, parent) -> tuple:
+    """A model's world state from its (F, 3) channels and its parent's (None for a root):
+    the world matrices (F, 4, 4), the world matrices without the model's own scale, the
+    scale its children inherit (F, 3), and the scale of the model its ``eInheritRrs``
+    children take theirs from (None: none). The inherit type says how a parent's scale
+    reaches the child: ``eInheritRSrs`` (1) the matrix product; ``eInheritRrSs`` (0) the
+    parent's scale componentwise, along the child's own axes; ``eInheritRrs`` (2) not the
+    immediate parent's scale (Maya's segment scale compensation), as ufbx evaluates them."""
+    local, rotation = _local(x, T, R, S)
+    S = np.broadcast_to(S, local.shape[:-2] + (3,))
+    shift = local[..., :3, 3]
+    if parent is None:
+        return local, _affine(rotation, shift), S, None
+    world, unscaled, inherited, source = parent
+    mode = x["inherit"]
+    if mode not in (0, 2):
+        return world @ local, world @ _affine(rotation, shift), S, None
+    from_scale = inherited if mode == 0 else source
+    scale = S * from_scale if from_scale is not None else S
+    moved = shift * inherited
+    out = unscaled @ _affine(rotation * scale[..., None, :], moved)
+    return out, unscaled @ _affine(rotation, moved), scale, inherited if mode == 0 else source
 
 
 def _axes(scene: _Scene) -> np.ndarray:
@@ -434,7 +452,10 @@ def _curve_keys(scene: _Scene, oid: int) -> tuple[np.ndarray, np.ndarray, np.nda
     if len(times) != len(values) or np.any(np.diff(times) <= 0) or not np.all(np.isfinite(values)):
         raise FormatError(scene.path, f"AnimationCurve {oid}: expected increasing key times, one finite value each")
     flags = np.asarray(node.value("KeyAttrFlags", np.array([LINEAR])), dtype=np.int64)
-    data = np.asarray(node.value("KeyAttrDataFloat", np.zeros(4)), dtype=np.float64)
+    data = np.asarray(node.value("KeyAttrDataFloat", np.zeros(4, dtype=np.float32)))
+    if data.dtype.kind in "iu":  # ASCII files write the floats' bit patterns as integers
+        data = data.astype(np.int64).astype(np.uint32).view(np.float32)
+    data = data.astype(np.float64)
     counts = np.asarray(node.value("KeyAttrRefCount", np.array([len(times)])), dtype=np.int64)
     n = len(times)
     if len(flags) == len(counts) and len(data) == 4 * len(counts) and counts.sum() == n and np.all(counts >= 0):
@@ -442,35 +463,6 @@ def _curve_keys(scene: _Scene, oid: int) -> tuple[np.ndarray, np.ndarray, np.nda
     else:  # missing or inconsistent key attributes: linear keys
         flags, data = np.full(n, LINEAR), np.zeros((n, 4))
     return times, values, flags, data
-
-
-def evaluate_curve(times: np.ndarray, values: np.ndarray, flags: np.ndarray, data: np.ndarray,
-                   at: np.ndarray) -> np.ndarray:
-    """An AnimationCurve's value at ``at`` (ticks): each key's interpolation to the next
-    one (constant, linear, or cubic Hermite with its right slope and the next key's left
-    slope, per second); the first and last values held outside the keys."""
-    if len(times) == 1:
-        return np.full(len(at), values[0])
-    k = np.clip(np.searchsorted(times, at, side="right") - 1, 0, len(times) - 2)
-    dt = (times[k + 1] - times[k]).astype(np.float64)
-    u = np.clip((at - times[k]) / dt, 0.0, 1.0)
-    v0, v1 = values[k], values[k + 1]
-    out = v0 + u * (v1 - v0)
-    f = flags[k]
-    cubic = (f & CUBIC) != 0
-    if np.any(cubic):
-        span = dt[cubic] / TICKS
-        m0, m1 = data[k[cubic], 0] * span, data[k[cubic], 1] * span
-        uc = u[cubic]
-        h00, h10 = 2 * uc ** 3 - 3 * uc ** 2 + 1, uc ** 3 - 2 * uc ** 2 + uc
-        h01, h11 = -2 * uc ** 3 + 3 * uc ** 2, uc ** 3 - uc ** 2
-        out[cubic] = h00 * v0[cubic] + h10 * m0 + h01 * v1[cubic] + h11 * m1
-    constant = ((f & CONSTANT) != 0) & ~cubic & ((f & LINEAR) == 0)
-    out[constant] = np.where(u[constant] >= 1.0, v1[constant],
-                             np.where((f[constant] & CONSTANT_NEXT) != 0, v1[constant], v0[constant]))
-    out[at <= times[0]] = values[0]
-    out[at >= times[-1]] = values[-1]
-    return out
 
 
 def _channels(scene: _Scene, stack: int | None, joints: set) -> tuple[dict, list[str]]:
@@ -579,28 +571,16 @@ def _parse(scene: _Scene, units, take) -> Parsed:
             if chans is None:
                 tracks[what] = np.broadcast_to(x[what], (F, 3))
             else:
-                tracks[what] = np.stack([evaluate_curve(*c, ticks) if isinstance(c, tuple) else np.full(F, float(c))
+                tracks[what] = np.stack([fbx_curves.evaluate(*c, ticks) if isinstance(c, tuple) else np.full(F, float(c))
                                          for c in chans], axis=-1)
-        local = _local_matrices(x, tracks["T"], tracks["R"], tracks["S"])
-        rest_local = _local_matrices(x, x["T"][None], x["R"][None], x["S"][None])
         if np.any(np.abs(tracks["S"] - 1.0) > 1e-6) or np.any(np.abs(x["S"] - 1.0) > 1e-6):
             scaled.append(m)
         p = scene.parents.get(m, 0)
-        for out, mat in ((worlds, local), (rest_worlds, rest_local)):
-            parent = out.get(p)
-            if parent is None:
-                out[m] = mat
-            elif x["inherit"] == 2:  # eInheritRrs: the parent's scale is not inherited (but moves the child)
-                unscaled = parent.copy()
-                unscaled[..., :3, :3] /= np.linalg.norm(parent[..., :3, :3], axis=-2, keepdims=True)
-                w = unscaled @ mat
-                w[..., :3, 3] = (parent @ mat)[..., :3, 3]
-                out[m] = w
-            else:
-                out[m] = parent @ mat
+        worlds[m] = _world(x, tracks["T"], tracks["R"], tracks["S"], worlds.get(p))
+        rest_worlds[m] = _world(x, x["T"][None], x["R"][None], x["S"][None], rest_worlds.get(p))
     parents = np.array([index.get(_nearest_joint(scene, m, index), -1) for m in joints], dtype=np.int64)
-    world = np.stack([worlds[m] for m in joints], axis=1)  # (F, J, 4, 4)
-    rest_world = np.stack([rest_worlds[m] for m in joints], axis=1)
+    world = np.stack([worlds[m][0] for m in joints], axis=1)  # (F, J, 4, 4)
+    rest_world = np.stack([rest_worlds[m][0] for m in joints], axis=1)
     declared_up, a_applied = _up_of(a)
     if a_applied is not None:  # an unusual axis system: turned to ours here
         world = _in_axes(a_applied, world)
@@ -624,8 +604,7 @@ def _parse(scene: _Scene, units, take) -> Parsed:
     times = ticks / TICKS
     meta = {"format": "fbx", "source": str(path), "units": unit_name(scale), "unit_reason": why,
             "scale": scale, "fps": float(fps or (1.0 / np.median(np.diff(times)) if F > 1 else 30.0)),
-            "takes": takes, "take": scene.objects[stack][1] if stack is not None else None,
-            "take_name": scene.objects[stack][1] if stack is not None else None, "warnings": warnings}
+            "takes": takes, "take": scene.objects[stack][1] if stack is not None else None, "warnings": warnings}
     return Parsed(tuple(names), parents, offsets, rest_q[0], times, rots, trans, groups=groups, meta=meta,
                   scale=scale, up=declared_up)
 

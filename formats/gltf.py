@@ -157,7 +157,7 @@ def document(motion: Motion, mesh: bool = True) -> tuple[dict, bytes]:
             channels.append({"sampler": len(samplers) - 1, "target": {"node": j, "path": "translation"}})
     doc = {"asset": {"version": "2.0", "generator": "mocap (formats/gltf.py)"},
            "scene": 0, "scenes": [{"nodes": roots}], "nodes": nodes, "skins": [skin],
-           "animations": [{"name": motion.meta.get("take_name", "take"), "samplers": samplers, "channels": channels,
+           "animations": [{"name": str(motion.meta.get("take") or "take"), "samplers": samplers, "channels": channels,
                            "extras": {"fps": float(motion.fps)} if motion.is_regular() and motion.frames > 1 else {}}]}
     figure = _mannequin(motion, blob) if mesh else None
     if figure is not None:
@@ -399,13 +399,20 @@ def _checked(read, path, *args):
         raise FormatError(path, f"not a valid glTF document: {e}") from None
 
 
-def parse(path, animation: int = 0, **_options) -> Parsed:
-    """Read a glTF/GLB skin's joints and its ``animation``-th animation into arrays."""
-    return _checked(_parse, path, animation)
+def parse(path, animation: int = 0, take: str | None = None, **_options) -> Parsed:
+    """Read a glTF/GLB skin's joints and its ``animation``-th animation (``take``: the
+    animation of that name) into arrays."""
+    return _checked(_parse, path, animation, take)
 
 
-def _parse(path, animation: int) -> Parsed:
+def _parse(path, animation: int, take: str | None) -> Parsed:
     doc, chunk = load(path)
+    if take is not None:
+        names = [a.get("name", f"animation {i}") for i, a in enumerate(doc.get("animations") or [])]
+        if take not in names:
+            raise FormatError(path, f"no animation named {take!r}; the file's animations: "
+                                    f"{', '.join(repr(n) for n in names) or 'none'}")
+        animation = names.index(take)
     order, names, parents, rest, offsets, above = skeleton_of(doc, path)
     index = {j: i for i, j in enumerate(order)}
     anims = doc.get("animations") or []
@@ -441,5 +448,6 @@ def _parse(path, animation: int) -> Parsed:
     times, rate = _regular(times, (anims[animation].get("extras") or {}).get("fps") if anims else None)
     step = float(np.median(np.diff(times))) if F > 1 else 0.0
     meta = {"format": "gltf", "source": str(path), "units": "m", "fps": rate or (1.0 / step if step > 0 else 30.0),
-            "animations": [a.get("name", f"animation {i}") for i, a in enumerate(anims)], "warnings": []}
+            "takes": [a.get("name", f"animation {i}") for i, a in enumerate(anims)],
+            "take": anims[animation].get("name", f"animation {animation}") if anims else None, "warnings": []}
     return Parsed(tuple(names), parents, offsets, rest, times, rots, trans, meta=meta, up="y")

@@ -43,6 +43,8 @@ def describe(motion: Motion) -> dict:
         "size_m": sk.height(),
         "stature_m": stature(sk.parents, sk.offsets),
         "groups": groups,
+        "takes": list(meta.get("takes", [])),
+        "take": meta.get("take"),
         "warnings": list(meta.get("warnings", [])),
     }
 
@@ -75,6 +77,9 @@ def render(info: dict) -> str:
                  "largest extent of the rest pose)" if info["stature_m"] > 0
          else f"{info['size_m']:.3f} m: largest extent of the rest pose (no two limbs to measure a stature by)"),
     ]
+    if len(info.get("takes", [])) > 1 or info.get("take"):
+        others = [t for t in info["takes"] if t != info["take"]]
+        lines.append(("take", f"{info['take']}" + (f" (also: {', '.join(others)}; choose with --take)" if others else "")))
     for name, g in info["groups"].items():
         lines.append(("group", f"{name}: {g['joints']} joints, {100.0 * g['tracked']:.1f} % tracked"))
     for w in info["warnings"]:

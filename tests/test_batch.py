@@ -80,7 +80,7 @@ def test_a_mixed_tree_mirrors_records_and_fails_only_the_broken_file(tmp_path):
 
 def test_bad_options_are_one_line_before_any_work(tmp_path):
     tree(tmp_path / "src")
-    for args, says in [(["--to", "fbx"], "--to fbx"), (["--to", "bvh", "--cutoff", "6"], "give --filter"),
+    for args, says in [(["--to", "obj"], "--to obj"), (["--to", "bvh", "--cutoff", "6"], "give --filter"),
                        (["--to", "bvh", "--filter", "savgol", "--window", "4"], "--window"),
                        (["--to", "bvh", "--resume", "--force"], "contradict"),
                        (["--to", "bvh", "--retarget", "nowhere.glb"], "nowhere.glb")]:

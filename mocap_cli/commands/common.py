@@ -3,6 +3,7 @@ and writing with warnings and progress."""
 
 from __future__ import annotations
 
+import functools
 import os
 from pathlib import Path
 
@@ -67,13 +68,23 @@ def _units(ctx, param, value):
 
 
 def input_options(f):
-    """The options every reading command has: the input's units, up axis and skeleton."""
-    f = click.option("--skeleton", metavar="PRIM", help="The USD Skeleton to read (default: the first with joints).")(f)
-    f = click.option("--up", type=click.Choice(["y", "z"], case_sensitive=False), default=None,
-                     help="The input's up axis (default: from the file, or detected from the rig).")(f)
+    """The options every reading command has (the input's units, up axis, USD skeleton and
+    take), handed to the command as one ``reading`` dict for ``read(source, **reading)``."""
+
+    @functools.wraps(f)
+    def command(*args, units, up, skeleton, take, **kwargs):
+        return f(*args, reading={"units": units, "up": up, "skeleton": skeleton, "take": take}, **kwargs)
+
+    command = click.option("--take", metavar="NAME",
+                           help="The take to read: an FBX animation stack or a glTF animation, by name "
+                                "(default: the file's active or first one).")(command)
+    command = click.option("--skeleton", metavar="PRIM",
+                           help="The USD Skeleton to read (default: the first with joints).")(command)
+    command = click.option("--up", type=click.Choice(["y", "z"], case_sensitive=False), default=None,
+                           help="The input's up axis (default: from the file, or detected from the rig).")(command)
     return click.option("--units", callback=_units, metavar="UNIT",
                         help="The input's unit: m, dm, cm, mm, in, cmu or metres per unit "
-                             "(default: from the file, or detected from the rig's size).")(f)
+                             "(default: from the file, or detected from the rig's size).")(command)
 
 
 def write(target: Path, motion, force: bool = False, **options) -> None:

@@ -44,8 +44,7 @@ def to_performer_for_anim(target: Path, motion):
                    "(about three times the size; other tools read the standard float samples).")
 @input_options
 @force_option
-def command(source, target, fps, scale, rest_frame, rotation_order, out_units, no_mesh, usd_double, force, units, up,
-            skeleton):
+def command(source, target, fps, scale, rest_frame, rotation_order, out_units, no_mesh, usd_double, force, reading):
     """Convert SOURCE to TARGET; formats from the extensions (.anim, .bvh, .usda, .usdc, .usd).
 
     A skeleton other than the thesis performer is retargeted onto it when
@@ -64,7 +63,7 @@ def command(source, target, fps, scale, rest_frame, rotation_order, out_units, n
     from mocap_cli.steps import Resample
 
     check_output(source, target, force)
-    motion = read(source, scale=scale, rest_frame=rest_frame, units=units, up=up, skeleton=skeleton)
+    motion = read(source, scale=scale, rest_frame=rest_frame, **reading)
     if fps:
         motion = Resample(fps)(motion)
     motion = to_performer_for_anim(target, motion)

@@ -34,7 +34,7 @@ def parameter_options(f):
 @click.option("--report", is_flag=True, help="Print jitter before/after and the largest change, per group.")
 @input_options
 @force_option
-def command(source, target, method, groups, report, force, units, up, skeleton, **params):
+def command(source, target, method, groups, report, force, reading, **params):
     """Filter jitter from SOURCE's rotations and translations into the output.
 
     Missing samples (confidence 0) are bridged, not smeared into their
@@ -52,7 +52,7 @@ def command(source, target, method, groups, report, force, units, up, skeleton, 
 
     step = Filter(method, split_groups(groups), {k: v for k, v in params.items() if v is not None})
     check_output(source, target, force)
-    motion = read(source, units=units, up=up, skeleton=skeleton)
+    motion = read(source, **reading)
     out = step(motion)
     if report:
         click.echo(render_change(change_report(motion, out)))

@@ -33,7 +33,7 @@ def take_facts(path: Path) -> tuple[dict, list[str]]:
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object instead of text.")
 @click.option("--scale", type=click.FloatRange(min=0, min_open=True), help="Metres per unit of a BVH file.")
 @input_options
-def command(path, as_json, scale, units, up, skeleton):
+def command(path, as_json, scale, reading):
     """Describe an animation file: format, joints, frames, duration, frame rate,
     units, groups with their tracked fraction, and any warnings; or a raw take
     directory: each stream's samples, measured rate, gaps, drops and errors.
@@ -52,5 +52,5 @@ def command(path, as_json, scale, units, up, skeleton):
         facts, lines = take_facts(path)
         click.echo(json.dumps(facts, indent=2) if as_json else "\n".join([rawtake.render_take(facts), *lines]))
         return
-    facts = describe(read(path, scale=scale, units=units, up=up, skeleton=skeleton))
+    facts = describe(read(path, scale=scale, **reading))
     click.echo(json.dumps(facts, indent=2) if as_json else render(facts))

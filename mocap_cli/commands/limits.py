@@ -19,7 +19,7 @@ from mocap_cli.commands.common import (check_output, force_option, groups_option
 @click.option("--report", is_flag=True, help="List each violation: joint, frames, by how many degrees.")
 @input_options
 @force_option
-def command(source, target, table, groups, report, force, units, up, skeleton):
+def command(source, target, table, groups, report, force, reading):
     """Bring every joint of SOURCE within its anatomical limits (thesis performer
     skeleton). Twist is first moved where the anatomy has it (no world pose
     changes), as 'mocap solve --limits' does; then each rotation outside its
@@ -36,7 +36,7 @@ def command(source, target, table, groups, report, force, units, up, skeleton):
 
     step = Limits(table, split_groups(groups))
     check_output(source, target, force)
-    out = step(read(source, units=units, up=up, skeleton=skeleton))
+    out = step(read(source, **reading))
     if report:
         click.echo(render_violations(out.meta["limits_report"]))
     write(target, out, force)

@@ -16,7 +16,7 @@ from mocap_cli.commands.common import (UserError, check_output, force_option, in
 @click.option("--fps", type=click.FloatRange(min=0, min_open=True), help="Frame rate of an MP4 (default: the take's).")
 @input_options
 @force_option
-def command(source, target, frames, fps, force, units, up, skeleton):
+def command(source, target, frames, fps, force, reading):
     """Draw SOURCE as a stick figure seen from the front: a contact sheet of frames for
     .png, a video for .mp4.
 
@@ -31,7 +31,7 @@ def command(source, target, frames, fps, force, units, up, skeleton):
     if ext not in (".png", ".mp4"):
         raise UserError(f"{target}: expected a .png (contact sheet) or .mp4 (video) output")
     check_output(source, target, force, known_format=False)
-    motion = read(source, units=units, up=up, skeleton=skeleton)
+    motion = read(source, **reading)
     if motion.frames == 0:
         raise UserError(f"{source}: the take has no frames to draw")
     if ext == ".png":

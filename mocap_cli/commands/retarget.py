@@ -33,7 +33,7 @@ def load_map(path: Path | None) -> dict | None:
               help='JSON object of source joint -> target joint names, adding to the automatic matching.')
 @input_options
 @force_option
-def command(source, to, target, map_file, force, units, up, skeleton):
+def command(source, to, target, map_file, force, reading):
     """Retarget SOURCE onto the skeleton given by --to, through a shared T-pose
     (a rest that is not a T-pose is corrected); the root path is scaled by the
     ratio of leg lengths, unmapped target joints stay at rest.
@@ -49,7 +49,7 @@ def command(source, to, target, map_file, force, units, up, skeleton):
 
     check_output(source, target, force)
     target_skeleton, meta = load_target(to)
-    out = Retarget(target_skeleton, load_map(map_file), meta)(read(source, units=units, up=up, skeleton=skeleton))
+    out = Retarget(target_skeleton, load_map(map_file), meta)(read(source, **reading))
     info = out.meta["retarget"]
     rest = "a T-pose" if info["source_tpose"] else f"corrected to a T-pose ({info['source_rest_deviation_deg']:.0f}° off)"
     click.echo(f"mapped {info['mapped']} of {info['target_joints']} target joints; source rest {rest}; "

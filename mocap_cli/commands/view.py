@@ -15,7 +15,7 @@ from mocap_cli.commands.common import (UserError, check_output, force_option, in
 @output_option
 @input_options
 @force_option
-def command(source, target, force, units, up, skeleton):
+def command(source, target, force, reading):
     """Write one HTML file that plays SOURCE in 3-D in any browser, with no network:
     bones coloured by side, face points, faint where untracked; drag to orbit,
     wheel to zoom, play/pause and a scrubber with frame and time.
@@ -31,7 +31,7 @@ def command(source, target, force, units, up, skeleton):
     check_output(source, target, force, known_format=False)
     if target.suffix.lower() not in (".html", ".htm"):
         raise UserError(f"{target}: expected an .html output")
-    motion = read(source, units=units, up=up, skeleton=skeleton)
+    motion = read(source, **reading)
     try:
         text = page(motion, Path(source).name)
     except ValueError as e:
