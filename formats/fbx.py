@@ -59,6 +59,7 @@ CUSTOM_MODE = 14
 # RotationOrder enum (FbxEuler::EOrder): the axis applied first comes first
 ORDERS = {0: "XYZ", 1: "XZY", 2: "YZX", 3: "YXZ", 4: "ZXY", 5: "ZYX", 6: "XYZ"}
 LIMBS = {"LimbNode", "Root", "Limb"}
+MAX_GRID = 1_000_000  # frames: sparse keys are filled to the frame grid up to this length
 AXIS = np.eye(3)
 
 
@@ -267,6 +268,12 @@ class _Scene:
             if kind == "OO" and self.kind(child) == "Model" and (parent == 0 or self.kind(parent) == "Model"):
                 self.parents[child] = parent
             self.children.setdefault(parent, []).append((child, prop))
+        header = top.get("FBXHeaderExtension") or Node("")
+        flags = header.find("OtherFlags")
+        definition = flags.value("TCDefinition") if flags is not None else None
+        # time units: FBX 7's, unless a 1004+ header defines the newer ones (any value but 127)
+        self.ticks = 141120000 if header.value("FBXHeaderVersion", 0) >= 1004 and definition not in (None, 127) \
+            else TICKS
         settings = top.get("GlobalSettings")
         self.settings = _props(settings.find("Properties70")) if settings is not None else {}
         document = (top.get("Documents") or Node("")).find("Document")
@@ -343,6 +350,10 @@ def _joints(scene: _Scene) -> list[int]:
         if m in chosen:
             order.append(m)
         stack += list(reversed(kids.get(m, [])))
+    lost = chosen - set(order)
+    if lost:
+        names = ", ".join(repr(scene.objects[m][1]) for m in sorted(lost)[:3])
+        raise FormatError(scene.path, f"models {names} are their own ancestors (a cycle of parent connections)")
     return order
 
 
@@ -491,19 +502,21 @@ def _channels(scene: _Scene, stack: int | None, joints: set) -> tuple[dict, list
     return out, warnings
 
 
-def _sample_times(channels: dict, fps: float | None) -> np.ndarray:
+def _sample_times(channels: dict, fps: float | None, ticks: int) -> np.ndarray:
     """Ticks to sample: every key; the file's frame grid between the first and last key
-    when every key lies on it."""
+    when every key lies on it (and the grid is not absurdly long: ``MAX_GRID`` frames)."""
     keys = [c[0] for chans in channels.values() for c in chans if isinstance(c, tuple)]
     if not keys:
         return np.zeros(1, dtype=np.int64)
     times = np.unique(np.concatenate(keys))
     if fps and len(times) > 1:
-        step = TICKS / fps
+        step = ticks / fps
         frames = (times - times[0]) / step
         if np.all(np.abs(frames - np.round(frames)) < 1e-3):
+            if frames[-1] >= MAX_GRID:
+                return times
             grid = times[0] + np.round(np.arange(int(round(frames[-1])) + 1) * step).astype(np.int64)
-            if len(grid) > len(times):
+            if len(times) < len(grid) <= MAX_GRID:
                 return grid
     return times
 
@@ -557,7 +570,7 @@ def _parse(scene: _Scene, units, take) -> Parsed:
     fps = fps if fps and fps > 0 else None
     stack, takes = _stack(scene, take)
     channels, warnings = _channels(scene, stack, set(chain))
-    ticks = _sample_times(channels, fps)
+    ticks = _sample_times(channels, fps, scene.ticks)
     F = len(ticks)
     statics = {m: _model_transform(scene.objects[m][3]) for m in chain}
     a = _axes(scene)
@@ -571,7 +584,7 @@ def _parse(scene: _Scene, units, take) -> Parsed:
             if chans is None:
                 tracks[what] = np.broadcast_to(x[what], (F, 3))
             else:
-                tracks[what] = np.stack([fbx_curves.evaluate(*c, ticks) if isinstance(c, tuple) else np.full(F, float(c))
+                tracks[what] = np.stack([fbx_curves.evaluate(*c, ticks, scene.ticks) if isinstance(c, tuple) else np.full(F, float(c))
                                          for c in chans], axis=-1)
         if np.any(np.abs(tracks["S"] - 1.0) > 1e-6) or np.any(np.abs(x["S"] - 1.0) > 1e-6):
             scaled.append(m)
@@ -601,7 +614,7 @@ def _parse(scene: _Scene, units, take) -> Parsed:
         scale, why = 0.01, "not stated: FBX's default, centimetres"
     names = _unique([scene.objects[m][1] for m in joints])
     groups = _groups(scene, joints)
-    times = ticks / TICKS
+    times = ticks / scene.ticks
     meta = {"format": "fbx", "source": str(path), "units": unit_name(scale), "unit_reason": why,
             "scale": scale, "fps": float(fps or (1.0 / np.median(np.diff(times)) if F > 1 else 30.0)),
             "takes": takes, "take": scene.objects[stack][1] if stack is not None else None, "warnings": warnings}

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
-TICKS = 46186158000  # FBX time units per second
+TICKS = 46186158000  # FBX time units per second (FBX 7; a file may say otherwise: ``fbx._Scene.ticks``)
 CONSTANT, LINEAR, CUBIC = 0x2, 0x4, 0x8
 CONSTANT_NEXT, TANGENT_USER = 0x100, 0x400
 CLAMP, TIME_INDEPENDENT, CLAMP_PROGRESSIVE = 0x1000, 0x2000, 0x4000
@@ -106,21 +106,21 @@ def _bezier_parameter(x1: np.ndarray, x2: np.ndarray, x: np.ndarray) -> np.ndarr
 
 
 def evaluate(times: np.ndarray, values: np.ndarray, flags: np.ndarray, data: np.ndarray,
-             at: np.ndarray) -> np.ndarray:
-    """A curve's values at ``at`` (ticks); ``times`` (ticks), ``values``, ``flags`` and
-    ``data`` (n, 4) per key."""
+             at: np.ndarray, ticks: int = TICKS) -> np.ndarray:
+    """A curve's values at ``at`` (ticks, ``ticks`` per second); ``times`` (ticks),
+    ``values``, ``flags`` and ``data`` (n, 4) per key."""
     if len(times) == 1:
         return np.full(len(at), float(values[0]))
-    seconds = times / TICKS
+    seconds = times / ticks
     sr, wr, sl, wl = tangents(seconds, values, flags, data)
     k = np.clip(np.searchsorted(times, at, side="right") - 1, 0, len(times) - 2)
     dt = seconds[k + 1] - seconds[k]
-    x = np.clip((at / TICKS - seconds[k]) / dt, 0.0, 1.0)
+    x = np.clip((at / ticks - seconds[k]) / dt, 0.0, 1.0)
     v0, v1 = values[k], values[k + 1]
     f = flags[k].astype(np.int64)
     out = v0 + x * (v1 - v0)
     constant = (f & CONSTANT) != 0
-    out = np.where(constant, np.where((f & CONSTANT_NEXT) != 0, v1, v0), out)
+    out = np.where(constant, np.where(((f & CONSTANT_NEXT) != 0) & (x > 0), v1, v0), out)
     cubic = ((f & CUBIC) != 0) & ~constant
     if np.any(cubic):
         x1, x2 = wr[k], 1.0 - wl[k + 1]

@@ -1,4 +1,4 @@
-"""Target skeletons for retargeting: built-in by name, or read from BVH, USD or glTF/GLB."""
+"""Target skeletons for retargeting: built-in by name, or read from BVH, USD, FBX or glTF/GLB."""
 
 from __future__ import annotations
 

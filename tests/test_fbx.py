@@ -231,3 +231,57 @@ def test_ascii_errors_name_the_line(tmp_path):
     with pytest.raises(formats.FormatError, match="unexpected text") as e:
         formats.read(tmp_path / "bad.fbx")
     assert e.value.line == 4 and str(e.value).startswith(f"{tmp_path / 'bad.fbx'}:4: ")
+
+
+# -- through the commands ------------------------------------------------------------------
+
+
+def mocap(*args):
+    from click.testing import CliRunner
+
+    from mocap_cli.cli import cli
+
+    return CliRunner().invoke(cli, [str(a) for a in args], catch_exceptions=False)
+
+
+def test_readme_commands_usd_to_fbx_mixamo_to_bvh_and_view(tmp_path):
+    usd = tmp_path / "take.usda"
+    assert mocap("convert", CMU, usd).exit_code == 0
+    r = mocap("convert", usd, tmp_path / "take.fbx")
+    assert r.exit_code == 0, r.output
+    m = formats.read(tmp_path / "take.fbx")
+    assert_poses_as_ufbx(tmp_path / "take.fbx", m, [0, m.frames - 1])
+    np.testing.assert_allclose(m.world()[1], formats.read(usd).world()[1], atol=1e-5)
+    r = mocap("convert", DATA / "fbx" / "mixamo_punching_left.fbx", tmp_path / "take.bvh")
+    assert r.exit_code == 0, r.output
+    src, bvh = formats.read(DATA / "fbx" / "mixamo_punching_left.fbx"), formats.read(tmp_path / "take.bvh")
+    assert bvh.skeleton.names == src.skeleton.names and bvh.frames == 52 and bvh.fps == 60.0
+    np.testing.assert_allclose(bvh.world()[1], src.world()[1], atol=1e-5)
+    r = mocap("view", tmp_path / "take.fbx", "-o", tmp_path / "take.html")
+    assert r.exit_code == 0, r.output
+    info = json.loads(mocap("info", tmp_path / "take.fbx", "--json").output)
+    assert info["format"] == "fbx" and info["joints"] == 38 and info["take"] == "Take 001"
+    from tests.test_view import embedded
+
+    data, positions = embedded(tmp_path / "take.html")
+    np.testing.assert_allclose(positions, m.world()[1], atol=1e-5)  # the page holds the FBX's own poses
+
+
+def test_retarget_onto_an_fbx_character_and_batch_to_fbx(tmp_path):
+    character = DATA / "fbx" / "mixamo_punching_left.fbx"
+    r = mocap("retarget", CMU, "--to", character, "-o", tmp_path / "on_mixamo.fbx")
+    assert r.exit_code == 0, r.output
+    out = formats.read(tmp_path / "on_mixamo.fbx")
+    target = formats.read(character).skeleton
+    assert out.skeleton.names == target.names and out.frames == 2752
+    np.testing.assert_allclose(out.skeleton.offsets, target.offsets, atol=1e-6)  # the character's own bones
+    assert_poses_as_ufbx(tmp_path / "on_mixamo.fbx", out, [0, 1000, 2751])
+    src = tmp_path / "src"
+    src.mkdir()
+    for name in ("bvhtoolbox_walk01.bvh", "fairmotion_sinusoidal.bvh"):
+        (src / name).write_bytes((DATA / "bvh" / name).read_bytes())
+    r = mocap("batch", src, "-o", tmp_path / "out", "--to", "fbx", "--jobs", "1")
+    assert r.exit_code == 0, r.output
+    for name in ("bvhtoolbox_walk01", "fairmotion_sinusoidal"):
+        m = formats.read(tmp_path / "out" / f"{name}.fbx")
+        np.testing.assert_allclose(m.world()[1], formats.read(src / f"{name}.bvh").world()[1], atol=1e-5)

@@ -1,7 +1,8 @@
-"""Files written by other tools read as their source: Blender 5's BVH, USD and glTF
+"""Files written by other tools read as their source: Blender 5's BVH, USD, glTF and FBX
 exports of a Y-up BVH it imported (BVH and USD Z up, the USD's Skeleton under Xforms;
-the GLB Y up, its armature a node above the skin's joints), compared with an
-independent forward kinematics of the original file."""
+the GLB Y up, its armature a node above the skin's joints; the FBX Y up in centimetres,
+its armature a Null model scaled 100), compared with an independent forward
+kinematics of the original file."""
 
 import numpy as np
 import pytest
@@ -19,12 +20,12 @@ def truth():
 
 
 @pytest.mark.parametrize("name", ["blender_walk01_export.bvh", "blender_walk01_export.usda",
-                                  "blender_walk01_export.glb"])
+                                  "blender_walk01_export.glb", "blender_walk01_export.fbx"])
 def test_blender_exports_read_upright_and_where_the_source_was(truth, name):
     names, expect = truth
     m = formats.read(DATA / "blender" / name)
-    assert m.meta["up_axis"] == ("y" if name.endswith(".glb") else "z")  # glTF is Y up; the others turned
-    assert m.meta["units"] == "m"
+    assert m.meta["up_axis"] == ("y" if name.endswith((".glb", ".fbx")) else "z")  # glTF, FBX Y up; others turned
+    assert m.meta["units"] == ("cm" if name.endswith(".fbx") else "m")
     _, world = m.world()
     ours = [j for j, n in enumerate(m.skeleton.names) if n in names]
     theirs = [names.index(m.skeleton.names[j]) for j in ours]

@@ -26,7 +26,7 @@ def to_performer_for_anim(target: Path, motion):
     return out
 
 
-@click.command(short_help="Convert between .anim, BVH, USD and glTF.")
+@click.command(short_help="Convert between .anim, BVH, USD, FBX and glTF.")
 @source_argument
 @click.argument("target", type=click.Path(dir_okay=False, path_type=Path))
 @click.option("--fps", type=click.FloatRange(min=0, min_open=True), help="Resample to this frame rate.")
@@ -45,7 +45,8 @@ def to_performer_for_anim(target: Path, motion):
 @input_options
 @force_option
 def command(source, target, fps, scale, rest_frame, rotation_order, out_units, no_mesh, usd_double, force, reading):
-    """Convert SOURCE to TARGET; formats from the extensions (.anim, .bvh, .usda, .usdc, .usd).
+    """Convert SOURCE to TARGET; formats from the extensions (.anim, .bvh, .usda, .usdc,
+    .usd, .fbx, .glb, .gltf).
 
     A skeleton other than the thesis performer is retargeted onto it when
     TARGET is .anim. The output is written atomically: an interrupted
@@ -56,6 +57,9 @@ def command(source, target, fps, scale, rest_frame, rotation_order, out_units, n
       mocap convert walk.bvh walk.usdc
       mocap convert take.usdc copy.usdc --usd-double
       mocap convert take.bvh take.glb
+      mocap convert take.usda take.fbx
+      mocap convert mixamo.fbx take.bvh
+      mocap convert library.fbx run.bvh --take Run_Fast
       mocap convert take.anim take.bvh --fps 60
       mocap convert cmu_01_01.bvh take.anim
       mocap convert old_take.anim take.usda --rest-frame 0

@@ -27,7 +27,7 @@ def load_map(path: Path | None) -> dict | None:
 @click.command(short_help="Transfer a take onto another skeleton.")
 @source_argument
 @click.option("--to", "to", required=True,
-              help="Target skeleton: performer, kinect_v2, or a .bvh, .usd(a/c), .gltf or .glb file.")
+              help="Target skeleton: performer, kinect_v2, or a .bvh, .usd(a/c), .fbx, .gltf or .glb file.")
 @output_option
 @click.option("--map", "map_file", type=click.Path(exists=True, dir_okay=False, path_type=Path),
               help='JSON object of source joint -> target joint names, adding to the automatic matching.')
@@ -42,6 +42,7 @@ def command(source, to, target, map_file, force, reading):
     Examples:
       mocap retarget cmu_01_01.bvh --to performer -o take.anim
       mocap retarget take.anim --to character.glb -o character_take.usdc
+      mocap retarget cmu_01_01.bvh --to mixamo_character.fbx -o mixamo_take.fbx
       mocap retarget take.bvh --to rig.bvh -o rig_take.bvh --map names.json
     """
     from mocap_cli.steps import Retarget

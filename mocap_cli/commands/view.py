@@ -24,6 +24,7 @@ def command(source, target, force, reading):
     Examples:
       mocap view take.bvh -o take.html
       mocap view solved.anim -o solved.html --force
+      mocap view mixamo.fbx -o mixamo.html
     """
     from formats.atomic import atomic_open
     from mocap_cli.view import page
