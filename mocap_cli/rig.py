@@ -48,9 +48,48 @@ def pick_usb_glove(hand: str, port: str, gloves: list) -> object:
                           "serial:PATH[:PROTOCOL]") from None
 
 
+def default_kinect_mode(simulate: bool) -> str:
+    """``body`` where the SDK's body tracking runs (Windows, and the simulated rig), else ``rgbd``."""
+    return "body" if simulate or kinect2.available() is None else "rgbd"
+
+
+def kinect_device(mode: str, simulate: bool, seed: int = 0) -> StreamSpec:
+    """The Kinect's stream: SDK body frames (``body``) or colour + depth frames with the
+    camera parameters (``rgbd``, libfreenect2), real or simulated."""
+    from devices import freenect2
+
+    if mode == "rgbd":
+        module, info = None, {"runtime": "libfreenect2"}
+        if simulate:
+            from devices.sim import freenect2 as sim_freenect2
+            from mocap_cli import simulate as sim
+
+            module = sim_freenect2.module(sim.rgbd_twin(seed))
+            info = {"simulated": True, "scene": "the shipped portrait as a card under a known motion "
+                                                "(devices/sim/freenect2.py)"}
+        return StreamSpec("kinect-rgbd", "kinect2-raw", freenect2.Freenect2Kinect(module=module),
+                          dict(freenect2.LAYOUT), info, kinect2.RATE_HZ)
+    if mode != "body":
+        raise DeviceError(f"--kinect-mode {mode}: expected body or rgbd")
+    if simulate:
+        from devices.sim.kinect_com import simulated_reader
+        from mocap_cli import simulate as sim
+
+        driver = simulated_reader(sim.kinect_twin(seed=seed))
+        info = {"simulated": True, "reference": sim.REFERENCE, "noise": "see devices/sim/kinect.py"}
+    else:
+        kinect2.require()
+        from devices.kinect2_com import KinectBodyReader
+
+        driver = KinectBodyReader()
+        info = {"runtime": "Kinect for Windows SDK 2.0"}
+    return StreamSpec("kinect-body", "kinect2", driver, dict(kinect2.LAYOUT), info, kinect2.RATE_HZ)
+
+
 def build(gloves: list[tuple[str, str]], kinect: bool, webcam: str | None, simulate: bool,
-          webcam_size=(640, 480), workdir=None, seed: int = 0) -> list[StreamSpec]:
-    """Devices for ``record``; with ``simulate`` every device is its simulated twin."""
+          webcam_size=(640, 480), workdir=None, seed: int = 0, kinect_mode: str | None = None) -> list[StreamSpec]:
+    """Devices for ``record``; with ``simulate`` every device is its simulated twin.
+    ``kinect_mode``: ``body`` or ``rgbd`` (default: ``default_kinect_mode``)."""
     devices: list[StreamSpec] = []
     usb_gloves = None
     backend = None
@@ -82,26 +121,7 @@ def build(gloves: list[tuple[str, str]], kinect: bool, webcam: str | None, simul
                               "records: give each hand its own glove")
         devices.append(glove_device(hand, glove, simulate))
     if kinect:
-        if simulate:
-            from mocap_cli import simulate as sim
-
-            from devices.sim.kinect_com import simulated_reader
-
-            driver = simulated_reader(sim.kinect_twin(seed=seed))
-            info = {"simulated": True, "reference": sim.REFERENCE, "noise": "see devices/sim/kinect.py"}
-        elif kinect2.available() is None:
-            from devices.kinect2_com import KinectBodyReader
-
-            driver = KinectBodyReader()
-            info = {"runtime": "Kinect for Windows SDK 2.0"}
-        else:  # no body tracking here: raw colour and depth through libfreenect2
-            from devices import freenect2
-
-            devices.append(StreamSpec("kinect-raw", "kinect2-raw", freenect2.Freenect2Kinect(), dict(freenect2.LAYOUT),
-                                  {"runtime": "libfreenect2", "why": kinect2.available()}, kinect2.RATE_HZ))
-            driver = None
-        if driver is not None:
-            devices.append(StreamSpec("kinect-body", "kinect2", driver, dict(kinect2.LAYOUT), info, kinect2.RATE_HZ))
+        devices.append(kinect_device(kinect_mode or default_kinect_mode(simulate), simulate, seed))
     if webcam is not None:
         if simulate:
             from mocap_cli import simulate as sim

@@ -1,5 +1,6 @@
 """The simulated rig for ``--simulate``: two emulated USB gloves, a Kinect twin playing a
-shipped CMU clip, and a webcam twin playing a video of a moving face.
+shipped CMU clip (or, with ``--kinect-mode rgbd``, colour and depth frames of the shipped
+portrait moving as a card), and a webcam twin playing a video of a moving face.
 
 The gloves run the real USB driver on an emulated pyusb backend; the
 webcam runs the real OpenCV driver on a generated video file.
@@ -61,6 +62,15 @@ KINECT_CLOCK = {"drift_ppm": 60.0, "clock_offset": 1234.5}  # its own clock: no 
 def kinect_twin(seed: int = 0, **options) -> KinectTwin:
     positions, orientations, fps = reference_kinect_arrays()
     return KinectTwin(positions, orientations, fps, seed=seed, **{**KINECT_CLOCK, **options})
+
+
+def rgbd_twin(seed: int = 0, **options):
+    """The colour + depth Kinect twin: the shipped portrait as a card under a known motion."""
+    import cv2
+
+    from devices.sim.freenect2 import RgbdTwin
+
+    return RgbdTwin(cv2.imread(str(data_path(FACE_IMAGE))), seed=seed, **options)
 
 
 def face_video(folder=None, seconds: float = 20.0, fps: float = 30.0, size=(640, 480)) -> tuple[Path, np.ndarray]:

@@ -83,81 +83,31 @@ def test_twin_faults_inferred_lost_and_swapped():
     assert 0 < swapped.sum() < 150
 
 
-class FakeFreenect2Module:
-    """The pylibfreenect2 API surface the driver uses, standing in for a library that needs
-    hardware and a hand-built libfreenect2."""
-
-    class FrameType:
-        Color, Ir, Depth = 1, 2, 4
-
-    class Frame:
-        def __init__(self, array, timestamp):
-            self.array, self.timestamp = array, timestamp
-
-        def asarray(self, dtype=None):
-            return self.array.astype(dtype) if dtype is not None else self.array
-
-    class SyncMultiFrameListener:
-        def __init__(self, types):
-            self.types, self.k, self.released = types, 0, 0
-
-        def waitForNewFrame(self):
-            self.k += 1
-            color = np.full((1080, 1920, 4), self.k % 255, dtype=np.uint8)
-            depth = np.full((424, 512), 1000.0 + self.k, dtype=np.float32)
-            T = FakeFreenect2Module.FrameType
-            return {T.Color: FakeFreenect2Module.Frame(color, 8000 * self.k),
-                    T.Depth: FakeFreenect2Module.Frame(depth, 267 * self.k)}
-
-        def release(self, frames):
-            self.released += 1
-
-    class Freenect2:
-        def enumerateDevices(self):
-            return 1
-
-        def getDefaultDeviceSerialNumber(self):
-            return "000123"
-
-        def openDevice(self, serial):
-            class Device:
-                started = stopped = closed = False
-
-                def setColorFrameListener(self, listener):
-                    self.listener = listener
-
-                def setIrAndDepthFrameListener(self, listener):
-                    assert listener is self.listener
-
-                def start(self):
-                    self.started = True
-
-                def stop(self):
-                    self.stopped = True
-
-                def close(self):
-                    self.closed = True
-            return Device()
-
-
-def test_freenect2_driver_records_colour_and_depth(monkeypatch):
-    import sys
-
-    from devices import freenect2
+def test_freenect2_driver_records_colour_depth_and_the_camera_parameters():
+    """The real driver above the emulated pylibfreenect2 of the colour + depth twin."""
+    from devices import freenect2, kinect_camera
+    from devices.sim import freenect2 as sim_freenect2
+    from mocap_cli import simulate
     from tests.conftest import take_samples
 
-    monkeypatch.setitem(sys.modules, "pylibfreenect2", FakeFreenect2Module)
-    k = freenect2.Freenect2Kinect()
+    twin = simulate.rgbd_twin()
+    k = freenect2.Freenect2Kinect(module=sim_freenect2.module(twin, realtime=False))
     k.open()
     got = take_samples(k, 3)
     k.close()
-    assert k.listener.released == 3
     jpeg, depth = freenect2.split(got[1][2])
-    assert depth.shape == (424, 512) and depth[0, 0] == 1002
-    assert got[1][1] == pytest.approx(2 * 267 * 0.000125)
+    assert depth.shape == (424, 512) and depth.dtype == np.dtype("<u2")
+    assert got[2][1] - got[1][1] == pytest.approx(1 / 30, abs=2 * freenect2.TIMESTAMP_SECONDS)
     import cv2
 
-    assert cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_COLOR).shape == (1080, 1920, 3)
+    color = cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_COLOR)
+    assert color.shape == (1080, 1920, 3)
+    camera = k.facts()["camera"]
+    assert kinect_camera.ir_from(camera["ir"]) == sim_freenect2.IR
+    assert kinect_camera.color_from(camera["color"]) == sim_freenect2.COLOR
+    centre = twin.centre(1 / 30)
+    card = np.abs(depth.astype(float) - centre[2] * 1000) < 15
+    assert 0.1 < card.mean() < 0.6 and np.abs(depth[0, 0] - twin.wall * 1000) < 15  # the card, the wall behind
 
 
 def test_freenect2_missing_says_what_to_install(monkeypatch):

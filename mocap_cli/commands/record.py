@@ -42,7 +42,11 @@ def webcam_size(size: str) -> tuple[int, int]:
               help="New take directory (never overwritten).")
 @click.option("--glove", "gloves", multiple=True, metavar="HAND=PORT",
               help="A glove: right=usb, left=usb1, right=usb:1:5 or left=serial:/dev/ttyUSB0:ultra.")
-@click.option("--kinect", is_flag=True, help="Record Kinect v2 body frames.")
+@click.option("--kinect", is_flag=True, help="Record the Kinect v2 (body frames or colour + depth: --kinect-mode).")
+@click.option("--kinect-mode", type=click.Choice(["body", "rgbd"]), default=None,
+              help="body: the SDK's body frames (Windows); rgbd: colour and depth frames and the camera "
+                   "parameters through libfreenect2, solved into a body by MediaPipe Pose later "
+                   "(default: body on Windows and with --simulate, rgbd elsewhere).")
 @click.option("--webcam", metavar="SOURCE", help="Camera index, device path, video file or URL.")
 @click.option("--size", default="640x480", show_default=True, help="Webcam resolution to ask for.")
 @click.option("--duration", type=click.FloatRange(min=0, min_open=True), help="Seconds to record (default: until Ctrl-C).")
@@ -50,7 +54,7 @@ def webcam_size(size: str) -> tuple[int, int]:
               help="Simulated twins: without device options, two gloves, a Kinect and a webcam.")
 @click.option("--keep-going", is_flag=True,
               help="Record the devices that start when others cannot (default: stop before making the take).")
-def command(take_dir, gloves, kinect, webcam, size, duration, simulate, keep_going):
+def command(take_dir, gloves, kinect, kinect_mode, webcam, size, duration, simulate, keep_going):
     """Record every device at its own full rate, each on its own thread, stamped with one
     monotonic clock, into TAKE_DIR: a take.json manifest and one stream per device.
 
@@ -63,6 +67,8 @@ def command(take_dir, gloves, kinect, webcam, size, duration, simulate, keep_goi
     Examples:
       mocap record -o take01 --glove right=usb --glove left=usb --kinect --webcam 0
       mocap record -o sim01 --simulate --duration 60
+      mocap record -o rgbd01 --kinect --kinect-mode rgbd --webcam 0
+      mocap record -o simrgbd --simulate --kinect --kinect-mode rgbd --duration 10
       mocap info take01
     """
     from formats import rawtake
@@ -77,7 +83,8 @@ def command(take_dir, gloves, kinect, webcam, size, duration, simulate, keep_goi
     if take_dir.exists():
         raise UserError(f"{take_dir}: exists; a take is never overwritten, choose a new name")
     with tempfile.TemporaryDirectory(prefix="mocap-rig-") as work:
-        streams = rig.build(specs, kinect, webcam, simulate, size_wh, work)
+        streams = rig.build(specs, kinect or kinect_mode is not None, webcam, simulate, size_wh, work,
+                            kinect_mode=kinect_mode)
         def started(names):
             click.echo(f"recording {', '.join(names)} into {take_dir}"
                        + (f" for {duration:g} s" if duration else "; Ctrl-C ends the take"), err=True)
