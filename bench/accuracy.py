@@ -88,7 +88,7 @@ def main():
         kin = take.streams["kinect-body"]
         truth = known.kinect_truth(kin, twin)
         recs = kinect2.decode(kin.payloads)
-        m = ks.camera_to_world(recs)
+        m = ks.camera_to_world(recs["floor_plane"])
         raw = recs["bodies"][:, 2]["joints"]["position"].astype(float) @ m[:3, :3].T + m[:3, 3]
         offset = np.median(raw[:, 0] - truth[:, 0], axis=0)
         rows = {"raw Kinect": errors(raw, truth, offset)}

@@ -124,13 +124,13 @@ class Registration:
         d = np.asarray(depth_mm, dtype=np.float64).ravel()[self.source]
         return np.where(self.inside.ravel(), d, 0.0)
 
-    def color_positions(self, z_mm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Colour-image (u, v) of every undistorted depth pixel at its depth ``z_mm`` (> 0)."""
-        with np.errstate(divide="ignore"):
-            u = (self.rx + self.color.shift_m / z_mm) * self.color.fx + self.color.cx
-        return u, self.ry
+    def color_positions(self, z_mm: np.ndarray, index: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Colour-image (u, v) of the undistorted depth pixels ``index`` (flat) at depths ``z_mm`` (> 0)."""
+        u = (self.rx[index] + self.color.shift_m / z_mm) * self.color.fx + self.color.cx
+        return u, self.ry[index]
 
-    def points(self, z_mm: np.ndarray) -> np.ndarray:
-        """Camera-space points (N, 3), metres, of undistorted depth pixels at ``z_mm``."""
-        z = z_mm / 1000.0
-        return np.stack([-self.nx * z, -self.ny * z, z], axis=-1)
+    def points(self, z_mm: np.ndarray, index: np.ndarray) -> np.ndarray:
+        """Camera-space points (N, 3), metres, of the undistorted depth pixels ``index``
+        (flat) at depths ``z_mm``."""
+        z = np.asarray(z_mm, dtype=np.float64) / 1000.0
+        return np.stack([-self.nx[index] * z, -self.ny[index] * z, z], axis=-1)

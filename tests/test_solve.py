@@ -66,7 +66,7 @@ def test_solved_and_filtered_body_beats_the_raw_kinect(tmp_path):
     recs = kinect2.decode(stream.payloads)
     from mocap_cli.solve import kinect as ks
 
-    m = ks.camera_to_world(recs)
+    m = ks.camera_to_world(recs["floor_plane"])
     raw = recs["bodies"][:, 2]["joints"]["position"].astype(float) @ m[:3, :3].T + m[:3, 3]
     offset = np.median(raw[:, 0] - truth[:, 0], axis=0)  # where the sensor stood is not in the data
     raw_err = np.linalg.norm(raw - offset - truth, axis=-1).mean()

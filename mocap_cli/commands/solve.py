@@ -54,7 +54,7 @@ def load_hand_model(path: Path | None):
 
 
 def solve(take_dir: Path, fps=None, offsets=None, calibration=None, hand_model=None, face_model=None,
-          origin: bool = True):
+          origin: bool = True, body: str = "auto", height: float | None = None):
     """The solved take (moved to the origin unless ``origin`` is False), with a progress bar
     on long face work and its warnings shown."""
     from mocap_cli.solve.glove import Calibration
@@ -63,7 +63,7 @@ def solve(take_dir: Path, fps=None, offsets=None, calibration=None, hand_model=N
     cal = Calibration.load(calibration) if calibration else None
     with progress("solving face", 10**9) as update:  # a bar only on long takes, on a terminal
         motion = solve_take(take_dir, fps, offsets, cal, hand_model, face=True, face_model=face_model,
-                            progress=update)
+                            progress=update, body=body, height=height)
     warn(motion)
     return to_origin(motion) if origin else motion
 
@@ -85,15 +85,22 @@ def solve(take_dir: Path, fps=None, offsets=None, calibration=None, hand_model=N
               help="Latency offset of a stream or kind, e.g. glove=-0.012 or webcam=0.03.")
 @click.option("--face-model", type=click.Path(exists=True, dir_okay=False, path_type=Path),
               help="An OpenCV FacemarkLBF model (lbfmodel.yaml) to use instead of dlib's predictor.")
+@click.option("--body", type=click.Choice(["auto", "kinect", "webcam"]), default="auto", show_default=True,
+              help="Where the body comes from: the Kinect (SDK body frames, or colour + depth through MediaPipe "
+                   "Pose), the webcam (MediaPipe Pose, monocular: approximate depth), or auto (the Kinect's "
+                   "body frames, else its colour + depth, else the webcam).")
+@click.option("--height", type=click.FloatRange(min=0.5, max=2.5), metavar="METRES",
+              help="The performer's height, which scales a webcam body (default: the take's, else 1.75).")
 @click.option("--origin/--keep-camera-space", default=True, show_default=True,
               help="Put the performer's first-frame root above the origin, facing +Z, feet on the floor; or keep "
                    "what the sensor saw.")
 @force_option
 def command(take_dir, target, fps, filter_method, limits, calibration, save_calibration, hand_model, offsets,
-            face_model, origin, force):
+            face_model, body, height, origin, force):
     """Turn TAKE_DIR's raw streams into joints of the thesis performer on one timeline:
-    Kinect body frames to the body, glove reports to the fingers, webcam frames to the
-    66 face landmarks (the 'face' extra). Device clocks are aligned to the host clock by
+    Kinect body frames (or Kinect colour + depth, or webcam video, through MediaPipe
+    Pose: the 'pose' extra) to the body, glove reports to the fingers, webcam frames
+    to the 66 face landmarks (the 'face' extra). Device clocks are aligned to the host clock by
     a linear fit, so USB scheduling jitter does not become motion jitter.
 
     \b
@@ -102,6 +109,8 @@ def command(take_dir, target, fps, filter_method, limits, calibration, save_cali
       mocap solve take01 -o take01.usdc --filter butterworth --limits
       mocap solve calib01 -o calib.bvh --save-calibration gloves.json
       mocap solve take01 -o take01.bvh --calibration gloves.json --offset glove=-0.012
+      mocap solve rgbd01 -o rgbd01.fbx
+      mocap solve webcam01 -o webcam01.bvh --body webcam --height 1.68
     """
     from formats import rawtake
     from formats.atomic import atomic_open
@@ -118,7 +127,7 @@ def command(take_dir, target, fps, filter_method, limits, calibration, save_cali
         from mocap_cli.solve.face import LBFLandmarker
 
         LBFLandmarker(face_model)  # a file that is not a model fails here, before any work
-    motion = run(steps, solve(take_dir, fps, offsets, calibration, model, face_model, origin))
+    motion = run(steps, solve(take_dir, fps, offsets, calibration, model, face_model, origin, body, height))
     if save_calibration:
         text = calibration_json(take_calibrations(rawtake.read_take(take_dir)))
         with atomic_open(save_calibration, replace=force) as fh:

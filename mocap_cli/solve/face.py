@@ -175,20 +175,14 @@ def _landmarks_of_chunk(frames, model_path):
 def landmarks_parallel(frames, model_path=None, workers: int | None = None, progress=None):
     """``landmarks`` over contiguous chunks of the take in worker processes (each detects
     the face once at its start), for takes long enough to pay for starting them."""
-    import multiprocessing
-    import os
-    from concurrent.futures import ProcessPoolExecutor
+    from mocap_cli.solve.workers import chunked
 
-    workers = workers or min(4, os.cpu_count() or 1)
-    if workers < 2 or len(frames) < PARALLEL_MIN_FRAMES or "fork" not in multiprocessing.get_all_start_methods():
+    if len(frames) < PARALLEL_MIN_FRAMES:
         landmarker = LBFLandmarker(model_path) if model_path else DlibLandmarker()
         return landmarks(frames, landmarker, progress)
     if not model_path:
         dlib_predictor()  # load it before forking: the workers share it
-    bounds = np.linspace(0, len(frames), workers + 1).round().astype(int)
-    chunks = [frames[a:b] for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
-    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork")) as pool:
-        parts = list(pool.map(_landmarks_of_chunk, chunks, [model_path] * len(chunks)))
+    parts = chunked(_landmarks_of_chunk, frames, model_path, min_items=PARALLEL_MIN_FRAMES, workers=workers)
     if progress:
         progress(len(frames))
     return (np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts]),

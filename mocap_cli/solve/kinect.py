@@ -70,10 +70,11 @@ def pick_bodies(recs: np.ndarray) -> np.ndarray:
     return out
 
 
-def camera_to_world(recs: np.ndarray) -> np.ndarray:
+def camera_to_world(planes: np.ndarray) -> np.ndarray:
     """4x4 (column-vector) transform from camera space to the world: levelled with the
-    median floor plane, turned to face the performer along +Z, floor at y = 0."""
-    planes = recs["floor_plane"].astype(np.float64)
+    median floor plane (``planes`` (F, 4): nx, ny, nz, d with n . p + d = 0; zeros where
+    unknown), turned to face the performer along +Z, floor at y = 0."""
+    planes = np.asarray(planes, dtype=np.float64).reshape(-1, 4)
     planes = planes[np.linalg.norm(planes[:, :3], axis=1) > 0.5]
     normal, height = (np.array([0.0, 1.0, 0.0]), 0.0) if not len(planes) else \
         (np.median(planes[:, :3], axis=0), float(np.median(planes[:, 3])))
@@ -189,27 +190,35 @@ def solve(stream, times: np.ndarray, skeleton: Skeleton | None = None) -> Track:
     have = slot >= 0
     recs, times, slot = recs[have], times[have], slot[have]
     joints = recs["bodies"]["joints"][np.arange(len(recs)), slot]
-    m = camera_to_world(recs)
-    pos = joints["position"].astype(np.float64) @ m[:3, :3].T + m[:3, 3]
-    state = joints["state"].astype(np.int64)
+    return solve_positions(joints["position"], joints["state"], recs["floor_plane"], times, skeleton)
+
+
+def solve_positions(camera: np.ndarray, state: np.ndarray, planes: np.ndarray, times: np.ndarray,
+                    skeleton: Skeleton | None = None, name: str = "kinect-body", meta: dict | None = None) -> Track:
+    """The body track of Kinect joints in camera space: positions (F, 25, 3) in metres and
+    tracking states (F, 25) in the SDK's joint order, floor planes (F, 4) (zeros: none)."""
+    m = camera_to_world(planes)
+    pos = np.asarray(camera, dtype=np.float64) @ m[:3, :3].T + m[:3, 3]
+    state = np.asarray(state).astype(np.int64)
     pos, state, swaps = unswap(pos, state)
     sk, lengths = measured_skeleton(pos, state, skeleton)
     rots = body_rotations(sk, pos)
     body = np.array(sk.indices(skeletons.anim_body_order()))
     base = sk.index("SpineBase")
-    trans = np.broadcast_to(sk.offsets, (len(recs), len(sk), 3)).copy()
+    F = len(pos)
+    trans = np.broadcast_to(sk.offsets, (F, len(sk), 3)).copy()
     trans[:, base] = pos[:, list(kinect2.JOINT_TYPES).index("SpineBase")] - sk.offsets[sk.parents[base]]
     motion = align_anatomy(Motion(sk, times, rots, trans))
-    conf_joint = np.vectorize(CONFIDENCE.get)(state).astype(np.float32)
-    conf = np.ones((len(recs), len(body)), dtype=np.float32)
+    conf_joint = np.vectorize(CONFIDENCE.get)(state).astype(np.float32) if state.size else np.zeros(state.shape)
+    conf = np.ones((F, len(body)), dtype=np.float32)
     names = list(kinect2.JOINT_TYPES)
     for k, j in enumerate(body):
-        name = sk.names[j]
-        aim = AIM.get(name)
-        own = conf_joint[:, names.index(name)] if name in names else None
+        name_j = sk.names[j]
+        aim = AIM.get(name_j)
+        own = conf_joint[:, names.index(name_j)] if name_j in names else None
         child = conf_joint[:, names.index(aim[0])] if aim else None
         parts = [c for c in (own, child) if c is not None]
         conf[:, k] = np.min(parts, axis=0) if parts else conf_joint[:, names.index("SpineBase")]
-    return Track("kinect-body", times, body, motion.rotations[:, body], conf, motion.translations[:, body],
-                 {"skeleton": sk, "bone_lengths_m": lengths, "swaps_fixed": swaps, "frames": int(len(recs)),
-                  "camera_to_world": m.tolist()})
+    return Track(name, times, body, motion.rotations[:, body], conf, motion.translations[:, body],
+                 {"skeleton": sk, "bone_lengths_m": lengths, "swaps_fixed": swaps, "frames": int(F),
+                  "camera_to_world": m.tolist(), **(meta or {})})

@@ -11,7 +11,7 @@ from mocap_cli.solve import kinect as kinect_solver
 from mocap_cli.errors import InputError
 from mocap_cli.solve.timeline import merge, stream_times, uniform
 
-PER_SAMPLE = ("skeleton", "gestures", "pixels", "found")  # solver results too big for the file's metadata
+PER_SAMPLE = ("skeleton", "gestures", "pixels", "found", "camera_positions", "states")  # too big for metadata
 
 
 NOMINAL_TOLERANCE = 0.01  # a measured rate this close to a whole number of Hz is that rate (30.003 -> 30)
@@ -45,8 +45,38 @@ def to_origin(motion):
     return motion.replace(rotations=rots, translations=trans, meta={**motion.meta, "origin": "first frame"})
 
 
+def body_track(stream, times, how: str, device: dict, height: float | None):
+    """The body track of ``stream`` solved as ``how`` says (``body_source``)."""
+    if how == "sdk":
+        return kinect_solver.solve(stream, times)
+    from mocap_cli.solve import body_video
+
+    if how == "rgbd":
+        if "camera" not in device:
+            raise InputError(f"{stream.name}: the take holds no camera parameters for its colour + depth frames "
+                             "(recorded by an older version?): its body cannot be solved")
+        return body_video.rgbd_track(stream, times, device["camera"])
+    return body_video.webcam_track(stream, times, height=height)
+
+
+def body_source(take, body: str = "auto") -> tuple[str | None, str | None]:
+    """(stream name, how) of the take's body: ``sdk`` Kinect body frames, ``rgbd`` Kinect
+    colour + depth, ``webcam`` video; ``body`` is auto, kinect or webcam."""
+    have = {kind: [n for n, s in take.streams.items() if s.kind == kind and len(s.payloads)]
+            for kind in ("kinect2", "kinect2-raw", "webcam")}
+    choices = {"kinect": [("kinect2", "sdk"), ("kinect2-raw", "rgbd")], "webcam": [("webcam", "webcam")],
+               "auto": [("kinect2", "sdk"), ("kinect2-raw", "rgbd"), ("webcam", "webcam")]}[body]
+    for kind, how in choices:
+        if have[kind]:
+            return have[kind][0], how
+    if body != "auto":
+        raise InputError(f"--body {body}: the take has no {'Kinect' if body == 'kinect' else 'webcam'} stream")
+    return None, None
+
+
 def solve_take(path, fps: float | None = None, offsets: dict | None = None, calibration=None,
-               hand_model=None, face: bool = True, face_model=None, progress=None):
+               hand_model=None, face: bool = True, face_model=None, progress=None, body: str = "auto",
+               height: float | None = None):
     """Solve every stream of the take at ``path`` and merge them on one timeline.
 
     ``fps``: output rate (default: the body stream's measured rate, else 30).
@@ -54,7 +84,8 @@ def solve_take(path, fps: float | None = None, offsets: dict | None = None, cali
     (``{"glove": -0.012}`` shifts every glove). ``calibration``: ``glove.Calibration``s by
     hand, as ``Calibration.load`` gives (default: each glove from its own range).
     ``face``: solve webcam streams into face landmarks (dlib, or OpenCV's
-    FacemarkLBF with the model file ``face_model``).
+    FacemarkLBF with the model file ``face_model``). ``body``: where the body comes
+    from (``body_source``); ``height``: the performer's, for a webcam body (metres).
     """
     take = rawtake.read_take(path)
     offsets = offsets or {}
@@ -67,21 +98,32 @@ def solve_take(path, fps: float | None = None, offsets: dict | None = None, cali
     def offset(name, kind):
         return float(offsets.get(name, offsets.get(kind.split("5dt")[0].rstrip("-"), offsets.get(kind, 0.0))))
 
-    loader = None
+    body_name, how = body_source(take, body)
+    if body_name is not None:
+        stream = take.streams[body_name]
+        times, clock = stream_times(stream, offset(body_name, stream.kind))
+        try:
+            track = body_track(stream, times, how, devices.get(body_name, {}), height or take.manifest.get("height"))
+        except ImportError as e:  # the pose extra is missing: the rest still solves
+            if body != "auto":
+                raise InputError(f"{body_name}: {e}") from None
+            warnings.append(f"{body_name}: no body: {e}")
+        else:
+            skeleton = track.meta["skeleton"]
+            body_span = (track.times[0], track.times[-1], len(track.times))
+            tracks.append(track)
+            info[body_name + ("-body" if how == "webcam" else "")] = {
+                "clock": clock, "body": how, **{k: v for k, v in track.meta.items() if k not in PER_SAMPLE}}
+    loader = None  # started after the body, whose pose workers may be forked (no thread may run then)
     if face and not face_model and any(s.kind == "webcam" and s.payloads for s in take.streams.values()):
         from mocap_cli.solve.face import preload
 
-        loader = preload()  # the face model loads while the body and the gloves are solved
-    ordered = sorted(take.streams.items(), key=lambda kv: kv[1].kind != "kinect2")  # the body first
-    for name, stream in ordered:
-        if not len(stream.payloads):
+        loader = preload()  # the face model loads while the gloves are solved
+    for name, stream in take.streams.items():
+        if not len(stream.payloads) or stream.kind in ("kinect2", "kinect2-raw"):
             continue
         times, clock = stream_times(stream, offset(name, stream.kind))
-        if stream.kind == "kinect2":
-            track = kinect_solver.solve(stream, times)
-            skeleton = track.meta["skeleton"]
-            body_span = (track.times[0], track.times[-1], len(track.times))
-        elif stream.kind == "glove5dt":
+        if stream.kind == "glove5dt":
             drives = devices.get(name, {}).get("drives_hand")
             track = glove_solver.solve(stream, times, drives, calibration, hand_model, skeleton)
         elif stream.kind == "webcam" and face:
@@ -99,7 +141,8 @@ def solve_take(path, fps: float | None = None, offsets: dict | None = None, cali
         tracks.append(track)
         info[name] = {"clock": clock, **{k: v for k, v in track.meta.items() if k not in PER_SAMPLE}}
     if not tracks:
-        raise InputError(f"{path}: no stream this version can solve (kinect2 body frames, 5DT gloves, webcam)")
+        raise InputError(f"{path}: no stream this version can solve (Kinect body frames or colour + depth, "
+                         "5DT gloves, webcam)" + (f"; {warnings[-1]}" if warnings else ""))
     if body_span is not None:
         start, end, n = body_span
         rate = fps or nominal_rate((n - 1) / (end - start) if end > start else 30.0)

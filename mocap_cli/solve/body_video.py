@@ -1,0 +1,196 @@
+"""A body from colour video (the ``pose`` extra): MediaPipe's 33 landmarks as the Kinect
+v2's 25 joints in camera space, for the same body solver as the SDK's frames
+(``kinect.solve_positions``: levelling, swaps, bone lengths, rotations, hinge twist).
+
+Joints: SpineBase between the hips, SpineShoulder between the shoulders, Head between
+the ears, Neck 40 % of the way from SpineShoulder to Head, SpineMid half-way up the
+spine; hands from the wrist, index and pinky (tips between index and pinky), thumbs,
+feet from the toes. A joint is tracked where every landmark it comes from is visible
+(``TRACKED``, MediaPipe's visibility; between ``INFERRED`` and it: inferred) and, from a
+Kinect, has depth; anything else is untracked (confidence 0), its position held from
+the last frame that saw it (or hung from its parent at rest) only so the solver has one.
+
+Kinect colour + depth: each landmark lifted with the registered depth
+(``pose._Lifter``); the floor plane fitted (RANSAC) to the depth points seen under the
+visible feet. Webcam: MediaPipe's metric world landmarks scaled to the performer's
+height (``--height``; MediaPipe's scale is an adult's, taken as ``MEDIAPIPE_HEIGHT``),
+placed where the image shows the hips (else the shoulders) at the distance at which
+the visible segments' image lengths match their metric lengths, for a camera of
+``FOV_DEG`` horizontal field of view. That depth is approximate; no floor is seen, so
+the camera is taken as level.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+
+from devices import kinect2
+from formats import skeletons
+from mocap_cli.solve import kinect as kinect_solver
+from mocap_cli.solve import pose
+
+TRACKED, INFERRED = 0.65, 0.4  # MediaPipe visibility
+MEDIAPIPE_HEIGHT = 1.75  # m
+DEFAULT_HEIGHT = 1.75
+FOV_DEG = 65.0  # a webcam's horizontal field of view
+BODY_DEPTH = 0.6  # m: how far a landmark's depth may be from the torso's
+FLOOR_MIN_POINTS = 300
+FLOOR_TOLERANCE = 0.02  # m
+
+_L = {n: i for i, n in enumerate(pose.LANDMARKS)}
+SOURCES = {  # Kinect joint -> (landmark, weight) pairs
+    "SpineBase": (("left_hip", 0.5), ("right_hip", 0.5)),
+    "SpineMid": (("left_hip", 0.25), ("right_hip", 0.25), ("left_shoulder", 0.25), ("right_shoulder", 0.25)),
+    "SpineShoulder": (("left_shoulder", 0.5), ("right_shoulder", 0.5)),
+    "Neck": (("left_shoulder", 0.3), ("right_shoulder", 0.3), ("left_ear", 0.2), ("right_ear", 0.2)),
+    "Head": (("left_ear", 0.5), ("right_ear", 0.5)),
+}
+for _side in ("Left", "Right"):
+    _s = _side.lower()
+    SOURCES.update({
+        f"Shoulder{_side}": ((f"{_s}_shoulder", 1.0),), f"Elbow{_side}": ((f"{_s}_elbow", 1.0),),
+        f"Wrist{_side}": ((f"{_s}_wrist", 1.0),),
+        f"Hand{_side}": ((f"{_s}_wrist", 0.5), (f"{_s}_index", 0.25), (f"{_s}_pinky", 0.25)),
+        f"HandTip{_side}": ((f"{_s}_index", 0.5), (f"{_s}_pinky", 0.5)), f"Thumb{_side}": ((f"{_s}_thumb", 1.0),),
+        f"Hip{_side}": ((f"{_s}_hip", 1.0),), f"Knee{_side}": ((f"{_s}_knee", 1.0),),
+        f"Ankle{_side}": ((f"{_s}_ankle", 1.0),), f"Foot{_side}": ((f"{_s}_foot_index", 1.0),),
+    })
+
+
+def weights() -> np.ndarray:
+    """(25, 33): Kinect joints as weighted sums of the landmarks."""
+    w = np.zeros((kinect2.JOINTS, len(pose.LANDMARKS)))
+    for j, name in enumerate(kinect2.JOINT_TYPES):
+        for landmark, weight in SOURCES[name]:
+            w[j, _L[landmark]] = weight
+    return w
+
+
+def to_kinect(points: np.ndarray, ok: np.ndarray, visibility: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Kinect joints (F, 25, 3) and states (F, 25) from landmarks (F, 33, 3), which of
+    them have a position (F, 33) and their visibility (F, 33)."""
+    w = weights()
+    joints = np.einsum("jl,fld->fjd", w, points)
+    lm_state = np.where(~ok, kinect2.NOT_TRACKED, np.where(visibility >= TRACKED, kinect2.TRACKED,
+                                                            np.where(visibility >= INFERRED, kinect2.INFERRED,
+                                                                     kinect2.NOT_TRACKED)))
+    used = w > 0
+    state = np.stack([lm_state[:, used[j]].min(axis=1) for j in range(kinect2.JOINTS)], axis=1)
+    return joints, state
+
+
+def held(joints: np.ndarray, state: np.ndarray) -> np.ndarray:
+    """Positions for every joint: where untracked, the last tracked one (the first, before
+    it); never tracked, hung from its parent along the Kinect skeleton's rest pose, in
+    camera space (the performer facing the sensor)."""
+    out = joints.copy()
+    seen = state != kinect2.NOT_TRACKED
+    idx = np.arange(len(joints))
+    names = list(kinect2.JOINT_TYPES)
+    sk = skeletons.kinect_v2()
+    _, rest = sk.rest_world()
+    parent = skeletons.kinect_v2_parents()
+    facing = np.array([-1.0, 1.0, -1.0])  # world (facing +Z) to camera space (facing the sensor)
+    for name in (n for n in sk.names if n in names):  # parents first
+        j = names.index(name)
+        if seen[:, j].any():
+            last = np.maximum.accumulate(np.where(seen[:, j], idx, -1))
+            out[:, j] = joints[np.where(last >= 0, last, np.flatnonzero(seen[:, j])[0]), j]
+        elif parent.get(name) is not None:
+            p = parent[name]
+            out[:, j] = out[:, names.index(p)] + (rest[sk.index(name)] - rest[sk.index(p)]) * facing
+    return out
+
+
+def on_body(points: np.ndarray, ok: np.ndarray) -> np.ndarray:
+    """Which lifted landmarks (F, 33) lie within ``BODY_DEPTH`` of the torso's depth (the
+    median of the shoulders' and hips' in that frame): a landmark whose depth is the
+    room behind the performer (a limb out of the picture) has none."""
+    torso = [_L[n] for n in ("left_shoulder", "right_shoulder", "left_hip", "right_hip")]
+    z = np.where(ok[:, torso], points[:, torso, 2], np.nan)
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # frames without a torso: no centre, no depth
+        centre = np.nanmedian(z, axis=1)
+    return ok & (np.abs(points[..., 2] - centre[:, None]) <= BODY_DEPTH)
+
+
+def fit_floor(points: np.ndarray, up: np.ndarray, rng=None) -> np.ndarray | None:
+    """The floor plane (nx, ny, nz, d), n . p + d = 0, n towards ``up``, fitted by RANSAC to
+    ``points`` (N, 3); None without ``FLOOR_MIN_POINTS`` inliers."""
+    if len(points) < FLOOR_MIN_POINTS:
+        return None
+    rng = rng or np.random.default_rng(0)
+    best, count = None, 0
+    for _ in range(200):
+        a, b, c = points[rng.choice(len(points), 3, replace=False)]
+        n = np.cross(b - a, c - a)
+        if np.linalg.norm(n) < 1e-9:
+            continue
+        n /= np.linalg.norm(n)
+        if abs(n @ up) < 0.7:  # a floor, not a wall
+            continue
+        inliers = np.abs((points - a) @ n) < FLOOR_TOLERANCE
+        if inliers.sum() > count:
+            best, count = inliers, int(inliers.sum())
+    if best is None or count < FLOOR_MIN_POINTS:
+        return None
+    inl = points[best]
+    centre = inl.mean(axis=0)
+    n = np.linalg.svd(inl - centre)[2][-1]
+    n = n if n @ up > 0 else -n
+    return np.array([*n, -n @ centre])
+
+
+def rgbd_track(stream, times, camera: dict, skeleton=None, workers=None):
+    """The body track of a Kinect colour + depth stream (``camera``: its parameters)."""
+    from devices import freenect2
+
+    poses = pose.estimate(stream.payloads, freenect2.split, camera, workers)
+    joints, state = to_kinect(poses.points, on_body(poses.points, poses.has_depth & poses.found[:, None]),
+                              poses.visibility)
+    floor = fit_floor(poses.floor, np.array([0.0, 1.0, 0.0]))  # a roughly level sensor: the floor faces up
+    planes = np.broadcast_to(floor if floor is not None else np.zeros(4), (len(joints), 4))
+    meta = {"landmarker": "MediaPipe Pose 0.10.14 (BlazePose full)", "depth": "Kinect registered depth",
+            "floor": f"fitted to {len(poses.floor)} depth points under the feet" if floor is not None
+            else "not seen: the camera taken as level", "found_fraction": float(poses.found.mean()),
+            "camera_positions": joints, "states": state}
+    return kinect_solver.solve_positions(held(joints, state), state, planes, times, skeleton, "kinect-rgbd-body",
+                                         meta)
+
+
+def webcam_track(stream, times, skeleton=None, height: float | None = None, workers=None):
+    """The body track of a webcam stream, from MediaPipe's metric world landmarks placed by
+    the image (monocular: the depth is approximate)."""
+    import cv2
+
+    poses = pose.estimate(stream.payloads, workers=workers)
+    first = next((cv2.imdecode(np.frombuffer(p, np.uint8), cv2.IMREAD_COLOR) for p in stream.payloads[:1]), None)
+    h, w = first.shape[:2] if first is not None else (480, 640)
+    f = (w / 2.0) / np.tan(np.radians(FOV_DEG) / 2.0)
+    scale = (height or DEFAULT_HEIGHT) / MEDIAPIPE_HEIGHT
+    world = poses.world * scale * np.array([-1.0, -1.0, 1.0])  # to camera axes: X to the left, Y up, Z away
+    pixels = poses.image * np.array([w, h])
+    visible = poses.visibility >= TRACKED
+    segments = [(11, 12), (11, 13), (12, 14), (11, 23), (12, 24), (23, 24), (13, 15), (14, 16)]
+    metric = sum(np.linalg.norm(world[:, a, :2] - world[:, b, :2], axis=-1) * (visible[:, a] & visible[:, b])
+                 for a, b in segments)
+    image = sum(np.linalg.norm(pixels[:, a] - pixels[:, b], axis=-1) * (visible[:, a] & visible[:, b])
+                for a, b in segments)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        depth = np.where(image > 1, f * metric / image, np.nan)
+    good = np.isfinite(depth)
+    depth = np.interp(np.arange(len(depth)), np.flatnonzero(good), depth[good]) if good.any() else \
+        np.full(len(depth), 2.5)
+    hips = visible[:, 23] & visible[:, 24]
+    anchor = np.where(hips[:, None], (pixels[:, 23] + pixels[:, 24]) / 2, (pixels[:, 11] + pixels[:, 12]) / 2)
+    anchor_world = np.where(hips[:, None], (world[:, 23] + world[:, 24]) / 2, (world[:, 11] + world[:, 12]) / 2)
+    at = np.stack([-(anchor[:, 0] - w / 2) * depth / f, -(anchor[:, 1] - h / 2) * depth / f, depth], axis=-1)
+    points = world - anchor_world[:, None] + at[:, None]
+    joints, state = to_kinect(points, np.repeat(poses.found[:, None], 33, axis=1), poses.visibility)
+    meta = {"landmarker": "MediaPipe Pose 0.10.14 (BlazePose full)", "depth": "monocular (approximate)",
+            "height_m": float(height or DEFAULT_HEIGHT), "fov_deg": FOV_DEG, "floor": "not seen: the camera taken as level",
+            "found_fraction": float(poses.found.mean()), "camera_positions": joints, "states": state}
+    return kinect_solver.solve_positions(held(joints, state), state, np.zeros((len(joints), 4)), times, skeleton,
+                                         "webcam-body", meta)

@@ -1,0 +1,195 @@
+"""MediaPipe Pose (BlazePose, the ``pose`` extra) on colour frames, and its landmarks
+lifted to 3-D with the Kinect's registered depth.
+
+Per frame: the 33 landmarks in the image (normalised x, y), their visibility, and
+MediaPipe's metric world landmarks (metres, origin between the hips, x to the image's
+right, y down, z away from the camera). JPEG frames are decoded at half size (the
+model looks at 256 x 256 anyway). With depth, each landmark is lifted: the depth pixels
+that registration puts within ``PATCH`` colour pixels of it are gathered, their
+nearest cluster (within ``CLUSTER`` mm of the nearest fifth) is the surface the
+landmark is on, and its mean 3-D point (camera space) is the landmark's; a landmark
+whose own spot shows the background, or with fewer than ``MIN_PIXELS`` depth pixels
+near it, has no depth. Chunks of a long take run in worker processes.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+
+from formats.atomic import quiet_native_output
+
+LANDMARKS = ("nose", "left_eye_inner", "left_eye", "left_eye_outer", "right_eye_inner", "right_eye",
+             "right_eye_outer", "left_ear", "right_ear", "mouth_left", "mouth_right", "left_shoulder",
+             "right_shoulder", "left_elbow", "right_elbow", "left_wrist", "right_wrist", "left_pinky",
+             "right_pinky", "left_index", "right_index", "left_thumb", "right_thumb", "left_hip", "right_hip",
+             "left_knee", "right_knee", "left_ankle", "right_ankle", "left_heel", "right_heel",
+             "left_foot_index", "right_foot_index")
+PATCH = 14  # colour pixels (1920 x 1080) around a landmark whose depth pixels count
+CELL = 8  # colour pixels per cell of the depth pixels' index
+CLUSTER = 80.0  # mm
+MIN_PIXELS = 3
+FLOOR_BAND = (25, 90)  # colour pixels below a heel or toe where the floor is looked for
+FEET = (29, 30, 31, 32)  # heels and toes
+FLOOR_VISIBILITY = 0.8
+PARALLEL_MIN_FRAMES = 120
+
+
+@dataclass
+class Poses:
+    """Landmarks of F frames: ``image`` (F, 33, 2) normalised, ``visibility`` (F, 33),
+    ``world`` (F, 33, 3) MediaPipe's metres, ``found`` (F,); with depth, ``points`` (F, 33, 3)
+    camera space (m), ``has_depth`` (F, 33), and ``floor`` (N, 3) points seen under the feet."""
+
+    image: np.ndarray
+    visibility: np.ndarray
+    world: np.ndarray
+    found: np.ndarray
+    points: np.ndarray | None = None
+    has_depth: np.ndarray | None = None
+    floor: np.ndarray | None = None
+
+    @staticmethod
+    def join(parts: list) -> "Poses":
+        def cat(name):
+            values = [getattr(p, name) for p in parts]
+            return None if values[0] is None else np.concatenate(values)
+
+        return Poses(*(cat(n) for n in ("image", "visibility", "world", "found", "points", "has_depth", "floor")))
+
+
+def mediapipe():
+    """The mediapipe package, or an ImportError saying which extra to install."""
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            import mediapipe as mp
+    except ImportError:
+        raise ImportError("a body from colour video needs the pose extra: pip install 'mocap-cli[pose]' "
+                          "(MediaPipe 0.10.14)") from None
+    return mp
+
+
+def _decode(jpeg: bytes):
+    import cv2
+
+    return cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_REDUCED_COLOR_2)
+
+
+def _estimate(records, depth_of, camera) -> Poses:
+    """Landmarks of ``records`` (JPEG bytes, or records ``depth_of`` splits into JPEG and
+    depth) in this process."""
+    import cv2
+
+    mp = mediapipe()
+    F = len(records)
+    out = Poses(np.zeros((F, 33, 2)), np.zeros((F, 33)), np.zeros((F, 33, 3)), np.zeros(F, dtype=bool))
+    lift = _Lifter(camera) if depth_of is not None else None
+    if lift is not None:
+        out.points, out.has_depth, floor = np.zeros((F, 33, 3)), np.zeros((F, 33), dtype=bool), []
+    with quiet_native_output(), warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        pose = mp.solutions.pose.Pose(static_image_mode=False, model_complexity=1, smooth_landmarks=True,
+                                      min_detection_confidence=0.5, min_tracking_confidence=0.5)
+        try:
+            for f, rec in enumerate(records):
+                jpeg, depth = depth_of(rec) if depth_of is not None else (rec, None)
+                image = _decode(jpeg)
+                if image is None:
+                    continue
+                result = pose.process(cv2.cvtColor(image, cv2.COLOR_BGR2RGB))
+                if result.pose_landmarks is None:
+                    continue
+                out.found[f] = True
+                out.image[f] = [(p.x, p.y) for p in result.pose_landmarks.landmark]
+                out.visibility[f] = [p.visibility for p in result.pose_landmarks.landmark]
+                out.world[f] = [(p.x, p.y, p.z) for p in result.pose_world_landmarks.landmark]
+                if lift is not None:  # the floor from every fifth frame, under the feet it shows
+                    feet = [i for i in FEET if out.visibility[f, i] >= FLOOR_VISIBILITY] if f % 5 == 0 else []
+                    out.points[f], out.has_depth[f], under = lift(out.image[f], depth, feet)
+                    floor.append(under)
+        finally:
+            pose.close()
+    if lift is not None:
+        out.floor = np.concatenate(floor) if floor else np.zeros((0, 3))
+    return out
+
+
+class _Lifter:
+    """Landmarks of one frame to camera space through its registered depth.
+
+    A depth pixel at depth z lands at colour (base_u + fx * shift_m / z, base_v): its
+    base position does not depend on the depth, so the pixels are indexed once by
+    base cell, and a landmark's candidates are the cells from which a depth in
+    ``DEPTHS`` can bring a pixel within ``PATCH`` of it."""
+
+    DEPTHS = (400.0, 9000.0)  # mm
+
+    def __init__(self, camera):
+        from devices import kinect_camera as cam
+
+        self.reg = reg = cam.Registration(cam.ir_from(camera["ir"]), cam.color_from(camera["color"]))
+        self.size = np.array([cam.COLOR_SHAPE[1], cam.COLOR_SHAPE[0]], dtype=np.float64)
+        self.cols = int(np.ceil(self.size[0] / CELL)) + 64
+        self.base_u = reg.rx * reg.color.fx + reg.color.cx
+        self.base_v = reg.ry
+        self.gain = reg.color.fx * reg.color.shift_m  # u = base_u + gain / z
+        cell = self._cell(self.base_u, self.base_v)
+        self.order = np.argsort(cell, kind="stable")
+        self.cells = cell[self.order]
+
+    def _cell(self, u, v):
+        return np.floor(v / CELL).astype(np.int64) * self.cols + np.floor(u / CELL).astype(np.int64) + 32
+
+    def near(self, z, x, y, radius):
+        """Flat indices of the depth pixels (depth > 0) whose colour position is within
+        ``radius`` of (x, y), and their distance from it (the larger of |du| and |dv|)."""
+        u0 = x - self.gain / self.DEPTHS[0] - radius
+        u1 = x - self.gain / self.DEPTHS[1] + radius
+        rows = range(int((y - radius) // CELL), int((y + radius) // CELL) + 1)
+        first, last = int(u0 // CELL) + 32, int(u1 // CELL) + 32  # as _cell does, for one row at a time
+        parts = [self.order[np.searchsorted(self.cells, r * self.cols + first):
+                            np.searchsorted(self.cells, r * self.cols + last, side="right")] for r in rows]
+        idx = np.concatenate(parts) if parts else np.zeros(0, dtype=np.int64)
+        zi = z[idx]
+        idx, zi = idx[zi > 0], zi[zi > 0]
+        off = np.maximum(np.abs(self.base_u[idx] + self.gain / zi - x), np.abs(self.base_v[idx] - y))
+        keep = off <= radius
+        return idx[keep], off[keep]
+
+    def __call__(self, image_xy: np.ndarray, depth: np.ndarray, floor_from=()):
+        z = self.reg.undistorted(depth)
+        px = image_xy * self.size
+        points, ok = np.zeros((len(px), 3)), np.zeros(len(px), dtype=bool)
+        for i, (x, y) in enumerate(px):
+            idx, off = self.near(z, x, y, PATCH)
+            if len(idx) < MIN_PIXELS:
+                continue
+            zs = z[idx]
+            front = np.partition(zs, len(zs) // 5)[len(zs) // 5]
+            surface = idx[zs <= front + CLUSTER]
+            own = zs[off <= CELL / 2]  # what the landmark's own spot shows
+            if len(surface) < MIN_PIXELS or (len(own) and np.median(own) > front + 2 * CLUSTER):
+                continue
+            points[i] = self.reg.points(z[surface], surface).mean(axis=0)
+            ok[i] = True
+        below = [self.near(z, px[i][0], px[i][1] + dy, PATCH)[0] for i in floor_from
+                 for dy in range(FLOOR_BAND[0], FLOOR_BAND[1], CELL * 2)]
+        idx = np.unique(np.concatenate(below)) if below else np.zeros(0, dtype=np.int64)
+        return points, ok, self.reg.points(z[idx], idx)
+
+
+def _chunk(records, depth_of, camera):
+    return _estimate(records, depth_of, camera)
+
+
+def estimate(records, depth_of=None, camera=None, workers: int | None = None) -> Poses:
+    """Landmarks of every frame: ``records`` JPEG frames, or (with ``depth_of`` splitting a
+    record into JPEG and depth, and the ``camera`` parameters) Kinect colour + depth."""
+    from mocap_cli.solve.workers import chunked
+
+    mediapipe()  # imported before forking: the workers share it (and a missing extra is said once)
+    parts = chunked(_chunk, records, depth_of, camera, min_items=PARALLEL_MIN_FRAMES, workers=workers)
+    return Poses.join(parts)
