@@ -11,7 +11,7 @@ DEMO_OUT ?= demo-out
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[dev,face,dask]'
+	$(BIN)/python -m pip install --quiet -e '.[dev,face,dask,pose]'
 	touch $(STAMP)
 
 demo: $(STAMP)

@@ -68,7 +68,7 @@ def command(take_dir, gloves, kinect, kinect_mode, webcam, size, duration, simul
       mocap record -o take01 --glove right=usb --glove left=usb --kinect --webcam 0
       mocap record -o sim01 --simulate --duration 60
       mocap record -o rgbd01 --kinect --kinect-mode rgbd --webcam 0
-      mocap record -o simrgbd --simulate --kinect --kinect-mode rgbd --duration 10
+      mocap record -o simrgbd --simulate --kinect-mode rgbd --duration 10
       mocap info take01
     """
     from formats import rawtake
@@ -78,13 +78,13 @@ def command(take_dir, gloves, kinect, kinect_mode, webcam, size, duration, simul
 
     size_wh = webcam_size(size)
     specs = glove_specs(gloves)
+    kinect = kinect or kinect_mode is not None
     if simulate and not (specs or kinect or webcam):
         specs, kinect, webcam = [("right", "usb"), ("left", "usb")], True, "0"
     if take_dir.exists():
         raise UserError(f"{take_dir}: exists; a take is never overwritten, choose a new name")
     with tempfile.TemporaryDirectory(prefix="mocap-rig-") as work:
-        streams = rig.build(specs, kinect or kinect_mode is not None, webcam, simulate, size_wh, work,
-                            kinect_mode=kinect_mode)
+        streams = rig.build(specs, kinect, webcam, simulate, size_wh, work, kinect_mode=kinect_mode)
         def started(names):
             click.echo(f"recording {', '.join(names)} into {take_dir}"
                        + (f" for {duration:g} s" if duration else "; Ctrl-C ends the take"), err=True)

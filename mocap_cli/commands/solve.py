@@ -10,7 +10,7 @@ import click
 from mocap_cli.commands.common import UserError, check_output, force_option, output_option, warn, write
 from mocap_cli.progress import progress
 
-STREAM_KINDS = ("glove", "glove5dt", "kinect", "kinect2", "webcam")
+STREAM_KINDS = ("glove", "glove5dt", "kinect", "kinect2", "kinect2-raw", "webcam")
 
 
 def parse_offsets(values, take_dir: Path) -> dict[str, float]:

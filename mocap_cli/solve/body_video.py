@@ -12,8 +12,8 @@ the last frame that saw it (or hung from its parent at rest) only so the solver 
 
 Kinect colour + depth: each landmark lifted with the registered depth
 (``pose._Lifter``); the floor plane fitted (RANSAC) to the depth points seen under the
-visible feet. Webcam: MediaPipe's metric world landmarks scaled to the performer's
-height (``--height``; MediaPipe's scale is an adult's, taken as ``MEDIAPIPE_HEIGHT``),
+visible feet. Webcam: MediaPipe's world landmarks scaled so that the visible segments have the
+lengths human proportions give the performer's height (``--height``, ``PROPORTIONS``),
 placed where the image shows the hips (else the shoulders) at the distance at which
 the visible segments' image lengths match their metric lengths, for a camera of
 ``FOV_DEG`` horizontal field of view. That depth is approximate; no floor is seen, so
@@ -32,8 +32,11 @@ from mocap_cli.solve import kinect as kinect_solver
 from mocap_cli.solve import pose
 
 TRACKED, INFERRED = 0.65, 0.4  # MediaPipe visibility
-MEDIAPIPE_HEIGHT = 1.75  # m
 DEFAULT_HEIGHT = 1.75
+# segment -> its length in statures (Drillis and Contini's proportions): shoulder width, upper
+# arms, forearms, trunk sides (shoulder to hip) and hip width
+PROPORTIONS = {(11, 12): 0.259, (11, 13): 0.186, (12, 14): 0.186, (13, 15): 0.146, (14, 16): 0.146,
+               (11, 23): 0.288, (12, 24): 0.288, (23, 24): 0.191}
 FOV_DEG = 65.0  # a webcam's horizontal field of view
 BODY_DEPTH = 0.6  # m: how far a landmark's depth may be from the torso's
 FLOOR_MIN_POINTS = 300
@@ -169,11 +172,15 @@ def webcam_track(stream, times, skeleton=None, height: float | None = None, work
     first = next((cv2.imdecode(np.frombuffer(p, np.uint8), cv2.IMREAD_COLOR) for p in stream.payloads[:1]), None)
     h, w = first.shape[:2] if first is not None else (480, 640)
     f = (w / 2.0) / np.tan(np.radians(FOV_DEG) / 2.0)
-    scale = (height or DEFAULT_HEIGHT) / MEDIAPIPE_HEIGHT
-    world = poses.world * scale * np.array([-1.0, -1.0, 1.0])  # to camera axes: X to the left, Y up, Z away
     pixels = poses.image * np.array([w, h])
     visible = poses.visibility >= TRACKED
-    segments = [(11, 12), (11, 13), (12, 14), (11, 23), (12, 24), (23, 24), (13, 15), (14, 16)]
+    segments = list(PROPORTIONS)
+    measured = sum(np.linalg.norm(poses.world[:, a] - poses.world[:, b], axis=-1) * (visible[:, a] & visible[:, b])
+                   for a, b in segments)
+    expected = sum(PROPORTIONS[(a, b)] * (visible[:, a] & visible[:, b]) for a, b in segments)
+    ratio = (height or DEFAULT_HEIGHT) * expected[measured > 0] / measured[measured > 0]
+    scale = float(np.median(ratio)) if len(ratio) else 1.0
+    world = poses.world * scale * np.array([-1.0, -1.0, 1.0])  # to camera axes: X to the left, Y up, Z away
     metric = sum(np.linalg.norm(world[:, a, :2] - world[:, b, :2], axis=-1) * (visible[:, a] & visible[:, b])
                  for a, b in segments)
     image = sum(np.linalg.norm(pixels[:, a] - pixels[:, b], axis=-1) * (visible[:, a] & visible[:, b])
@@ -190,7 +197,7 @@ def webcam_track(stream, times, skeleton=None, height: float | None = None, work
     points = world - anchor_world[:, None] + at[:, None]
     joints, state = to_kinect(points, np.repeat(poses.found[:, None], 33, axis=1), poses.visibility)
     meta = {"landmarker": "MediaPipe Pose 0.10.14 (BlazePose full)", "depth": "monocular (approximate)",
-            "height_m": float(height or DEFAULT_HEIGHT), "fov_deg": FOV_DEG, "floor": "not seen: the camera taken as level",
+            "height_m": float(height or DEFAULT_HEIGHT), "scale": scale, "fov_deg": FOV_DEG, "floor": "not seen: the camera taken as level",
             "found_fraction": float(poses.found.mean()), "camera_positions": joints, "states": state}
     return kinect_solver.solve_positions(held(joints, state), state, np.zeros((len(joints), 4)), times, skeleton,
                                          "webcam-body", meta)

@@ -190,6 +190,9 @@ def estimate(records, depth_of=None, camera=None, workers: int | None = None) ->
     record into JPEG and depth, and the ``camera`` parameters) Kinect colour + depth."""
     from mocap_cli.solve.workers import chunked
 
-    mediapipe()  # imported before forking: the workers share it (and a missing extra is said once)
-    parts = chunked(_chunk, records, depth_of, camera, min_items=PARALLEL_MIN_FRAMES, workers=workers)
+    mediapipe()  # a missing extra is said here, once
+    # spawned workers: MediaPipe aborts when it starts in a fork of a process whose OpenCV
+    # video threads have run (as in record-then-solve in one process)
+    parts = chunked(_chunk, records, depth_of, camera, min_items=PARALLEL_MIN_FRAMES, workers=workers,
+                    start="spawn")
     return Poses.join(parts)

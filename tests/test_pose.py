@@ -1,0 +1,176 @@
+"""A body without Windows: Kinect colour + depth and webcam video through MediaPipe Pose,
+on the twins (a real portrait as a card moved by a known motion, seen by the real
+freenect2 and webcam drivers), checked against that motion and against human sizes."""
+
+import sys
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from devices import kinect2, kinect_camera
+from formats import rawtake
+from mocap_cli import simulate
+from mocap_cli.cli import cli
+from mocap_cli.errors import InputError
+from mocap_cli.solve import body_video
+from mocap_cli.solve.take import solve_take
+from mocap_cli.solve.timeline import stream_times
+
+NAMES = list(kinect2.JOINT_TYPES)
+UPPER = ("Head", "Neck", "SpineShoulder", "ShoulderLeft", "ShoulderRight")
+
+
+def record(tmp_path_factory, name, *args):
+    take = tmp_path_factory.mktemp(name) / "take"
+    r = CliRunner().invoke(cli, ["record", "-o", str(take), "--simulate", "--duration", "4", *args])
+    assert r.exit_code == 0, r.output
+    return take
+
+
+@pytest.fixture(scope="module")
+def rgbd(tmp_path_factory):
+    take = record(tmp_path_factory, "rgbd", "--kinect-mode", "rgbd")
+    t = rawtake.read_take(take)
+    stream = t.streams["kinect-rgbd"]
+    times, _ = stream_times(stream, 0.0)
+    return take, body_video.rgbd_track(stream, times, t.manifest["devices"]["kinect-rgbd"]["camera"])
+
+
+@pytest.fixture(scope="module")
+def webcam(tmp_path_factory):
+    take = record(tmp_path_factory, "webcam", "--webcam", "0")
+    t = rawtake.read_take(take)
+    stream = t.streams["webcam"]
+    times, _ = stream_times(stream, 0.0)
+    return take, body_video.webcam_track(stream, times)
+
+
+def fraction(track, joint, state):
+    return float(np.mean(track.meta["states"][:, NAMES.index(joint)] == state))
+
+
+def assert_a_human_upper_body(track):
+    for joint in UPPER:  # the portrait shows the head and shoulders
+        assert fraction(track, joint, kinect2.TRACKED) > 0.95, joint
+    for joint in ("FootLeft", "FootRight"):  # out of the picture
+        assert fraction(track, joint, kinect2.NOT_TRACKED) > 0.8, joint
+    cam = track.meta["camera_positions"]
+    width = np.median(np.linalg.norm(cam[:, NAMES.index("ShoulderLeft")] - cam[:, NAMES.index("ShoulderRight")], axis=-1))
+    assert 0.25 <= width <= 0.55
+    sk = track.meta["skeleton"]
+    for side in ("Left", "Right"):
+        assert 0.2 <= np.linalg.norm(sk.offsets[sk.index(f"Elbow{side}")]) <= 0.4  # upper arm
+        assert 0.2 <= np.linalg.norm(sk.offsets[sk.index(f"Wrist{side}")]) <= 0.4  # forearm
+    head = track.joints.tolist().index(sk.index("Head"))
+    assert np.all(track.confidence[:, head] == 1.0)
+
+
+def test_rgbd_body_follows_the_card_at_its_depth(rgbd):
+    _, track = rgbd
+    assert_a_human_upper_body(track)
+    cam = track.meta["camera_positions"]
+    mid = (cam[:, NAMES.index("ShoulderLeft")] + cam[:, NAMES.index("ShoulderRight")]) / 2
+    truth = simulate.rgbd_twin().centre(np.arange(len(mid)) / 30.0)  # the twin's frame n is at n / 30 s
+    assert np.corrcoef(mid[:, 0], truth[:, 0])[0, 1] > 0.9
+    assert np.abs(mid[:, 2] - truth[:, 2]).max() < 0.05  # at the card's known depth
+    assert track.meta["floor"].startswith("not seen")  # a card with no feet: no floor to fit
+
+
+def test_rgbd_take_solves_through_the_command_with_the_head_above_the_shoulders(rgbd, tmp_path):
+    take, _ = rgbd
+    out = tmp_path / "body.usda"
+    r = CliRunner().invoke(cli, ["solve", str(take), "-o", str(out)])
+    assert r.exit_code == 0, r.output
+    import formats
+
+    m = formats.read(out)
+    _, w = m.world()
+    sk = m.skeleton
+    assert np.all(w[:, sk.index("Head"), 1] > w[:, sk.index("ShoulderLeft"), 1])
+    body = m.groups["body"]
+    assert (m.confidence[:, body] == 0).any() and (m.confidence[:, body] == 1).any()  # what is seen, and not
+
+
+@pytest.mark.filterwarnings("ignore::UserWarning")  # protobuf, under MediaPipe
+def test_webcam_body_follows_the_video(webcam):
+    take, track = webcam
+    assert_a_human_upper_body(track)
+    import cv2
+
+    from devices.sim.video import head_motion
+    from mocap_cli.solve import pose
+
+    still = cv2.resize(cv2.imread(str(simulate.data_path(simulate.FACE_IMAGE))), (640, 480))
+    mp = pose.mediapipe()
+    with mp.solutions.pose.Pose(static_image_mode=True) as p:
+        lm = p.process(cv2.cvtColor(still, cv2.COLOR_BGR2RGB)).pose_landmarks.landmark
+    p0 = np.array([(lm[11].x + lm[12].x) / 2 * 640, (lm[11].y + lm[12].y) / 2 * 480, 1.0])
+    cam = track.meta["camera_positions"]
+    mid = (cam[:, NAMES.index("ShoulderLeft")] + cam[:, NAMES.index("ShoulderRight")]) / 2
+    truth = head_motion(len(mid), 30.0, (640, 480)) @ p0  # where the video puts the still's shoulders
+    assert np.corrcoef(mid[:, 0], -(truth[:, 0] - 320))[0, 1] > 0.9  # camera X is to the image's left
+    assert np.corrcoef(mid[:, 1], -(truth[:, 1] - 240))[0, 1] > 0.9
+    r = CliRunner().invoke(cli, ["solve", str(take), "-o", str(take.parent / "w.bvh"), "--body", "webcam",
+                                 "--height", "1.6"])
+    assert r.exit_code == 0, r.output
+
+
+def test_without_the_pose_extra_the_take_says_which_to_install(rgbd, monkeypatch):
+    take, _ = rgbd
+    monkeypatch.setitem(sys.modules, "mediapipe", None)
+    with pytest.raises(InputError, match=r"pose extra: pip install 'mocap-cli\[pose\]'"):
+        solve_take(take, body="kinect")
+    with pytest.raises(InputError, match="pose extra"):  # auto: nothing else in this take to solve
+        solve_take(take)
+    with pytest.raises(InputError, match="--body webcam: the take has no webcam stream"):
+        solve_take(take, body="webcam")
+
+
+def test_without_the_pose_extra_the_rest_of_a_take_still_solves(webcam, monkeypatch):
+    take, _ = webcam
+    monkeypatch.setitem(sys.modules, "mediapipe", None)
+    m = solve_take(take)  # the webcam's face (the face extra) without a body
+    assert any("no body" in w and "pose extra" in w for w in m.meta["warnings"])
+    assert m.confidence[:, m.groups["face"]].any() and not m.confidence[:, m.groups["body"]].any()
+
+
+def test_registration_puts_a_depth_pixel_where_the_colour_camera_sees_its_point():
+    ir = kinect_camera.IrParams(365.5, 365.5, 255.5, 211.5)
+    color = kinect_camera.pinhole_color(ir, 1081.4, 1081.4, 959.5, 539.5, baseline_mm=52.0)
+    reg = kinect_camera.Registration(ir, color)
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        p = np.array([rng.uniform(-800, 800), rng.uniform(-600, 600), rng.uniform(600, 4500)])  # mm, image axes
+        x, y = ir.fx * p[0] / p[2] + ir.cx, ir.fy * p[1] / p[2] + ir.cy  # the depth camera's pixel
+        x, y = round(x), round(y)
+        i = int(y) * 512 + int(x)
+        u, v = reg.color_positions(np.array([p[2]]), np.array([i]))
+        exact = np.array([(x - ir.cx) / ir.fx * p[2], (y - ir.cy) / ir.fy * p[2], p[2]])  # the pixel's own ray
+        # the colour camera, 52 mm along the depth image's x, sees that point at:
+        want = (color.fx * (exact[0] + 52.0) / exact[2] + color.cx, color.fy * exact[1] / exact[2] + color.cy)
+        assert abs(u[0] - want[0]) < 1e-6 and abs(v[0] - want[1]) < 1e-6
+        point = reg.points(np.array([p[2]]), np.array([i]))[0]
+        np.testing.assert_allclose(point, [-exact[0] / 1000, -exact[1] / 1000, exact[2] / 1000])  # SDK axes
+
+
+def test_distortion_moves_pixels_as_brown_s_model_says():
+    ir = kinect_camera.IrParams(365.5, 365.5, 255.5, 211.5, k1=0.09, k2=-0.27, k3=0.09, p1=0.001, p2=-0.002)
+    x, y = kinect_camera.distort(ir, np.array([255.5, 500.0]), np.array([211.5, 400.0]))
+    assert x[0] == 255.5 and y[0] == 211.5  # the centre stays
+    dx, dy = (500.0 - 255.5) / 365.5, (400.0 - 211.5) / 365.5
+    r2 = dx * dx + dy * dy
+    radial = 1 + 0.09 * r2 - 0.27 * r2 ** 2 + 0.09 * r2 ** 3
+    assert x[1] == pytest.approx((dx * radial + 2 * 0.001 * dx * dy - 0.002 * (r2 + 2 * dx * dx)) * 365.5 + 255.5)
+    assert y[1] == pytest.approx((dy * radial + 0.001 * (r2 + 2 * dy * dy) + 2 * -0.002 * dx * dy) * 365.5 + 211.5)
+
+
+def test_floor_is_fitted_to_points_under_the_feet_and_walls_are_not_floors():
+    rng = np.random.default_rng(0)
+    floor = np.column_stack([rng.uniform(-1, 1, 800), np.full(800, -0.8), rng.uniform(1, 3, 800)])
+    floor += rng.normal(0, 0.004, floor.shape)
+    wall = np.column_stack([rng.uniform(-1, 1, 600), rng.uniform(-0.8, 1, 600), np.full(600, 3.5)])
+    plane = body_video.fit_floor(np.concatenate([floor, wall]), np.array([0.0, 1.0, 0.0]))
+    np.testing.assert_allclose(plane[:3], [0, 1, 0], atol=0.02)
+    assert plane[3] == pytest.approx(0.8, abs=0.01)  # the camera's height above the floor
+    assert body_video.fit_floor(wall, np.array([0.0, 1.0, 0.0])) is None
