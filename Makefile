@@ -28,6 +28,8 @@ bench: $(STAMP)
 	$(BIN)/python bench/filters.py
 	$(BIN)/python bench/record.py
 	$(BIN)/python bench/accuracy.py
+	$(BIN)/python bench/exchange.py $(if $(BLENDER_PYTHON),--blender $(BLENDER_PYTHON))
+	$(BIN)/python bench/pose.py
 
 # Mutation testing of the core modules (slow: about an hour on 2 cores); scores with `mutmut results`.
 mutate: $(STAMP)

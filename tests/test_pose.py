@@ -92,28 +92,25 @@ def test_rgbd_take_solves_through_the_command_with_the_head_above_the_shoulders(
     assert (m.confidence[:, body] == 0).any() and (m.confidence[:, body] == 1).any()  # what is seen, and not
 
 
-@pytest.mark.filterwarnings("ignore::UserWarning")  # protobuf, under MediaPipe
 def test_webcam_body_follows_the_video(webcam):
     take, track = webcam
     assert_a_human_upper_body(track)
+    r = CliRunner().invoke(cli, ["solve", str(take), "-o", str(take.parent / "w.bvh"), "--body", "webcam",
+                                 "--height", "1.6"])
+    assert r.exit_code == 0, r.output
     import cv2
 
     from devices.sim.video import head_motion
     from mocap_cli.solve import pose
 
     still = cv2.resize(cv2.imread(str(simulate.data_path(simulate.FACE_IMAGE))), (640, 480))
-    mp = pose.mediapipe()
-    with mp.solutions.pose.Pose(static_image_mode=True) as p:
-        lm = p.process(cv2.cvtColor(still, cv2.COLOR_BGR2RGB)).pose_landmarks.landmark
-    p0 = np.array([(lm[11].x + lm[12].x) / 2 * 640, (lm[11].y + lm[12].y) / 2 * 480, 1.0])
+    lm = pose._estimate([cv2.imencode(".jpg", still)[1].tobytes()], None, None).image[0]  # the still's own
+    p0 = np.array([(lm[11, 0] + lm[12, 0]) / 2 * 640, (lm[11, 1] + lm[12, 1]) / 2 * 480, 1.0])
     cam = track.meta["camera_positions"]
     mid = (cam[:, NAMES.index("ShoulderLeft")] + cam[:, NAMES.index("ShoulderRight")]) / 2
     truth = head_motion(len(mid), 30.0, (640, 480)) @ p0  # where the video puts the still's shoulders
     assert np.corrcoef(mid[:, 0], -(truth[:, 0] - 320))[0, 1] > 0.9  # camera X is to the image's left
     assert np.corrcoef(mid[:, 1], -(truth[:, 1] - 240))[0, 1] > 0.9
-    r = CliRunner().invoke(cli, ["solve", str(take), "-o", str(take.parent / "w.bvh"), "--body", "webcam",
-                                 "--height", "1.6"])
-    assert r.exit_code == 0, r.output
 
 
 def test_without_the_pose_extra_the_take_says_which_to_install(rgbd, monkeypatch):

@@ -7,7 +7,6 @@ from pathlib import Path
 
 import click
 
-import formats
 from mocap_cli.commands.common import input_options, read
 
 

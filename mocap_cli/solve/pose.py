@@ -35,6 +35,7 @@ FLOOR_BAND = (25, 90)  # colour pixels below a heel or toe where the floor is lo
 FEET = (29, 30, 31, 32)  # heels and toes
 FLOOR_VISIBILITY = 0.8
 PARALLEL_MIN_FRAMES = 120
+_RAN_HERE = False  # has this process run a MediaPipe graph itself
 
 
 @dataclass
@@ -83,6 +84,8 @@ def _estimate(records, depth_of, camera) -> Poses:
     depth) in this process."""
     import cv2
 
+    global _RAN_HERE
+    _RAN_HERE = True  # (in a worker, only the worker is marked)
     mp = mediapipe()
     F = len(records)
     out = Poses(np.zeros((F, 33, 2)), np.zeros((F, 33)), np.zeros((F, 33, 3)), np.zeros(F, dtype=bool))
@@ -191,8 +194,8 @@ def estimate(records, depth_of=None, camera=None, workers: int | None = None) ->
     from mocap_cli.solve.workers import chunked
 
     mediapipe()  # a missing extra is said here, once
-    # spawned workers: MediaPipe aborts when it starts in a fork of a process whose OpenCV
-    # video threads have run (as in record-then-solve in one process)
-    parts = chunked(_chunk, records, depth_of, camera, min_items=PARALLEL_MIN_FRAMES, workers=workers,
-                    start="spawn")
+    # MediaPipe aborts when it starts in a fork of a process that has run a MediaPipe graph:
+    # such a process solves in itself
+    parts = chunked(_chunk, records, depth_of, camera, min_items=PARALLEL_MIN_FRAMES,
+                    workers=1 if _RAN_HERE else workers)
     return Poses.join(parts)
