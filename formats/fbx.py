@@ -22,7 +22,7 @@ their world transforms evaluated as the FBX SDK defines them::
 
 (pre/post rotations in XYZ order, ``R`` in the model's ``RotationOrder``, both applied
 whatever ``RotationActive`` says, as ufbx does), property templates as defaults, the
-inherit type (``_world``), the file's axes and unit, and one take
+inherit type (``fbx_transforms.world_state``), the file's axes and unit, and one take
 (``take``: an ``AnimationStack`` by name, default the document's active one)
 sampled at its keys (filled to the file's frame grid when keys are sparse):
 constant, linear and cubic keys (``formats.fbx_curves``). Positions are
@@ -44,6 +44,8 @@ from formats.fbx_curves import LINEAR, TICKS
 from formats.fbx_nodes import Int64, Node, NodeError, encode_binary, parse as parse_nodes
 from formats.motion import Motion, locals_of_worlds
 from formats.parsed import Parsed
+from formats.skeletons import numbered
+from formats.fbx_transforms import world_state
 from formats.units import unit_name
 
 VERSION = 7400
@@ -368,58 +370,6 @@ def _model_transform(props: dict) -> dict:
             "inherit": _num(props, "InheritType", 0)}
 
 
-def _euler_matrix(angles: np.ndarray, order: str) -> np.ndarray:
-    """Rotation matrices (..., 3, 3) of FBX Euler angles (..., 3) in degrees, X Y Z, the
-    axis ``order[0]`` applied first."""
-    axes = order[::-1]
-    a = np.stack([angles[..., "XYZ".index(c)] for c in axes], axis=-1)
-    return rot.to_matrix(rot.from_euler(a, axes, degrees=True))
-
-
-def _affine(linear: np.ndarray, shift: np.ndarray) -> np.ndarray:
-    m = np.zeros(np.broadcast_shapes(linear.shape[:-2], shift.shape[:-1]) + (4, 4))
-    m[..., :3, :3] = linear
-    m[..., :3, 3] = shift
-    m[..., 3, 3] = 1.0
-    return m
-
-
-def _local(x: dict, T: np.ndarray, R: np.ndarray, S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(F, 4, 4) local matrices of a model from its (F, 3) translation, rotation and scale,
-    and (F, 3, 3) its rotation alone (Rpre R Rpost^-1)."""
-    eye = np.eye(3)
-    rotation = _euler_matrix(x["pre"], "XYZ") @ _euler_matrix(R, x["order"]) @ _euler_matrix(x["post"], "XYZ").T
-    scale = np.zeros(S.shape + (3,))
-    scale[..., [0, 1, 2], [0, 1, 2]] = S
-    m = _affine(eye, T + x["Roff"] + x["Rp"]) @ _affine(rotation, np.zeros(3))
-    m = m @ _affine(eye, -x["Rp"] + x["Soff"] + x["Sp"]) @ _affine(scale, np.zeros(3)) @ _affine(eye, -x["Sp"])
-    return m, rotation
-
-
-def _world(x: dict, T, R, S, parent) -> tuple:
-    """A model's world state from its (F, 3) channels and its parent's (None for a root):
-    the world matrices (F, 4, 4), the world matrices without the model's own scale, the
-    scale its children inherit (F, 3), and the scale of the model its ``eInheritRrs``
-    children take theirs from (None: none). The inherit type says how a parent's scale
-    reaches the child: ``eInheritRSrs`` (1) the matrix product; ``eInheritRrSs`` (0) the
-    parent's scale componentwise, along the child's own axes; ``eInheritRrs`` (2) not the
-    immediate parent's scale (Maya's segment scale compensation), as ufbx evaluates them."""
-    local, rotation = _local(x, T, R, S)
-    S = np.broadcast_to(S, local.shape[:-2] + (3,))
-    shift = local[..., :3, 3]
-    if parent is None:
-        return local, _affine(rotation, shift), S, None
-    world, unscaled, inherited, source = parent
-    mode = x["inherit"]
-    if mode not in (0, 2):
-        return world @ local, world @ _affine(rotation, shift), S, None
-    from_scale = inherited if mode == 0 else source
-    scale = S * from_scale if from_scale is not None else S
-    moved = shift * inherited
-    out = unscaled @ _affine(rotation * scale[..., None, :], moved)
-    return out, unscaled @ _affine(rotation, moved), scale, inherited if mode == 0 else source
-
-
 def _axes(scene: _Scene) -> np.ndarray:
     """The matrix taking the file's coordinates to right X, up Y, front Z."""
     def axis(name, default):
@@ -589,8 +539,8 @@ def _parse(scene: _Scene, units, take) -> Parsed:
         if np.any(np.abs(tracks["S"] - 1.0) > 1e-6) or np.any(np.abs(x["S"] - 1.0) > 1e-6):
             scaled.append(m)
         p = scene.parents.get(m, 0)
-        worlds[m] = _world(x, tracks["T"], tracks["R"], tracks["S"], worlds.get(p))
-        rest_worlds[m] = _world(x, x["T"][None], x["R"][None], x["S"][None], rest_worlds.get(p))
+        worlds[m] = world_state(x, tracks["T"], tracks["R"], tracks["S"], worlds.get(p))
+        rest_worlds[m] = world_state(x, x["T"][None], x["R"][None], x["S"][None], rest_worlds.get(p))
     parents = np.array([index.get(_nearest_joint(scene, m, index), -1) for m in joints], dtype=np.int64)
     world = np.stack([worlds[m][0] for m in joints], axis=1)  # (F, J, 4, 4)
     rest_world = np.stack([rest_worlds[m][0] for m in joints], axis=1)
@@ -612,7 +562,7 @@ def _parse(scene: _Scene, units, take) -> Parsed:
         scale, why = factor / 100.0, "the file's UnitScaleFactor"
     else:
         scale, why = 0.01, "not stated: FBX's default, centimetres"
-    names = _unique([scene.objects[m][1] for m in joints])
+    names = numbered(scene.objects[m][1] for m in joints)
     groups = _groups(scene, joints)
     times = ticks / scene.ticks
     meta = {"format": "fbx", "source": str(path), "units": unit_name(scale), "unit_reason": why,
@@ -647,15 +597,6 @@ def _in_axes(a: np.ndarray, world: np.ndarray) -> np.ndarray:
     if np.linalg.det(a) > 0:
         return m @ world
     return m @ world @ m.T
-
-
-def _unique(names: list[str]) -> list[str]:
-    seen: dict[str, int] = {}
-    out = []
-    for n in names:
-        seen[n] = seen.get(n, 0) + 1
-        out.append(n if seen[n] == 1 else f"{n}_{seen[n] - 1}")
-    return out
 
 
 def _groups(scene: _Scene, joints: list[int]) -> dict | None:

@@ -30,6 +30,7 @@ from formats.atomic import atomic_path
 from formats.errors import FormatError
 from formats.motion import Motion
 from formats.parsed import Parsed
+from formats.skeletons import numbered
 
 GLB_MAGIC, JSON_CHUNK, BIN_CHUNK = b"glTF", 0x4E4F534A, 0x004E4942
 FLOAT, USHORT, UINT = 5126, 5123, 5125
@@ -347,12 +348,7 @@ def skeleton_of(doc: dict, path) -> tuple[list[int], list[str], np.ndarray, np.n
         parents.append(index[k] if k is not None else -1)
         rests.append(q)
         offsets.append(t)
-    names = [str(nodes[j].get("name") or f"node{j}") for j in order]
-    seen: dict[str, int] = {}
-    for i, n in enumerate(names):  # names must be unique
-        seen[n] = seen.get(n, 0) + 1
-        if seen[n] > 1:
-            names[i] = f"{n}_{seen[n] - 1}"
+    names = numbered(str(nodes[j].get("name") or f"node{j}") for j in order)  # names must be unique
     return order, names, np.array(parents), np.array(rests), np.array(offsets), above
 
 

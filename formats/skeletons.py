@@ -188,6 +188,16 @@ def side(name: str) -> str | None:
     return None
 
 
+def numbered(names) -> list[str]:
+    """``names`` made unique: the second ``X`` becomes ``X_1``, the third ``X_2``."""
+    seen: dict[str, int] = {}
+    out = []
+    for n in map(str, names):
+        seen[n] = seen.get(n, 0) + 1
+        out.append(n if seen[n] == 1 else f"{n}_{seen[n] - 1}")
+    return out
+
+
 def guess_groups(names) -> dict[str, list[int]]:
     """Groups for a foreign skeleton from its joint names: fingers of each hand
     in ``hand_left``/``hand_right``, everything else in ``body``."""
