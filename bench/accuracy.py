@@ -32,7 +32,7 @@ sys.path.insert(0, str(ROOT))
 from devices import glove5dt, kinect2  # noqa: E402
 from devices.sim.glove_usb import scripted_values  # noqa: E402
 from formats import rawtake  # noqa: E402
-from mocap_cli import rig, simulate  # noqa: E402
+from mocap_cli import rig  # noqa: E402
 from tests import truth as known  # noqa: E402
 from mocap_cli.filters import METHODS, jitter  # noqa: E402
 from mocap_cli.steps import Filter  # noqa: E402
