@@ -119,12 +119,29 @@ def _p(name, kind, *values):
     return Node("P", [name, kind, "", "A", *values])
 
 
-def _curve(oid, keys, values, flags):
+C = fbx_curves
+# per curve, each key's interpolation and tangents: linear, cubic (auto, time-independent auto, user,
+# weighted, clamped), constant and constant-next
+FLAGSETS = ([C.LINEAR, C.CUBIC, C.CONSTANT, C.LINEAR],
+            [C.CUBIC | C.TIME_INDEPENDENT, C.CUBIC, C.CUBIC | C.CLAMP_PROGRESSIVE, C.CUBIC],
+            [C.CUBIC | C.TANGENT_USER, C.CUBIC | C.TANGENT_USER | C.WEIGHTED_RIGHT | C.WEIGHTED_NEXT_LEFT,
+             C.CONSTANT | C.CONSTANT_NEXT, C.CUBIC | C.WEIGHTED_RIGHT],
+            [C.CUBIC | C.CLAMP, C.CUBIC | C.WEIGHTED_NEXT_LEFT, C.CUBIC, C.LINEAR])
+
+
+def _curve(oid, keys, values, flags, rng):
+    """An AnimationCurve with per-key flags, slopes (or auto biases, some past 500 %) and
+    tangent weights packed as the SDK packs them (two 16-bit ten-thousandths as a float's bits)."""
+    weights = (rng.integers(1000, 6000, len(flags)) | (rng.integers(1000, 6000, len(flags)) << 16)).astype("<u4")
+    data = np.zeros((len(flags), 4), dtype="<f4")
+    data[:, 0] = rng.choice([-650.0, -120.0, 0.0, 35.0, 240.0, 700.0], len(flags))
+    data[:, 1] = rng.uniform(-60, 60, len(flags))
+    data[:, 2] = weights.view("<f4")
     return Node("AnimationCurve", [Int64(oid), "\x00\x01AnimCurve", ""], [
         Node("Default", [float(values[0])]), Node("KeyVer", [4008]),
         Node("KeyTime", [np.array(keys, dtype="<i8")]), Node("KeyValueFloat", [np.array(values, dtype="<f4")]),
         Node("KeyAttrFlags", [np.array(flags, dtype="<i4")]),
-        Node("KeyAttrDataFloat", [np.array([0.5, -0.25, 0, 0] * len(flags), dtype="<f4")]),
+        Node("KeyAttrDataFloat", [data.reshape(-1)]),
         Node("KeyAttrRefCount", [np.ones(len(flags), dtype="<i4")])])
 
 
@@ -132,7 +149,7 @@ def feature_scene(axes, unit_cm):
     """A chain of five models, each with its own rotation order, pre/post rotation, pivots,
     offsets, non-uniform scale and inherit type, one taking its order from the template and
     one with RotationActive off (ufbx applies its order and pre/post rotation all the same);
-    keyed rotation (linear, cubic and constant keys) and
+    keyed rotation (every kind of key in ``FLAGSETS``) and
     translation; ``axes`` (coord, up, front as signed 1-based axes) and the unit."""
     ticks = fbx_curves.TICKS // 30
     models, links, objects = [], [], []
@@ -156,7 +173,7 @@ def feature_scene(axes, unit_cm):
         models.append(Node("Model", [Int64(oid), f"joint{j}\x00\x01Model", "LimbNode"],
                            [Node("Version", [232]), Node("Properties70", [], props)]))
         links.append(Node("C", ["OO", Int64(oid), Int64(100 + j - 1 if j else 0)]))
-    keys = [0, 10 * ticks, 20 * ticks, 30 * ticks]
+    keys = [0, 7 * ticks, 20 * ticks, 30 * ticks]  # unequal spans, so one-sided slopes differ
     objects += [Node("AnimationStack", [Int64(900), "bend\x00\x01AnimStack", ""]),
                 Node("AnimationLayer", [Int64(901), "Base\x00\x01AnimLayer", ""])]
     links.append(Node("C", ["OO", Int64(901), Int64(900)]))
@@ -169,7 +186,7 @@ def feature_scene(axes, unit_cm):
             links += [Node("C", ["OO", Int64(node), Int64(901)]), Node("C", ["OP", Int64(node), Int64(100 + j), prop])]
             for i, a in enumerate("XYZ"):
                 values = rng.uniform(-scale, scale, len(keys))
-                objects.append(_curve(cid, keys, values, [fbx_curves.LINEAR, fbx_curves.CUBIC, fbx_curves.CONSTANT, fbx_curves.LINEAR]))
+                objects.append(_curve(cid, keys, values, FLAGSETS[(j + i) % len(FLAGSETS)], rng))
                 links.append(Node("C", ["OP", Int64(cid), Int64(node), f"d|{a}"]))
                 cid += 1
     (c, cs), (u, us), (f, fs) = [(abs(a) - 1, 1 if a > 0 else -1) for a in axes]
@@ -195,7 +212,7 @@ def test_every_transform_feature_poses_as_ufbx_poses_it(tmp_path, axes, unit):
     path = tmp_path / "features.fbx"
     path.write_bytes(fbx_nodes.encode_binary(feature_scene(axes, unit), 7400, fbx.FOOTER_CODE))
     m = formats.read(path)
-    assert m.frames == 31 and m.fps == 30.0  # keys every 10 frames, sampled on the 30 fps grid
+    assert m.frames == 31 and m.fps == 30.0  # keys at frames 0, 7, 20 and 30, sampled on the 30 fps grid
     assert_poses_as_ufbx(path, m, list(range(0, 31, 3)))
     assert m.meta["units"] == {1.0: "cm", 100.0: "m", 2.54: "in"}[unit]
 
