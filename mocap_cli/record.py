@@ -159,7 +159,8 @@ def _start(devices: list[StreamSpec], statuses: dict, queues: dict, stop, go, ev
 
 
 def record(take_dir, devices: list[StreamSpec], duration: float | None = None, stop: threading.Event | None = None,
-           on_status=None, status_period: float = 0.5, keep_going: bool = False, on_started=None) -> dict:
+           on_status=None, status_period: float = 0.5, keep_going: bool = False, on_started=None,
+           performer: dict | None = None) -> dict:
     """Record ``devices`` into the new directory ``take_dir`` until ``duration`` seconds
     pass, ``stop`` is set or Ctrl-C; returns the final manifest.
 
@@ -167,6 +168,7 @@ def record(take_dir, devices: list[StreamSpec], duration: float | None = None, s
     before the directory is made, or with ``keep_going`` is left out (and named
     in the manifest's events) while the others record. ``on_started`` is called with
     the names of the streams being recorded once the take directory exists.
+    ``performer``: facts about the performer kept in the manifest (``height_m``).
     """
     take = Path(take_dir)
     if take.exists():
@@ -197,6 +199,7 @@ def record(take_dir, devices: list[StreamSpec], duration: float | None = None, s
         "devices": {d.name: {"kind": d.kind, **d.info} for d in devices},
         "streams": {d.name: {"file": d.name + rawtake.SUFFIX, "kind": d.kind} for d in devices},
         "status": "recording",
+        **({"performer": performer} if performer else {}),
     }
     take_state: dict = {}
     try:

@@ -39,11 +39,11 @@ def rgbd(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def webcam(tmp_path_factory):
-    take = record(tmp_path_factory, "webcam", "--webcam", "0")
+    take = record(tmp_path_factory, "webcam", "--webcam", "0", "--height", "1.62")
     t = rawtake.read_take(take)
     stream = t.streams["webcam"]
     times, _ = stream_times(stream, 0.0)
-    return take, body_video.webcam_track(stream, times)
+    return take, body_video.webcam_track(stream, times, height=t.manifest["performer"]["height_m"])
 
 
 def fraction(track, joint, state):
@@ -95,6 +95,7 @@ def test_rgbd_take_solves_through_the_command_with_the_head_above_the_shoulders(
 def test_webcam_body_follows_the_video(webcam):
     take, track = webcam
     assert_a_human_upper_body(track)
+    assert rawtake.read_take(take).manifest["performer"] == {"height_m": 1.62}
     r = CliRunner().invoke(cli, ["solve", str(take), "-o", str(take.parent / "w.bvh"), "--body", "webcam",
                                  "--height", "1.6"])
     assert r.exit_code == 0, r.output

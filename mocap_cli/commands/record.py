@@ -50,11 +50,13 @@ def webcam_size(size: str) -> tuple[int, int]:
 @click.option("--webcam", metavar="SOURCE", help="Camera index, device path, video file or URL.")
 @click.option("--size", default="640x480", show_default=True, help="Webcam resolution to ask for.")
 @click.option("--duration", type=click.FloatRange(min=0, min_open=True), help="Seconds to record (default: until Ctrl-C).")
+@click.option("--height", type=click.FloatRange(min=0.5, max=2.5), metavar="METRES",
+              help="The performer's height, kept in the take (it scales a body solved from webcam video).")
 @click.option("--simulate", is_flag=True,
               help="Simulated twins: without device options, two gloves, a Kinect and a webcam.")
 @click.option("--keep-going", is_flag=True,
               help="Record the devices that start when others cannot (default: stop before making the take).")
-def command(take_dir, gloves, kinect, kinect_mode, webcam, size, duration, simulate, keep_going):
+def command(take_dir, gloves, kinect, kinect_mode, webcam, size, duration, height, simulate, keep_going):
     """Record every device at its own full rate, each on its own thread, stamped with one
     monotonic clock, into TAKE_DIR: a take.json manifest and one stream per device.
 
@@ -90,7 +92,7 @@ def command(take_dir, gloves, kinect, kinect_mode, webcam, size, duration, simul
                        + (f" for {duration:g} s" if duration else "; Ctrl-C ends the take"), err=True)
 
         manifest = record(take_dir, streams, duration, on_status=LiveStatus(), keep_going=keep_going,
-                          on_started=started)
+                          on_started=started, performer={"height_m": height} if height else None)
     for event in manifest["events"]:
         click.echo(f"warning: {event['device']} {event['event']}: {event['message']}", err=True)
     click.echo(rawtake.render_take(rawtake.describe_take(rawtake.read_take(take_dir))))

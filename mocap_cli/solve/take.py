@@ -103,7 +103,8 @@ def solve_take(path, fps: float | None = None, offsets: dict | None = None, cali
         stream = take.streams[body_name]
         times, clock = stream_times(stream, offset(body_name, stream.kind))
         try:
-            track = body_track(stream, times, how, devices.get(body_name, {}), height or take.manifest.get("height"))
+            track = body_track(stream, times, how, devices.get(body_name, {}),
+                               height or take.manifest.get("performer", {}).get("height_m"))
         except ImportError as e:  # the pose extra is missing: the rest still solves
             if body != "auto":
                 raise InputError(f"{body_name}: {e}") from None
