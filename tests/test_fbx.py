@@ -97,6 +97,9 @@ def test_mixamo_take_units_rate_and_names():
     head, foot = m.skeleton.index("mixamorig:Head"), m.skeleton.index("mixamorig:LeftFoot")
     _, w = m.world()
     assert np.all(w[:, head, 1] - w[:, foot, 1] > 1.2)
+    given = formats.read(DATA / "fbx" / "mixamo_punching_left.fbx", units=0.001, up="z")  # --units, --up
+    assert given.meta["unit_reason"] == "given" and given.meta["up_axis"] == "z"
+    assert given.skeleton.height() == pytest.approx(m.skeleton.height() / 10)
 
 
 def test_takes_are_chosen_by_name(tmp_path):
