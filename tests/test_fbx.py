@@ -137,7 +137,7 @@ def _curve(oid, keys, values, flags, rng):
     tangent weights packed as the SDK packs them (two 16-bit ten-thousandths as a float's bits)."""
     weights = (rng.integers(1000, 6000, len(flags)) | (rng.integers(1000, 6000, len(flags)) << 16)).astype("<u4")
     data = np.zeros((len(flags), 4), dtype="<f4")
-    data[:, 0] = rng.choice([-650.0, -120.0, 0.0, 35.0, 240.0, 700.0], len(flags))
+    data[:, 0] = rng.choice([-650.0, -560.0, -120.0, 0.0, 35.0, 240.0, 560.0, 700.0], len(flags))
     data[:, 1] = rng.uniform(-60, 60, len(flags))
     data[:, 2] = weights.view("<f4")
     return Node("AnimationCurve", [Int64(oid), "\x00\x01AnimCurve", ""], [
@@ -189,6 +189,9 @@ def feature_scene(axes, unit_cm):
             links += [Node("C", ["OO", Int64(node), Int64(901)]), Node("C", ["OP", Int64(node), Int64(100 + j), prop])]
             for i, a in enumerate("XYZ"):
                 values = rng.uniform(-scale, scale, len(keys))
+                if (j + i) % 2:  # keys equal to their neighbours: clamped keys flatten there
+                    values[1] = values[2]
+                    values[0] = values[1] if (j + i) % 4 == 3 else values[0]
                 objects.append(_curve(cid, keys, values, FLAGSETS[(j + i) % len(FLAGSETS)], rng))
                 links.append(Node("C", ["OP", Int64(cid), Int64(node), f"d|{a}"]))
                 cid += 1
