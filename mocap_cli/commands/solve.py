@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import json
 from pathlib import Path
 
@@ -11,6 +12,7 @@ from mocap_cli.commands.common import UserError, check_output, force_option, out
 from mocap_cli.progress import progress
 
 STREAM_KINDS = ("glove", "glove5dt", "kinect", "kinect2", "kinect2-raw", "webcam")
+VIDEO_BAR_FRAMES = 300  # video frames from which solving them shows a bar (about 10 s of work)
 
 
 def parse_offsets(values, take_dir: Path) -> dict[str, float]:
@@ -61,9 +63,9 @@ def solve(take_dir: Path, fps=None, offsets=None, calibration=None, hand_model=N
     from mocap_cli.solve.take import solve_take, to_origin
 
     cal = Calibration.load(calibration) if calibration else None
-    with progress("solving face", 10**9) as update:  # a bar only on long takes, on a terminal
-        motion = solve_take(take_dir, fps, offsets, cal, hand_model, face=True, face_model=face_model,
-                            progress=update, body=body, height=height)
+    bars = functools.partial(progress, min_items=VIDEO_BAR_FRAMES)  # a bar per long video step, on a terminal
+    motion = solve_take(take_dir, fps, offsets, cal, hand_model, face=True, face_model=face_model,
+                        progress=bars, body=body, height=height)
     warn(motion)
     return to_origin(motion) if origin else motion
 

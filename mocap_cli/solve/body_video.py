@@ -146,11 +146,11 @@ def fit_floor(points: np.ndarray, up: np.ndarray, rng=None) -> np.ndarray | None
     return np.array([*n, -n @ centre])
 
 
-def rgbd_track(stream, times, camera: dict, skeleton=None, workers=None):
+def rgbd_track(stream, times, camera: dict, skeleton=None, workers=None, progress=None):
     """The body track of a Kinect colour + depth stream (``camera``: its parameters)."""
     from devices import freenect2
 
-    poses = pose.estimate(stream.payloads, freenect2.split, camera, workers)
+    poses = pose.estimate(stream.payloads, freenect2.split, camera, workers, progress)
     joints, state = to_kinect(poses.points, on_body(poses.points, poses.has_depth & poses.found[:, None]),
                               poses.visibility)
     floor = fit_floor(poses.floor, np.array([0.0, 1.0, 0.0]))  # a roughly level sensor: the floor faces up
@@ -163,12 +163,12 @@ def rgbd_track(stream, times, camera: dict, skeleton=None, workers=None):
                                          meta)
 
 
-def webcam_track(stream, times, skeleton=None, height: float | None = None, workers=None):
+def webcam_track(stream, times, skeleton=None, height: float | None = None, workers=None, progress=None):
     """The body track of a webcam stream, from MediaPipe's metric world landmarks placed by
     the image (monocular: the depth is approximate)."""
     import cv2
 
-    poses = pose.estimate(stream.payloads, workers=workers)
+    poses = pose.estimate(stream.payloads, workers=workers, progress=progress)
     first = next((cv2.imdecode(np.frombuffer(p, np.uint8), cv2.IMREAD_COLOR) for p in stream.payloads[:1]), None)
     h, w = first.shape[:2] if first is not None else (480, 640)
     f = (w / 2.0) / np.tan(np.radians(FOV_DEG) / 2.0)

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from formats.atomic import quiet_native_output
+from mocap_cli.solve.workers import advance
 
 LANDMARKS = ("nose", "left_eye_inner", "left_eye", "left_eye_outer", "right_eye_inner", "right_eye",
              "right_eye_outer", "left_ear", "right_ear", "mouth_left", "mouth_right", "left_shoulder",
@@ -98,6 +99,7 @@ def _estimate(records, depth_of, camera) -> Poses:
                                       min_detection_confidence=0.5, min_tracking_confidence=0.5)
         try:
             for f, rec in enumerate(records):
+                advance()
                 jpeg, depth = depth_of(rec) if depth_of is not None else (rec, None)
                 image = _decode(jpeg)
                 if image is None:
@@ -188,14 +190,15 @@ def _chunk(records, depth_of, camera):
     return _estimate(records, depth_of, camera)
 
 
-def estimate(records, depth_of=None, camera=None, workers: int | None = None) -> Poses:
+def estimate(records, depth_of=None, camera=None, workers: int | None = None, progress=None) -> Poses:
     """Landmarks of every frame: ``records`` JPEG frames, or (with ``depth_of`` splitting a
-    record into JPEG and depth, and the ``camera`` parameters) Kinect colour + depth."""
+    record into JPEG and depth, and the ``camera`` parameters) Kinect colour + depth;
+    ``progress(frames done)``."""
     from mocap_cli.solve.workers import chunked
 
     mediapipe()  # a missing extra is said here, once
     # MediaPipe aborts when it starts in a fork of a process that has run a MediaPipe graph:
     # such a process solves in itself
     parts = chunked(_chunk, records, depth_of, camera, min_items=PARALLEL_MIN_FRAMES,
-                    workers=1 if _RAN_HERE else workers)
+                    workers=1 if _RAN_HERE else workers, progress=progress)
     return Poses.join(parts)

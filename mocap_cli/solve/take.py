@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+
 import numpy as np
 
 from formats import rawtake, skeletons
@@ -45,8 +47,14 @@ def to_origin(motion):
     return motion.replace(rotations=rots, translations=trans, meta={**motion.meta, "origin": "first frame"})
 
 
-def body_track(stream, times, how: str, device: dict, height: float | None):
-    """The body track of ``stream`` solved as ``how`` says (``body_source``)."""
+@contextlib.contextmanager
+def _silent(_label, _total):
+    yield lambda done: None
+
+
+def body_track(stream, times, how: str, device: dict, height: float | None, progress=None):
+    """The body track of ``stream`` solved as ``how`` says (``body_source``); ``progress``
+    hears of the video frames done."""
     if how == "sdk":
         return kinect_solver.solve(stream, times)
     from mocap_cli.solve import body_video
@@ -55,8 +63,8 @@ def body_track(stream, times, how: str, device: dict, height: float | None):
         if "camera" not in device:
             raise InputError(f"{stream.name}: the take holds no camera parameters for its colour + depth frames "
                              "(recorded by an older version?): its body cannot be solved")
-        return body_video.rgbd_track(stream, times, device["camera"])
-    return body_video.webcam_track(stream, times, height=height)
+        return body_video.rgbd_track(stream, times, device["camera"], progress=progress)
+    return body_video.webcam_track(stream, times, height=height, progress=progress)
 
 
 def body_source(take, body: str = "auto") -> tuple[str | None, str | None]:
@@ -86,9 +94,12 @@ def solve_take(path, fps: float | None = None, offsets: dict | None = None, cali
     ``face``: solve webcam streams into face landmarks (dlib, or OpenCV's
     FacemarkLBF with the model file ``face_model``). ``body``: where the body comes
     from (``body_source``); ``height``: the performer's, for a webcam body (metres).
+    ``progress(label, total)``: a context yielding ``update(done)`` for each long video
+    step (``mocap_cli.progress.progress``); None: silent.
     """
     take = rawtake.read_take(path)
     offsets = offsets or {}
+    bars = progress or _silent
     devices = take.manifest.get("devices", {})
     tracks, info = [], {}
     warnings = [f"{path}: stream {name} skipped, {problem}" for name, problem in take.problems.items()]
@@ -103,8 +114,9 @@ def solve_take(path, fps: float | None = None, offsets: dict | None = None, cali
         stream = take.streams[body_name]
         times, clock = stream_times(stream, offset(body_name, stream.kind))
         try:
-            track = body_track(stream, times, how, devices.get(body_name, {}),
-                               height or take.manifest.get("performer", {}).get("height_m"))
+            with bars("solving the body", len(stream.payloads)) as update:
+                track = body_track(stream, times, how, devices.get(body_name, {}),
+                                   height or take.manifest.get("performer", {}).get("height_m"), update)
         except ImportError as e:  # the pose extra is missing: the rest still solves
             if body != "auto":
                 raise InputError(f"{body_name}: {e}") from None
@@ -133,7 +145,8 @@ def solve_take(path, fps: float | None = None, offsets: dict | None = None, cali
             if loader is not None:
                 loader.join()  # no thread may be running when the face workers are forked
             try:
-                track = face_solver.solve(stream, times, skeleton, face_model, progress=progress)
+                with bars("solving the face", len(stream.payloads)) as update:
+                    track = face_solver.solve(stream, times, skeleton, face_model, progress=update)
             except ImportError as e:  # the face extra is not installed: the rest still solves
                 warnings.append(f"{name}: face landmarks skipped: {e}")
                 continue
