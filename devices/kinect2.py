@@ -62,7 +62,8 @@ def available() -> str | None:
     """None when body tracking can run here, else the reason in one sentence."""
     if sys.platform != "win32":
         return ("Kinect v2 body tracking needs the Kinect for Windows SDK 2.0 runtime, which exists only on "
-                "Windows; on this system use --simulate, or record colour/depth with libfreenect2")
+                "Windows; on this system record colour + depth through libfreenect2 (--kinect-mode rgbd, "
+                "solved into a body by MediaPipe Pose) or use --simulate")
     try:
         import ctypes
 

@@ -160,7 +160,8 @@ def list_devices(simulate: bool) -> list[dict]:
                      "port": f"--glove {g.info.hand}=usb{i}", "where": g.port})
     reason = None if simulate else kinect2.available()
     rows.append({"kind": "Kinect v2", "model": "simulated" if simulate else "-",
-                 "port": "--kinect" if reason is None else "-", **({"problem": reason} if reason else {})})
+                 "port": "--kinect" if reason is None else "--kinect --kinect-mode rgbd (colour + depth, libfreenect2)",
+                 **({"problem": reason} if reason else {})})
     cams = [{"index": 0, "width": 640, "height": 480}] if simulate else list_cameras()
     for c in cams:
         rows.append({"kind": "webcam", "model": f"{c['width']}x{c['height']}", "port": f"--webcam {c['index']}"})
