@@ -5,7 +5,7 @@ v2's 25 joints in camera space, for the same body solver as the SDK's frames
 Joints: SpineBase between the hips, SpineShoulder between the shoulders, Head between
 the ears, Neck 40 % of the way from SpineShoulder to Head, SpineMid half-way up the
 spine; hands from the wrist, index and pinky (tips between index and pinky), thumbs,
-feet from the toes. A joint is tracked where every landmark it comes from is visible
+ankles, feet from the heel and (mostly) the toes. A joint is tracked where every landmark it comes from is visible
 (``TRACKED``, MediaPipe's visibility; between ``INFERRED`` and it: inferred) and, from a
 Kinect, has depth; anything else is untracked (confidence 0), its position held from
 the last frame that saw it (or hung from its parent at rest) only so the solver has one.
@@ -58,7 +58,7 @@ for _side in ("Left", "Right"):
         f"Hand{_side}": ((f"{_s}_wrist", 0.5), (f"{_s}_index", 0.25), (f"{_s}_pinky", 0.25)),
         f"HandTip{_side}": ((f"{_s}_index", 0.5), (f"{_s}_pinky", 0.5)), f"Thumb{_side}": ((f"{_s}_thumb", 1.0),),
         f"Hip{_side}": ((f"{_s}_hip", 1.0),), f"Knee{_side}": ((f"{_s}_knee", 1.0),),
-        f"Ankle{_side}": ((f"{_s}_ankle", 1.0),), f"Foot{_side}": ((f"{_s}_foot_index", 1.0),),
+        f"Ankle{_side}": ((f"{_s}_ankle", 1.0),), f"Foot{_side}": ((f"{_s}_heel", 0.25), (f"{_s}_foot_index", 0.75)),
     })
 
 
