@@ -20,13 +20,13 @@ import json
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 import formats  # noqa: E402
+from timing import best  # noqa: E402  (bench/timing.py)
 
 CMU = ROOT / "tests" / "data" / "bvh" / "assimp_01_01.bvh"
 
@@ -66,15 +66,6 @@ for name in ("fbx", "glb"):
     result["frames_" + name] = list(action.frame_range) if action else None
 print("RESULT " + json.dumps(result))
 """
-
-
-def best(fn, repeat: int) -> float:
-    times = []
-    for _ in range(repeat):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return min(times)
 
 
 def main():

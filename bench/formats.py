@@ -34,27 +34,10 @@ sys.path.insert(0, str(ROOT))
 import formats  # noqa: E402
 from formats import skeletons  # noqa: E402
 from mocap_cli.retarget import retarget  # noqa: E402
+from timing import interleaved  # noqa: E402  (bench/timing.py)
 
 CMU = ROOT / "tests" / "data" / "bvh" / "assimp_01_03.bvh"
 EXTS = ("anim", "bvh", "usda", "usdc")
-
-
-def best(fn, repeat: int) -> float:
-    times = []
-    for _ in range(repeat):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return min(times)
-
-
-def interleaved(runs: dict, repeat: int) -> dict:
-    """Best time of each callable, the rounds interleaved."""
-    out = {name: float("inf") for name in runs}
-    for _ in range(repeat):
-        for name, fn in runs.items():
-            out[name] = min(out[name], best(fn, 1))
-    return out
 
 
 def numpy_floor(path: Path) -> None:

@@ -154,7 +154,7 @@ def document(motion: Motion) -> list[Node]:
         _p("ReferenceStart", "KTime", "Time", "", start), _p("ReferenceStop", "KTime", "Time", "", stop)])]))
     objects.append(_object("AnimationLayer", layer, "BaseLayer", "AnimLayer", "", []))
     links.append(("OO", layer, stack))
-    euler = np.unwrap(_euler_xyz(rot.continuous(motion.rotations)), period=360.0, axis=0)
+    euler = np.unwrap(_euler_xyz(motion.rotations), period=360.0, axis=0)  # q and -q: the same angles
     turns = np.any(np.abs(rot.angle_between(motion.rotations, sk.rest[None])) > 1e-9, axis=0)
     moves = np.any(np.abs(motion.translations - sk.offsets) > 1e-9, axis=(0, 2))
     curves = 0
@@ -260,7 +260,7 @@ class _Scene:
             name = full.split("\x00\x01")[0] if "\x00\x01" in full else full.split("::", 1)[-1]
             sub = str(n.props[2]) if len(n.props) > 2 else ""
             self.objects[oid] = (n.name, name, sub, {**templates.get(n.name, {}), **_props(n.find("Properties70"))}, n)
-        self.parents, self.children, self.links = {}, {}, []
+        self.parents, self.children, self.targets, self.links = {}, {}, {}, []
         for c in (top.get("Connections") or Node("")).all("C"):
             if len(c.props) < 3:
                 continue
@@ -270,6 +270,7 @@ class _Scene:
             if kind == "OO" and self.kind(child) == "Model" and (parent == 0 or self.kind(parent) == "Model"):
                 self.parents[child] = parent
             self.children.setdefault(parent, []).append((child, prop))
+            self.targets.setdefault(child, []).append((kind, parent, prop))
         header = top.get("FBXHeaderExtension") or Node("")
         flags = header.find("OtherFlags")
         definition = flags.value("TCDefinition") if flags is not None else None
@@ -438,8 +439,8 @@ def _channels(scene: _Scene, stack: int | None, joints: set) -> tuple[dict, list
     out = {}
     for node, _ in (scene.linked(layers[0], "AnimationCurveNode") if layers else []):
         props = scene.objects[node][3]
-        for kind, child, parent, prop in scene.links:
-            if child != node or kind != "OP" or parent not in joints:
+        for kind, parent, prop in scene.targets.get(node, []):
+            if kind != "OP" or parent not in joints:
                 continue
             what = {"Lcl Translation": "T", "Lcl Rotation": "R", "Lcl Scaling": "S"}.get(prop)
             if what is None:
@@ -508,11 +509,12 @@ def _parse(scene: _Scene, units, take) -> Parsed:
     joints = _joints(scene)
     index = {m: i for i, m in enumerate(joints)}
     # every model a joint's transform goes through: the joints and their model ancestors
-    chain = []
+    chain, seen = [], set()
     for m in joints:
         k, up = m, []
-        while k and k not in chain and k in scene.objects:
+        while k and k not in seen and k in scene.objects:
             up.append(k)
+            seen.add(k)
             k = scene.parents.get(k, 0)
         chain += reversed(up)
     mode = _num(scene.settings, "TimeMode", 0)

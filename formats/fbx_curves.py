@@ -112,7 +112,6 @@ def evaluate(times: np.ndarray, values: np.ndarray, flags: np.ndarray, data: np.
     if len(times) == 1:
         return np.full(len(at), float(values[0]))
     seconds = times / ticks
-    sr, wr, sl, wl = tangents(seconds, values, flags, data)
     k = np.clip(np.searchsorted(times, at, side="right") - 1, 0, len(times) - 2)
     dt = seconds[k + 1] - seconds[k]
     x = np.clip((at / ticks - seconds[k]) / dt, 0.0, 1.0)
@@ -122,7 +121,8 @@ def evaluate(times: np.ndarray, values: np.ndarray, flags: np.ndarray, data: np.
     constant = (f & CONSTANT) != 0
     out = np.where(constant, np.where(((f & CONSTANT_NEXT) != 0) & (x > 0), v1, v0), out)
     cubic = ((f & CUBIC) != 0) & ~constant
-    if np.any(cubic):
+    if np.any(cubic):  # (tangents are needed only then)
+        sr, wr, sl, wl = tangents(seconds, values, flags, data)
         x1, x2 = wr[k], 1.0 - wl[k + 1]
         exact = (np.abs(x1 - THIRD) < 1e-6) & (np.abs(x2 - 2 * THIRD) < 1e-6)
         u = np.where(exact, x, _bezier_parameter(x1, x2, x))

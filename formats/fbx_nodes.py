@@ -323,6 +323,6 @@ def parse(data: bytes) -> tuple[int | None, list[Node]]:
         return parse_binary(data)
     if data[:len(MAGIC) - 1] == MAGIC[:-1]:
         raise NodeError("a big-endian binary FBX (old PowerPC-era tools): not read; re-export it", len(MAGIC) - 1)
-    if not data.lstrip()[:1] in (b";", b"F") and b"FBXHeaderExtension" not in data[:4096]:
+    if data.lstrip()[:1] not in (b";", b"F") and b"FBXHeaderExtension" not in data[:4096]:
         raise NodeError("not an FBX file (neither the binary header nor ASCII FBX nodes)", 0)
     return None, parse_ascii(data)

@@ -35,8 +35,10 @@ def affine(linear: np.ndarray, shift: np.ndarray) -> np.ndarray:
 def local_matrices(x: dict, T: np.ndarray, R: np.ndarray, S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(F, 4, 4) local matrices of a model from its (F, 3) translation, rotation and scale,
     and (F, 3, 3) its rotation alone (Rpre R Rpost^-1)."""
-    eye = np.eye(3)
     rotation = euler_matrix(x["pre"], "XYZ") @ euler_matrix(R, x["order"]) @ euler_matrix(x["post"], "XYZ").T
+    if not any(np.any(x[k]) for k in ("Roff", "Rp", "Soff", "Sp")):  # no pivots nor offsets: T * R * S
+        return affine(rotation * np.asarray(S)[..., None, :], T), rotation
+    eye = np.eye(3)
     scale = np.zeros(S.shape + (3,))
     scale[..., [0, 1, 2], [0, 1, 2]] = S
     m = affine(eye, T + x["Roff"] + x["Rp"]) @ affine(rotation, np.zeros(3))
@@ -55,12 +57,14 @@ def world_state(x: dict, T, R, S, parent) -> tuple:
     local, rotation = local_matrices(x, T, R, S)
     S = np.broadcast_to(S, local.shape[:-2] + (3,))
     shift = local[..., :3, 3]
+    unit = np.all(S == 1.0)  # without a scale of its own, the unscaled matrices are the matrices
     if parent is None:
-        return local, affine(rotation, shift), S, None
+        return local, local if unit else affine(rotation, shift), S, None
     world, unscaled, inherited, source = parent
     mode = x["inherit"]
     if mode not in (0, 2):
-        return world @ local, world @ affine(rotation, shift), S, None
+        out = world @ local
+        return out, out if unit else world @ affine(rotation, shift), S, None
     from_scale = inherited if mode == 0 else source
     scale = S * from_scale if from_scale is not None else S
     moved = shift * inherited

@@ -120,9 +120,10 @@ def locals_of_worlds(parents, linear: np.ndarray, positions: np.ndarray) -> tupl
     lin = np.array(linear, dtype=np.float64)
     gram = np.swapaxes(lin, -1, -2) @ lin
     off = np.abs(gram - np.eye(3)).max(axis=(-1, -2)) > 1e-9
-    bad = off | (np.linalg.det(lin) < 0)
+    det = np.einsum("...i,...i->...", lin[..., 0, :], np.cross(lin[..., 1, :], lin[..., 2, :]))
+    bad = off | (det < 0)
     if np.any(bad):  # scaled, sheared or mirrored: the nearest rotation (rigid ones are rotations already)
-        m = np.where((np.linalg.det(lin[bad]) < 0)[..., None, None], -lin[bad], lin[bad])
+        m = np.where((det[bad] < 0)[..., None, None], -lin[bad], lin[bad])
         u, _, vt = np.linalg.svd(m)
         lin[bad] = u @ vt
     world_q = rot.from_matrix(lin)
