@@ -23,7 +23,7 @@ import numpy as np
 
 from formats.atomic import atomic_open
 from formats.errors import FormatError
-from formats.text import check_text
+from formats.text import check_lines, check_text
 from formats import rotations as rot
 from formats import skeletons
 from formats.motion import Motion, forward_kinematics
@@ -110,7 +110,8 @@ class _Reader:
         if value_of is not None:
             frames[-1][value_of] = (pos, len(data))
         elif tail.strip():
-            raise self.error(pos, f"expected 'time:', 'root:' or a section, found {tail.strip()[:30].decode('latin-1')!r}")
+            raise self.error(pos + len(tail) - len(tail.lstrip()),
+                             f"expected 'time:', 'root:' or a section, found {tail.strip()[:30].decode('latin-1')!r}")
         if not frames:
             raise FormatError(self.path, "expected 'time:' to start a frame, found no frames", 1)
         return frames
@@ -122,7 +123,7 @@ class _Reader:
         except ValueError:
             raise self.error(span[0], f"expected {what}, found {text[:30].decode('latin-1')!r}") from None
         if not np.isfinite(v):
-            raise self.error(span[0], f"expected a finite number, found {text.decode('latin-1')!r}")
+            raise self.error(span[0], f"expected a finite number, found {text[:30].decode('latin-1')!r}")
         return v
 
     def vector(self, span, width: int, what: str):
@@ -142,9 +143,9 @@ class _Reader:
             v = np.array([float(p) for p in parts])
         except ValueError:
             bad = next(p for p in parts if not _is_float(p))
-            raise self.error(offset, f"expected a number in {what}, found {bad.decode('latin-1')!r}") from None
+            raise self.error(offset, f"expected a number in {what}, found {bad[:30].decode('latin-1')!r}") from None
         if not np.all(np.isfinite(v)):
-            raise self.error(offset, f"expected finite numbers in {what}, found {inner.strip().decode('latin-1')!r}")
+            raise self.error(offset, f"expected finite numbers in {what}, found {inner.strip()[:60].decode('latin-1')!r}")
         return v
 
     def section(self, name: str, span, count: int):
@@ -219,6 +220,7 @@ def parse(path, rest_frame: int | None = None, **_options) -> Parsed:
     """
     data = Path(path).read_bytes()
     check_text(data, path)
+    check_lines(data, path, "frame of .anim (the prototype and mocap write a line per section, a few kB)")
     last = data.rfind(b"time:")
     mid_line = last > 0 and not data.rstrip(b" \t").endswith((b"\n", b"\r"))  # whole files end each frame a line
     try:

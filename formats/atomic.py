@@ -1,4 +1,5 @@
-"""Atomic file output, for every writer: write beside the target, then rename over it.
+"""Atomic, durable file output, for every writer: write beside the target, fsync it, rename
+it over the target, fsync the folder.
 
 One function does it for every file mocap writes (formats, previews, calibrations,
 take manifests): the temporary file gets the user's umask like any new file,
@@ -64,6 +65,18 @@ def partial_files(path) -> list[Path]:
     return sorted(path.parent.glob(f".{glob.escape(path.name)}.*.part*"))
 
 
+def _sync(path, folder: bool = False) -> None:
+    """fsync a file (whoever wrote it: our code, pxr, OpenCV) or a folder's entries."""
+    fd = os.open(path, os.O_RDONLY | (getattr(os, "O_DIRECTORY", 0) if folder else 0))
+    try:
+        os.fsync(fd)
+    except OSError as e:
+        if not folder or e.errno not in (errno.EINVAL, errno.ENOTSUP, errno.EBADF):
+            raise  # some filesystems cannot sync a folder: the rename is then as durable as they allow
+    finally:
+        os.close(fd)
+
+
 @contextlib.contextmanager
 def atomic_path(path, suffix: str | None = None, replace: bool = True):
     """Yield a temporary path in the target's directory; on success it becomes ``path``,
@@ -85,11 +98,13 @@ def atomic_path(path, suffix: str | None = None, replace: bool = True):
     os.chmod(tmp, 0o666 & ~_umask())
     try:
         yield Path(tmp)
+        _sync(tmp)  # the bytes are on disk before the name points at them
         if replace:
             os.replace(tmp, path)
         else:
             os.link(tmp, path)  # fails if the target appeared meanwhile
             os.unlink(tmp)
+        _sync(path.parent or ".", folder=True)  # and so is the new name
     except BaseException as e:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
@@ -106,5 +121,3 @@ def atomic_open(path, mode: str = "w", replace: bool = True, **kwargs):
     with atomic_path(path, replace=replace) as tmp:
         with open(tmp, mode, **kwargs) as fh:
             yield fh
-            fh.flush()
-            os.fsync(fh.fileno())

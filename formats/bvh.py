@@ -17,9 +17,10 @@ from pathlib import Path
 
 import numpy as np
 
+from formats import bounds
 from formats.atomic import atomic_open
 from formats.errors import FormatError, warning
-from formats.text import decode_text
+from formats.text import check_lines, decode_text
 from formats.units import detect as detect_units
 from formats.units import HUMAN_STATURE, UNITS, looks_human, parse_units, stature, unit_name
 from formats import rotations as rot
@@ -111,6 +112,8 @@ def _parse_hierarchy(tokens, path, motion_line):
             joints.append(_Joint(named[1], stack[-1] if stack else -1, lineno))
             expect("{")
             stack.append(len(joints) - 1)
+            if len(stack) > bounds.MAX_DEPTH + 1:
+                bounds.check_depth(len(stack) - 1, path, lineno)
         elif tok in ("End", "end"):
             if not stack or joints[stack[-1]].end_site:
                 raise FormatError(path, "expected 'End Site' only inside a joint", lineno)
@@ -315,7 +318,9 @@ def parse(path, scale: float | None = None, units=None, **_options) -> Parsed:
     is a guess). BVH declares no up axis: ``to_motion`` detects it from the pose (a
     Z-up file, as Blender and Vicon write, is turned Y up).
     """
-    lines, body = _split(Path(path).read_bytes(), path)
+    data = Path(path).read_bytes()
+    check_lines(data, path, "BVH line (a frame line of a few hundred channels is a few kB)")
+    lines, body = _split(data, path)
     tokens, motion_line = _tokens(lines, path)
     joints = _parse_hierarchy(tokens, path, motion_line)
     warnings: list[str] = []

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import os
 
+MAX_MESSAGE = 600  # characters of a message; longer ones are cut
+
 
 class FormatError(Exception):
     """A file that cannot be read or written: where, and what was expected.
@@ -14,7 +16,9 @@ class FormatError(Exception):
     def __init__(self, path, message: str, line: int | None = None):
         self.path = os.fspath(path) if path is not None else None
         self.line = line
-        self.message = message
+        # one line, of a length a terminal shows, whatever text of the file it quotes
+        message = " ".join(str(message).splitlines())
+        self.message = message if len(message) <= MAX_MESSAGE else message[:MAX_MESSAGE - 3] + "..."
         super().__init__(self.__str__())
 
     def __str__(self) -> str:

@@ -41,6 +41,7 @@ from formats import fbx_curves, rotations as rot
 from formats.atomic import atomic_path
 from formats.errors import FormatError
 from formats.fbx_curves import LINEAR, TICKS
+from formats import bounds
 from formats.fbx_nodes import Int64, Node, NodeError, encode_binary, parse as parse_nodes
 from formats.motion import Motion, locals_of_worlds
 from formats.parsed import Parsed
@@ -524,6 +525,8 @@ def _parse(scene: _Scene, units, take) -> Parsed:
     channels, warnings = _channels(scene, stack, set(chain))
     ticks = _sample_times(channels, fps, scene.ticks)
     F = len(ticks)
+    keyed = sum(len(c[0]) for chans in channels.values() for c in chans if isinstance(c, tuple))
+    bounds.check_samples(F, len(chain), keyed, path)
     statics = {m: _model_transform(scene.objects[m][3]) for m in chain}
     a = _axes(scene)
     worlds, rest_worlds = {}, {}

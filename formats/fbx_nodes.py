@@ -27,6 +27,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from formats import bounds
+
 MAGIC = b"Kaydara FBX Binary  \x00\x1a\x00"
 FOOTER_MAGIC = bytes.fromhex("f85a8c6adef5d97eece90ce3758f290b")
 ARRAY = {"f": np.dtype("<f4"), "d": np.dtype("<f8"), "i": np.dtype("<i4"), "l": np.dtype("<i8"), "b": np.dtype("u1")}
@@ -60,9 +62,50 @@ class Node:
         return [c for c in self.children if c.name == name]
 
     def value(self, name: str, default=None):
-        """The first value of the first child called ``name``."""
+        """The first value of the first child called ``name`` (an array inflated)."""
         c = self.find(name)
-        return c.props[0] if c is not None and c.props else default
+        if c is None or not c.props:
+            return default
+        return c.props[0].inflate() if isinstance(c.props[0], Packed) else c.props[0]
+
+
+class Packed:
+    """An array value of a binary file, kept as the file stores it until asked for: a
+    reader inflates only the arrays it uses (animation keys), never a mesh's. Inflating
+    is bounded by the declared length and by the file's ``bounds.inflate_budget``."""
+
+    __slots__ = ("kind", "count", "encoding", "raw", "budget", "at")
+
+    def __init__(self, kind: str, count: int, encoding: int, raw: memoryview, budget: list, at: int):
+        self.kind, self.count, self.encoding, self.raw, self.budget, self.at = kind, count, encoding, raw, budget, at
+
+    def __len__(self) -> int:
+        return self.count
+
+    def inflate(self) -> np.ndarray:
+        dtype = ARRAY[self.kind]
+        size = self.count * dtype.itemsize
+        if self.encoding == 0:
+            raw = bytes(self.raw)
+        else:
+            if size > bounds.ZLIB_RATIO * len(self.raw) + 64:
+                raise NodeError(f"an array declares {self.count:,} values, more than its {len(self.raw):,} "
+                                "compressed bytes can hold", self.at)
+            if size > self.budget[0]:
+                raise NodeError(f"an array of {self.count:,} values would inflate past what mocap inflates from "
+                                f"a file this size ({self.budget[0]:,} bytes left)", self.at)
+            z = zlib.decompressobj()
+            try:
+                raw = z.decompress(self.raw, size)
+                more = z.unconsumed_tail or (not z.eof and z.decompress(b"", 1))
+            except zlib.error as e:
+                raise NodeError(f"its compressed array does not decompress ({e})", self.at) from None
+            if more:
+                raise NodeError(f"a compressed array holds more than its declared {self.count:,} values", self.at)
+        self.budget[0] -= len(raw)
+        if len(raw) != size:
+            raise NodeError(f"an array of {self.count:,} values holds {len(raw)} bytes", self.at)
+        return np.frombuffer(raw, dtype=dtype).copy()
 
 
 def is_binary(data: bytes) -> bool:
@@ -78,21 +121,24 @@ def version(data: bytes) -> int:
 
 
 def parse_binary(data: bytes) -> tuple[int, list[Node]]:
-    """The version and the top-level nodes of a binary FBX file's bytes."""
+    """The version and the top-level nodes of a binary FBX file's bytes; arrays stay
+    ``Packed`` (``Node.value`` inflates them)."""
     if len(data) < len(MAGIC) + 4 or not is_binary(data):
         raise NodeError("not a binary FBX file (no 'Kaydara FBX Binary' header)", 0)
     ver = version(data)
     wide = ver >= 7500
     head = struct.Struct("<QQQB" if wide else "<IIIB")
     nodes, at = [], len(MAGIC) + 4
+    budget = [bounds.inflate_budget(len(data))]
+    view = memoryview(data)
     while True:
-        node, at = _node(data, at, head)
+        node, at = _node(view, at, head, budget, 0)
         if node is None:
             return ver, nodes
         nodes.append(node)
 
 
-def _node(data: bytes, at: int, head: struct.Struct):
+def _node(data, at: int, head: struct.Struct, budget: list, depth: int):
     if at + head.size > len(data):
         raise NodeError("the file is cut off (a node record reaches past the end)", at)
     end, count, length, name_len = head.unpack_from(data, at)
@@ -102,20 +148,22 @@ def _node(data: bytes, at: int, head: struct.Struct):
     at += head.size
     if end > len(data) or end <= at:
         raise NodeError(f"the file is cut off (a node ends at byte {end} of {len(data)})", start)
-    name = data[at:at + name_len].decode("ascii", "replace")
+    if depth > bounds.MAX_NESTING:
+        raise NodeError(f"nodes nest more than {bounds.MAX_NESTING} deep (FBX files nest a few levels)", start)
+    name = bytes(data[at:at + name_len]).decode("ascii", "replace")
     at += name_len
     props_end = at + length
     if props_end > end:
         raise NodeError(f"node {name!r}: its values reach past the node's end", start)
     props = []
     for _ in range(count):
-        value, at = _value(data, at, props_end, name)
+        value, at = _value(data, at, props_end, name, budget)
         props.append(value)
     if at != props_end:
         raise NodeError(f"node {name!r}: its values do not fill their {length} bytes", start)
     children = []
     while at < end:
-        child, at = _node(data, at, head)
+        child, at = _node(data, at, head, budget, depth + 1)
         if child is None:
             break
         children.append(child)
@@ -124,7 +172,7 @@ def _node(data: bytes, at: int, head: struct.Struct):
     return Node(name, props, children), end
 
 
-def _value(data: bytes, at: int, limit: int, node: str):
+def _value(data, at: int, limit: int, node: str, budget: list):
     kind = chr(data[at]) if at < limit else "?"
     at += 1
     if kind in SCALAR:
@@ -140,7 +188,7 @@ def _value(data: bytes, at: int, limit: int, node: str):
         raw = data[at + 4:at + 4 + n]
         if at + 4 + n > limit:
             raise NodeError(f"node {node!r}: a string of {n} bytes reaches past its node", at)
-        return (raw.decode("utf-8", "replace") if kind == "S" else bytes(raw)), at + 4 + n
+        return (bytes(raw).decode("utf-8", "replace") if kind == "S" else bytes(raw)), at + 4 + n
     if kind in ARRAY:
         if at + 12 > limit:
             raise NodeError(f"node {node!r}: an array header is cut off", at)
@@ -148,17 +196,11 @@ def _value(data: bytes, at: int, limit: int, node: str):
         raw = data[at + 12:at + 12 + size]
         if at + 12 + size > limit:
             raise NodeError(f"node {node!r}: an array of {size} bytes reaches past its node", at)
-        dtype = ARRAY[kind]
-        if encoding == 1:
-            try:
-                raw = zlib.decompress(raw)
-            except zlib.error as e:
-                raise NodeError(f"node {node!r}: its compressed array does not decompress ({e})", at) from None
-        elif encoding != 0:
+        if encoding not in (0, 1):
             raise NodeError(f"node {node!r}: unknown array encoding {encoding}", at)
-        if len(raw) != n * dtype.itemsize:
-            raise NodeError(f"node {node!r}: an array of {n} values holds {len(raw)} bytes", at)
-        return np.frombuffer(raw, dtype=dtype).copy(), at + 12 + size
+        if encoding == 0 and size != n * ARRAY[kind].itemsize:
+            raise NodeError(f"node {node!r}: an array of {n} values holds {size} bytes", at)
+        return Packed(kind, n, encoding, raw, budget, at), at + 12 + size
     raise NodeError(f"node {node!r}: unknown value type {kind!r}", at - 1)
 
 
@@ -210,6 +252,8 @@ def _encode_value(out: bytearray, v) -> None:
         out += b"R" + struct.pack("<I", len(v)) + v
     elif isinstance(v, Int64):
         out += b"L" + struct.pack("<q", v.value)
+    elif isinstance(v, Packed):
+        _encode_value(out, v.inflate())
     elif isinstance(v, np.ndarray):
         kind = next(k for k, d in ARRAY.items() if d == v.dtype.newbyteorder("<"))
         raw = np.ascontiguousarray(v, dtype=ARRAY[kind]).tobytes()
@@ -250,6 +294,9 @@ def parse_ascii(data: bytes) -> list[Node]:
         elif kind == "open":
             if current is None:
                 raise NodeError("'{' without a node before it", line=line)
+            if len(stack) > bounds.MAX_NESTING:
+                raise NodeError(f"nodes nest more than {bounds.MAX_NESTING} deep (FBX files nest a few levels)",
+                                line=line)
             stack.append(current)
             current = None
         elif kind == "close":

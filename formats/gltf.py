@@ -27,9 +27,11 @@ import numpy as np
 
 from formats import rotations as rot
 from formats.atomic import atomic_path
+from formats import bounds
 from formats.errors import FormatError
 from formats.motion import Motion
 from formats.parsed import Parsed
+from formats.resolver import resolve
 from formats.skeletons import numbered
 
 GLB_MAGIC, JSON_CHUNK, BIN_CHUNK = b"glTF", 0x4E4F534A, 0x004E4942
@@ -204,6 +206,8 @@ def load(path) -> tuple[dict, bytes | None]:
             length, kind = struct.unpack_from("<II", data, 12)
             if kind != JSON_CHUNK:
                 raise ValueError("the first chunk is not JSON")
+            if 20 + length > len(data):
+                raise ValueError(f"its JSON chunk of {length} bytes reaches past the file's {len(data)}")
             at = 20 + length
             if at + 8 <= len(data):
                 blen, bkind = struct.unpack_from("<II", data, at)
@@ -213,6 +217,8 @@ def load(path) -> tuple[dict, bytes | None]:
                         raise ValueError(f"the binary chunk is cut off ({len(chunk)} of {blen} bytes)")
             data = data[20:20 + length]
         doc = json.loads(data)
+    except RecursionError:
+        raise FormatError(path, "not a readable glTF file (its JSON nests too deep)") from None
     except (ValueError, struct.error, UnicodeDecodeError) as e:
         raise FormatError(path, f"not a readable glTF file ({e})") from None
     if not isinstance(doc, dict) or not isinstance(doc.get("nodes"), list):
@@ -220,62 +226,103 @@ def load(path) -> tuple[dict, bytes | None]:
     return doc, chunk
 
 
-def _buffer(path, doc: dict, i: int, chunk: bytes | None, cache: dict) -> bytes:
-    if i in cache:
-        return cache[i]
-    buf = doc["buffers"][i]
-    uri = buf.get("uri")
-    if uri is None:
-        if chunk is None:
-            raise FormatError(path, f"buffer {i} has no uri and the file no binary chunk")
-        data = chunk
-    elif uri.startswith("data:"):
-        data = base64.b64decode(uri.split(",", 1)[1])
-    else:
-        file = Path(path).parent / uri
-        if not file.is_file():
-            raise FormatError(path, f"buffer {i}: its file {uri!r} is missing")
-        data = file.read_bytes()
-    if len(data) < buf.get("byteLength", 0):
-        raise FormatError(path, f"buffer {i} is cut off ({len(data)} of {buf['byteLength']} bytes)")
-    cache[i] = data
-    return data
+class _Source:
+    """A document's buffers and accessors, each decoded once: buffers from the GLB chunk,
+    a data URI or a file beside the document (``formats.resolver``), accessors bounded
+    by the bytes their views really hold, everything decoded within one budget."""
 
+    def __init__(self, path, doc: dict, chunk: bytes | None, allow_outside: bool = False):
+        self.path, self.doc, self.chunk, self.allow_outside = path, doc, chunk, allow_outside
+        self.buffers: dict[int, bytes] = {}
+        self.accessors: dict[int, np.ndarray] = {}
+        self.budget = bounds.inflate_budget(Path(path).stat().st_size)
 
-def accessor(path, doc: dict, i: int, chunk: bytes | None, cache: dict) -> np.ndarray:
-    """Accessor ``i`` as a float64 array (count, width), sparse substitutions applied."""
-    acc = doc["accessors"][i]
-    width = WIDTH[acc["type"]]
-    dtype = np.dtype(DTYPE[acc["componentType"]])
-    count = acc["count"]
-    out = np.zeros((count, width))
-    if "bufferView" in acc:
-        view = doc["bufferViews"][acc["bufferView"]]
-        data = _buffer(path, doc, view["buffer"], chunk, cache)
-        start = view.get("byteOffset", 0) + acc.get("byteOffset", 0)
-        stride = view.get("byteStride") or dtype.itemsize * width
-        need = start + stride * (count - 1) + dtype.itemsize * width if count else start
-        if need > len(data):
-            raise FormatError(path, f"accessor {i} reaches past its buffer ({need} > {len(data)} bytes)")
-        raw = np.frombuffer(data, dtype=np.uint8, count=need - start, offset=start) if count else np.zeros(0, np.uint8)
-        rows = np.lib.stride_tricks.as_strided(raw, (count, dtype.itemsize * width), (stride, 1)) if count else raw
-        with np.errstate(invalid="ignore"):
-            out = np.ascontiguousarray(rows).view(dtype).reshape(count, width).astype(np.float64)
-        if not np.all(np.isfinite(out)):
-            raise FormatError(path, f"accessor {i} holds numbers that are not finite")
-        if acc.get("normalized") and dtype.kind in "iu":
-            out /= float(np.iinfo(dtype).max)
-    sparse = acc.get("sparse")
-    if sparse:
-        n = sparse["count"]
-        idx_acc = {"bufferView": sparse["indices"]["bufferView"], "byteOffset": sparse["indices"].get("byteOffset", 0),
-                   "componentType": sparse["indices"]["componentType"], "count": n, "type": "SCALAR"}
-        val_acc = {"bufferView": sparse["values"]["bufferView"], "byteOffset": sparse["values"].get("byteOffset", 0),
-                   "componentType": acc["componentType"], "count": n, "type": acc["type"]}
-        sub = {**doc, "accessors": [idx_acc, val_acc]}
-        index = accessor(path, sub, 0, chunk, cache)[:, 0].astype(np.int64)
-        out[index] = accessor(path, sub, 1, chunk, cache)
-    return out
+    def _spend(self, nbytes: int, what: str) -> None:
+        if nbytes > self.budget:
+            raise FormatError(self.path, f"{what} would decode to {nbytes:,} bytes, more than the file can hold "
+                                         f"({self.budget:,} left of what mocap decodes from a file this size)")
+        self.budget -= nbytes
+
+    def buffer(self, i: int) -> bytes:
+        if i in self.buffers:
+            return self.buffers[i]
+        buf = self.doc["buffers"][i]
+        uri = buf.get("uri")
+        declared = buf.get("byteLength", 0)
+        if uri is None:
+            if self.chunk is None:
+                raise FormatError(self.path, f"buffer {i} has no uri and the file no binary chunk")
+            data = self.chunk
+        elif uri.startswith("data:"):
+            head, _, body = uri.partition(",")
+            if not head.endswith(";base64"):
+                raise FormatError(self.path, f"buffer {i}: expected a base64 data URI")
+            data = base64.b64decode(body)
+        else:
+            file = resolve(self.path, uri, uri=True, allow_outside=self.allow_outside, what=f"buffer {i} refers to")
+            if not file.is_file():
+                raise FormatError(self.path, f"buffer {i}: its file {uri!r} is missing")
+            size = file.stat().st_size
+            if declared > size:
+                raise FormatError(self.path, f"buffer {i} is cut off ({size} of {declared} bytes)")
+            self.budget += bounds.INFLATE_RATIO * size  # what the file holds includes its buffers
+            with open(file, "rb") as fh:
+                data = fh.read(declared if declared else size)
+        if len(data) < declared:
+            raise FormatError(self.path, f"buffer {i} is cut off ({len(data)} of {declared} bytes)")
+        self.buffers[i] = data
+        return data
+
+    def accessor(self, i: int) -> np.ndarray:
+        """Accessor ``i`` as a float64 array (count, width), sparse substitutions applied."""
+        if i not in self.accessors:
+            self.accessors[i] = self._decode(self.doc["accessors"][i], f"accessor {i}")
+        return self.accessors[i]
+
+    def _decode(self, acc: dict, what: str) -> np.ndarray:
+        width = WIDTH[acc["type"]]
+        dtype = np.dtype(DTYPE[acc["componentType"]])
+        count = acc["count"]
+        if not isinstance(count, int) or count < 0:
+            raise FormatError(self.path, f"{what}: expected a count of 0 or more, found {count!r}")
+        rows = None
+        if "bufferView" in acc:
+            view = self.doc["bufferViews"][acc["bufferView"]]
+            data = self.buffer(view["buffer"])
+            start = view.get("byteOffset", 0) + acc.get("byteOffset", 0)
+            stride = view.get("byteStride") or dtype.itemsize * width
+            need = start + stride * (count - 1) + dtype.itemsize * width if count else start
+            inside = min(len(data), view.get("byteOffset", 0) + view.get("byteLength", len(data)))
+            if start < 0 or stride < dtype.itemsize * width or need > inside:
+                raise FormatError(self.path, f"{what} reaches past its buffer view ({need} > {inside} bytes)")
+            raw = np.frombuffer(data, dtype=np.uint8, count=need - start, offset=start) if count \
+                else np.zeros(0, np.uint8)
+            rows = np.lib.stride_tricks.as_strided(raw, (count, dtype.itemsize * width), (stride, 1)) \
+                if count else raw
+        self._spend(8 * count * width, what)  # checked before the array exists
+        if rows is None:
+            out = np.zeros((count, width))
+        else:
+            with np.errstate(invalid="ignore"):
+                out = np.ascontiguousarray(rows).view(dtype).reshape(count, width).astype(np.float64)
+            if not np.all(np.isfinite(out)):
+                raise FormatError(self.path, f"{what} holds numbers that are not finite")
+            if acc.get("normalized") and dtype.kind in "iu":
+                out /= float(np.iinfo(dtype).max)
+        sparse = acc.get("sparse")
+        if sparse:
+            n = sparse["count"]
+            index = self._decode({"bufferView": sparse["indices"]["bufferView"], "count": n, "type": "SCALAR",
+                                  "byteOffset": sparse["indices"].get("byteOffset", 0),
+                                  "componentType": sparse["indices"]["componentType"]}, f"{what}'s sparse indices")
+            values = self._decode({"bufferView": sparse["values"]["bufferView"], "count": n, "type": acc["type"],
+                                   "byteOffset": sparse["values"].get("byteOffset", 0),
+                                   "componentType": acc["componentType"]}, f"{what}'s sparse values")
+            index = index[:, 0].astype(np.int64)
+            if np.any((index < 0) | (index >= count)):
+                raise FormatError(self.path, f"{what}: a sparse index is outside its {count} elements")
+            out[index] = values
+        return out
 
 
 def _trs(node: dict) -> tuple[np.ndarray, np.ndarray]:
@@ -313,22 +360,58 @@ def _composed(above: dict, q: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np
     return q, t
 
 
+def _parents(nodes: list, path) -> dict[int, int]:
+    """Each node's parent, from the nodes' ``children``; a node listed as a child twice
+    (its own child, or two parents) or an index out of range is refused, so the
+    hierarchy is the forest of trees the specification requires."""
+    parent_of: dict[int, int] = {}
+    for i, n in enumerate(nodes):
+        kids = n.get("children", []) if isinstance(n, dict) else None
+        if not isinstance(kids, list):
+            raise FormatError(path, f"node {i}: expected a node object with a list of children")
+        for c in kids:
+            if not isinstance(c, int) or not 0 <= c < len(nodes):
+                raise FormatError(path, f"node {i}: expected children that are node indices, found {c!r}")
+            if c == i:
+                raise FormatError(path, f"node {i} is its own child")
+            if c in parent_of:
+                raise FormatError(path, f"node {c} is a child of both node {parent_of[c]} and node {i}; "
+                                        "glTF nodes have one parent")
+            parent_of[c] = i
+    return parent_of
+
+
+def _depths(parent_of: dict[int, int], count: int, path) -> np.ndarray:
+    """Ancestors of each node, each node walked once; a cycle of parents is refused."""
+    depth = np.full(count, -1, dtype=np.int64)
+    for start in range(count):
+        chain, k = [], start
+        while depth[k] < 0 and k in parent_of:
+            depth[k] = -2  # on the chain being walked
+            chain.append(k)
+            k = parent_of[k]
+            if depth[k] == -2:
+                raise FormatError(path, f"nodes {k} and {chain[-1]} are each other's ancestors: the node "
+                                        "hierarchy has a cycle")
+        base = depth[k] if depth[k] >= 0 else 0
+        depth[k] = base
+        for d, c in enumerate(reversed(chain), 1):
+            depth[c] = base + d
+    return depth
+
+
 def skeleton_of(doc: dict, path) -> tuple[list[int], list[str], np.ndarray, np.ndarray, np.ndarray, dict]:
     """The first skin's joints (every node without skins), parents before children: node
     indices, names, parents, each joint's own rest rotation and translation, and for
     each root the transform of its non-joint ancestors (rotation, translation)."""
     nodes = doc["nodes"]
-    parent_of = {c: i for i, n in enumerate(nodes) for c in n.get("children", [])}
+    parent_of = _parents(nodes, path)
     skins = doc.get("skins") or []
     joints = list(skins[0].get("joints", [])) if skins else list(range(len(nodes)))
     if not joints or any(not isinstance(j, int) or not 0 <= j < len(nodes) for j in joints):
         raise FormatError(path, "expected the skin's joints to be node indices")
-    depth = {}
-    for j in joints:
-        d, k = 0, j
-        while k in parent_of and d <= len(nodes):
-            k, d = parent_of[k], d + 1
-        depth[j] = d
+    depth = _depths(parent_of, len(nodes), path)
+    bounds.check_depth(depth[joints], path)
     pos = {j: i for i, j in enumerate(joints)}
     parents_first = all(parent_of.get(j) not in pos or pos[parent_of[j]] < pos[j] for j in joints)
     # the skin's own order when parents come first in it (as mocap writes), else by depth
@@ -395,14 +478,16 @@ def _checked(read, path, *args):
         raise FormatError(path, f"not a valid glTF document: {e}") from None
 
 
-def parse(path, animation: int = 0, take: str | None = None, **_options) -> Parsed:
+def parse(path, animation: int = 0, take: str | None = None, allow_outside: bool = False, **_options) -> Parsed:
     """Read a glTF/GLB skin's joints and its ``animation``-th animation (``take``: the
-    animation of that name) into arrays."""
-    return _checked(_parse, path, animation, take)
+    animation of that name) into arrays. Buffer files must lie inside the document's
+    folder unless ``allow_outside``."""
+    return _checked(_parse, path, animation, take, allow_outside)
 
 
-def _parse(path, animation: int, take: str | None) -> Parsed:
+def _parse(path, animation: int, take: str | None, allow_outside: bool) -> Parsed:
     doc, chunk = load(path)
+    source = _Source(path, doc, chunk, allow_outside)
     if take is not None:
         names = [a.get("name", f"animation {i}") for i, a in enumerate(doc.get("animations") or [])]
         if take not in names:
@@ -412,7 +497,6 @@ def _parse(path, animation: int, take: str | None) -> Parsed:
     order, names, parents, rest, offsets, above = skeleton_of(doc, path)
     index = {j: i for i, j in enumerate(order)}
     anims = doc.get("animations") or []
-    cache: dict = {}
     tracks = {}
     if anims:
         if not 0 <= animation < len(anims):
@@ -423,8 +507,8 @@ def _parse(path, animation: int, take: str | None) -> Parsed:
             if target.get("node") not in index or target.get("path") not in ("rotation", "translation"):
                 continue
             sampler = anim["samplers"][ch["sampler"]]
-            keys = accessor(path, doc, sampler["input"], chunk, cache)[:, 0]
-            values = accessor(path, doc, sampler["output"], chunk, cache)
+            keys = source.accessor(sampler["input"])[:, 0]
+            values = source.accessor(sampler["output"])
             if sampler.get("interpolation") == "CUBICSPLINE":
                 values = values.reshape(len(keys), 3, -1)[:, 1]  # the keyed values, not the tangents
             if len(keys) == 0 or len(values) != len(keys) or np.any(np.diff(keys) <= 0):
@@ -432,6 +516,7 @@ def _parse(path, animation: int, take: str | None) -> Parsed:
             tracks[(index[target["node"]], target["path"])] = (keys, values, sampler.get("interpolation") == "STEP")
     times = np.unique(np.concatenate([k for k, _, _ in tracks.values()])) if tracks else np.zeros(1)
     F, J = len(times), len(order)
+    bounds.check_samples(F, J, sum(len(k) for k, _, _ in tracks.values()), path)
     rots = np.broadcast_to(rest, (F, J, 4)).copy()
     trans = np.broadcast_to(offsets, (F, J, 3)).copy()
     for (j, what), (keys, values, step) in tracks.items():

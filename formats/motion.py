@@ -89,6 +89,15 @@ def depths(parents: np.ndarray) -> np.ndarray:
     return depth
 
 
+def levels(depth: np.ndarray) -> list[np.ndarray]:
+    """The joints of each depth, shallowest first (one sort, not a scan per level)."""
+    if not len(depth):
+        return []
+    order = np.argsort(depth, kind="stable")
+    cuts = np.searchsorted(depth[order], np.arange(1, int(depth.max()) + 1))
+    return np.split(order, cuts)
+
+
 def forward_kinematics(parents: np.ndarray, local_rot: np.ndarray, local_pos: np.ndarray):
     """World rotations and positions from local ones, shapes (F, J, 4) and (F, J, 3).
 
@@ -98,9 +107,7 @@ def forward_kinematics(parents: np.ndarray, local_rot: np.ndarray, local_pos: np
     parents = np.asarray(parents)
     wr = np.empty(local_rot.shape)
     wp = np.empty(local_pos.shape)
-    depth = depths(parents)
-    for d in range(int(depth.max()) + 1 if len(parents) else 0):
-        js = np.flatnonzero(depth == d)
+    for d, js in enumerate(levels(depths(parents))):
         if d == 0:
             wr[:, js] = local_rot[:, js]
             wp[:, js] = local_pos[:, js]

@@ -13,8 +13,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from formats import bounds
 from formats.axes import y_up
-from formats.motion import Motion, Skeleton
+from formats.motion import Motion, Skeleton, depths
 from formats.skeletons import guess_groups
 
 
@@ -40,6 +41,8 @@ class Parsed:
 
 def to_motion(parsed: Parsed, up: str | None = None) -> Motion:
     """The ``Motion`` of ``parsed``: metres, Y up (``up`` overrides the file's axis)."""
+    if len(parsed.parents):
+        bounds.check_depth(depths(np.asarray(parsed.parents)), parsed.meta.get("source"))
     s = float(parsed.scale)
     translations = np.asarray(parsed.translations, dtype=np.float64)
     if s != 1.0:

@@ -26,6 +26,7 @@ import numpy as np
 
 from formats.atomic import atomic_open
 from formats.errors import FormatError
+from formats.resolver import resolve
 
 MAGIC = b"MOCAPRAW"
 VERSION = 1
@@ -113,25 +114,49 @@ def _record_end(data: bytes, pos: int) -> int | None:
     return end
 
 
-def _next_record(data: bytes, pos: int) -> int | None:
-    """Where reading resumes after a damaged record at ``pos``: the record its length
-    prefix points to when that one is valid, else the next offset where a valid
-    record starts; None when none does."""
-    if len(data) - pos >= _FRAME.size:
-        (length,) = struct.unpack_from("<I", data, pos)
-        after = pos + _FRAME.size + length
-        if length >= _BODY.size and after < len(data) and _record_end(data, after) is not None:
-            return after
-    for start in range(pos + 1, len(data) - _FRAME.size - _BODY.size + 1):
-        if _record_end(data, start) is not None:
-            return start
+RESYNC_WINDOW = 1 << 22  # bytes of candidate starts examined at once when resynchronising
+RESYNC_WORK = 4  # CRC bytes checked per byte scanned, beyond RESYNC_FLOOR, before a resync gives up
+RESYNC_FLOOR = 64 << 20
+SEQUENCE_SPAN = 1 << 32  # a record after a damaged one numbers at most this many more
+
+
+def _next_record(data: bytes, pos: int, last: tuple[int, int] | None) -> int | None:
+    """Where reading resumes after a damaged record at ``pos``: the next offset where a
+    valid record starts (a plausible frame, then its CRC), found in one forward pass;
+    None when none does. ``last`` (host ns, sequence) of the record before: the next
+    one numbers after it and is not older. Candidates are filtered a window of offsets
+    at a time with numpy, so a damaged stream reads in about the time of an intact one;
+    the CRC work is bounded too, against files made to look like records everywhere."""
+    n = len(data)
+    lo, stop = pos + 1, n - _FRAME.size - _BODY.size + 1
+    work = RESYNC_FLOOR
+    while lo < stop:
+        hi = min(stop, lo + RESYNC_WINDOW)
+        m = hi - lo
+        at = np.arange(lo, hi)
+        length = np.ndarray((m,), "<u4", data, lo, (1,))
+        ok = (length >= _BODY.size) & (at + _FRAME.size + length <= n)
+        host = np.ndarray((m,), "<u8", data, lo + _FRAME.size, (1,))
+        seq = np.ndarray((m,), "<u8", data, lo + _FRAME.size + 16, (1,))
+        if last is not None:
+            ok &= (host >= last[0]) & (seq > last[1]) & (seq - last[1] <= SEQUENCE_SPAN)
+        else:
+            ok &= seq < SEQUENCE_SPAN
+        work += RESYNC_WORK * m
+        for start in lo + np.flatnonzero(ok):
+            (size,) = struct.unpack_from("<I", data, start)
+            work -= size
+            if work < 0:
+                return None  # crafted to cost quadratic time: what follows is given up as damaged
+            if _record_end(data, int(start)) is not None:
+                return int(start)
+        lo = hi
     return None
 
 
 def read_stream(path) -> Stream:
-    """Read a stream file. A corrupt record is skipped (by its length prefix, or by
-    finding the next valid record) and counted; a torn tail is dropped and reported;
-    neither is raised."""
+    """Read a stream file. A corrupt record is skipped (reading resumes at the next valid
+    record) and counted; a torn tail is dropped and reported; neither is raised."""
     data = Path(path).read_bytes()
     if len(data) < _FILE_HEADER.size or data[:8] != MAGIC:
         raise FormatError(path, "expected a mocap raw stream (it starts with MOCAPRAW)")
@@ -140,8 +165,10 @@ def read_stream(path) -> Stream:
         raise FormatError(path, f"stream format version {version} is newer than this reader ({VERSION})")
     try:
         header = json.loads(data[_FILE_HEADER.size:_FILE_HEADER.size + hlen])
-    except ValueError:
+    except (ValueError, RecursionError):
         raise FormatError(path, "the stream header is not valid JSON") from None
+    if not isinstance(header, dict):
+        raise FormatError(path, "expected a JSON object as the stream header")
     pos = _FILE_HEADER.size + hlen
     host, dev, seq, payloads = [], [], [], []
     dropped, skipped, problems = 0, 0, []
@@ -149,7 +176,7 @@ def read_stream(path) -> Stream:
     while pos < n:
         end = _record_end(data, pos)
         if end is None:
-            nxt = _next_record(data, pos)
+            nxt = _next_record(data, pos, (host[-1], seq[-1]) if seq else None)
             if nxt is None:  # nothing valid after it: a torn or corrupt tail
                 dropped += 1
                 problems.append(f"torn or corrupt last record at byte {pos} ({n - pos} bytes dropped)")
@@ -167,7 +194,10 @@ def read_stream(path) -> Stream:
         payloads.append(data[pos + _FRAME.size + _BODY.size:end])
         pos = end
     problem = "; ".join(problems[:3]) + (f"; and {len(problems) - 3} more" if len(problems) > 3 else "") or None
-    return Stream(header.get("name", Path(path).stem), header.get("kind", "unknown"), header.get("layout", {}),
+    name, kind, layout = header.get("name", Path(path).stem), header.get("kind", "unknown"), header.get("layout", {})
+    if not (isinstance(name, str) and isinstance(kind, str) and isinstance(layout, dict)):
+        raise FormatError(path, "expected the stream header to name the stream and its kind, and give a layout object")
+    return Stream(name, kind, layout,
                   np.array(host, dtype=np.int64), np.array(dev, dtype=np.float64), np.array(seq, dtype=np.uint64),
                   payloads, dropped, problem, skipped)
 
@@ -189,31 +219,53 @@ class Take:
         return "killed" if status == "recording" else status
 
 
+_MANIFEST_TYPES = {"streams": dict, "devices": dict, "counts": dict, "performer": dict, "events": list,
+                   "status": str, "message": str}
+
+
 def read_manifest(path) -> dict:
-    """The ``take.json`` of the take directory ``path``."""
+    """The ``take.json`` of the take directory ``path``, its known entries of the right kinds."""
     mpath = Path(path) / MANIFEST
     if not mpath.is_file():
         raise FormatError(path, f"expected a take directory with {MANIFEST}, found none")
     try:
         manifest = json.loads(mpath.read_text())
+    except RecursionError:
+        raise FormatError(mpath, "expected a JSON manifest (it nests too deep)") from None
     except (json.JSONDecodeError, UnicodeDecodeError) as e:
         raise FormatError(mpath, f"expected a JSON manifest ({getattr(e, 'msg', e)})", getattr(e, "lineno", None)) from None
     if not isinstance(manifest, dict):
         raise FormatError(mpath, "expected a JSON object as the manifest")
+    for key, kind in _MANIFEST_TYPES.items():
+        if key in manifest and not isinstance(manifest[key], kind):
+            raise FormatError(mpath, f"expected '{key}' to be a JSON {'object' if kind is dict else kind.__name__}, "
+                                     f"found {type(manifest[key]).__name__}")
+    for key in ("streams", "devices", "counts"):
+        bad = [k for k, v in manifest.get(key, {}).items() if not isinstance(v, dict)]
+        if bad:
+            raise FormatError(mpath, f"expected each entry of '{key}' to be a JSON object; {bad[0]!r} is not")
+    bad = [k for k, v in manifest.get("streams", {}).items() if not isinstance(v.get("file", ""), str)]
+    if bad:
+        raise FormatError(mpath, f"expected the stream {bad[0]!r} to name its file as a string")
     return manifest
 
 
-def read_take(path) -> Take:
-    """A take directory: its manifest and every stream named in it (or found beside it)."""
+def read_take(path, allow_outside: bool = False) -> Take:
+    """A take directory: its manifest and every stream named in it (or found beside it).
+    Stream files must lie inside the take directory (symlinks resolved) unless
+    ``allow_outside``; one that does not is refused."""
     path = Path(path)
     manifest = read_manifest(path)
-    files = {name: path / s.get("file", name + SUFFIX) for name, s in manifest.get("streams", {}).items()}
+    mpath = path / MANIFEST
+    named = {name: s.get("file", name + SUFFIX) for name, s in manifest.get("streams", {}).items()}
     for extra in sorted(path.glob(f"*{SUFFIX}")):
-        files.setdefault(extra.stem, extra)
+        named.setdefault(extra.stem, extra.name)
+    files = {name: resolve(mpath, f, root=path, allow_outside=allow_outside, what=f"stream {name!r} is")
+             for name, f in named.items()}
     streams, problems = {}, {}
     for name, f in files.items():
         if not f.is_file():
-            problems[name] = f"missing: take.json lists {f.name}, which is not there"
+            problems[name] = f"missing: take.json lists {Path(named[name]).name}, which is not there"
             continue
         try:
             streams[name] = read_stream(f)

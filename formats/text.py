@@ -2,7 +2,12 @@
 
 from __future__ import annotations
 
+import numpy as np
+
+from formats import bounds
 from formats.errors import FormatError
+
+_LINE_CHUNK = 1 << 22  # bytes examined at once for line ends
 
 
 def check_text(data: bytes, path) -> None:
@@ -22,3 +27,27 @@ def decode_text(data: bytes, path) -> str:
         return data.decode("utf-8-sig")
     except UnicodeDecodeError:
         return data.decode("latin-1")
+
+
+def check_lines(data: bytes, path, what: str, limit: int = bounds.MAX_LINE) -> None:
+    """Refuse a file with a line longer than ``limit`` bytes, naming that line, before any
+    parsing copies it (a hostile file's one 2 GiB line). ``what`` says how long real
+    lines are. Line ends are LF, CR or CRLF; a chunk of the file is examined at a time."""
+    a = np.frombuffer(data, np.uint8)
+    start = 0  # where the current line starts
+    for lo in range(0, len(a), _LINE_CHUNK):
+        chunk = a[lo:lo + _LINE_CHUNK]
+        ends = np.flatnonzero((chunk == 10) | (chunk == 13)) + lo
+        starts = np.concatenate([[start], ends[:-1] + 1])
+        long = np.flatnonzero(ends - starts > limit)
+        if len(long):
+            _too_long(data, path, int(starts[long[0]]), what, limit)
+        if len(ends):
+            start = int(ends[-1]) + 1
+    if len(a) - start > limit:
+        _too_long(data, path, start, what, limit)
+
+
+def _too_long(data: bytes, path, at: int, what: str, limit: int):
+    line = data.count(b"\n", 0, at) + 1
+    raise FormatError(path, f"a line of more than {limit >> 20} MiB: not a {what}", line)

@@ -30,6 +30,7 @@ from formats.errors import FormatError
 from formats import rotations as rot
 from formats.motion import Motion, Skeleton, locals_of_worlds
 from formats.parsed import Parsed
+from formats.resolver import confine, resolve, root_of
 from formats.skeletons import guess_groups
 
 ROOT = "/Root"
@@ -305,16 +306,85 @@ def _face_points(stage, motion: Motion, UsdGeom, Vt, Sdf):
 # -- reading ------------------------------------------------------------------
 
 
-def _open(path):
+_CLIP_KEYS = ("clips", "clipAssetPaths", "clipManifestAssetPath", "clipTemplateAssetPath")
+
+
+def _clip_assets(layer) -> list[str]:
+    """Asset paths of the value clips the layer's prims name (layers pxr opens when values are read)."""
+    found = []
+
+    def visit(at):
+        if not at.IsPrimPath():
+            return
+        spec = layer.GetPrimAtPath(at)
+        for key in _CLIP_KEYS:
+            if spec is None or not spec.HasInfo(key):
+                continue
+            value = spec.GetInfo(key)
+            sets = value.values() if key == "clips" else [{key: value}]
+            for clip_set in sets:
+                for v in clip_set.values():
+                    for a in (v if isinstance(v, (list, tuple)) or hasattr(v, "__len__") and
+                              not isinstance(v, str) else [v]):
+                        p = getattr(a, "path", a)
+                        if isinstance(p, str) and p:
+                            found.append(p.replace("#", "0"))
+
+    layer.Traverse("/", visit)
+    return found
+
+
+def _layers(path, allow_outside: bool) -> list:
+    """The root layer and every layer it composes (sublayers, references, payloads, value
+    clips), each opened once, refusing one that lies outside the root file's folder
+    (``formats.resolver``) or is missing, before pxr composes any of them."""
+    from pxr import Ar, Sdf
+
+    root = root_of(path)
+    layers, seen, todo = [], set(), [str(Path(path).resolve())]
+    while todo:
+        ident = todo.pop()
+        if ident in seen:
+            continue
+        seen.add(ident)
+        try:
+            with quiet_native_output():
+                layer = Sdf.Layer.FindOrOpen(ident)
+        except Exception as e:  # Tf.ErrorException
+            raise FormatError(path, _pxr_reason(e, ident)) from None
+        if layer is None:
+            raise FormatError(path, "not a readable USD layer" if not layers else
+                              f"refers to the layer {ident!r}, which is missing or not USD")
+        layers.append(layer)
+        for asset in list(layer.GetCompositionAssetDependencies()) + _clip_assets(layer):
+            if not asset:
+                continue
+            resolve(path, asset, root=root, base=Path(layer.realPath).parent, allow_outside=allow_outside)
+            target = layer.ComputeAbsolutePath(asset)
+            outer = Ar.SplitPackageRelativePathOuter(target)[0] if Ar.IsPackageRelativePath(target) else target
+            confine(path, Path(outer), root, asset, allow_outside)
+            if not Path(outer).is_file():
+                raise FormatError(path, f"refers to {asset!r}, which is missing")
+            todo.append(target)
+    return layers
+
+
+def _pxr_reason(e: Exception, ident: str = "") -> str:
+    """pxr's message (``Error in '...' at line N in file ...: 'what'``) as a short reason."""
+    quoted = re.findall(r"'([^']*)'", str(e))
+    what = re.sub(r"\s*@[^@]*@", "", quoted[-1]).strip() if quoted else ""
+    return f"not a readable USD layer{': ' + what if what else ''}"
+
+
+def _open(path, allow_outside: bool = False):
     _, _, Usd, _, _, _ = _pxr()
     if not Path(path).is_file():
         raise FormatError(path, "no such file")
+    layers = _layers(path, allow_outside)  # held open, so the stage composes these very layers
     try:
-        stage = Usd.Stage.Open(str(path))
+        stage = Usd.Stage.Open(layers[0])
     except Exception as e:  # pxr raises Tf.ErrorException: "Error in '...' at line N in file ...: 'what'"
-        quoted = re.findall(r"'([^']*)'", str(e))
-        what = re.sub(r"\s*@[^@]*@", "", quoted[-1]).strip() if quoted else ""
-        raise FormatError(path, f"not a readable USD layer{': ' + what if what else ''}") from None
+        raise FormatError(path, _pxr_reason(e)) from None
     if stage is None:
         raise FormatError(path, "not a readable USD layer")
     return stage
@@ -365,14 +435,15 @@ def _array(value, width: int) -> np.ndarray:
     return np.array(value, dtype=np.float64).reshape(-1, width) if value is not None else np.zeros((0, width))
 
 
-def parse(path, units=None, skeleton: str | None = None, **_options) -> Parsed:
+def parse(path, units=None, skeleton: str | None = None, allow_outside: bool = False, **_options) -> Parsed:
     """Read a UsdSkel Skeleton of a stage (``skeleton``: its prim path; default the first
     with joints) and its animation into arrays (``formats.parsed``) as pxr poses it: the
     transforms of the prims above the Skeleton included, samples at their own times, in
     stage units (``metersPerUnit`` unless ``units`` says otherwise) with the stage's
-    ``upAxis`` for ``to_motion``. ``meta["skeletons"]`` lists every Skeleton of the stage."""
+    ``upAxis`` for ``to_motion``. ``meta["skeletons"]`` lists every Skeleton of the stage.
+    Layers it composes must lie inside the file's folder unless ``allow_outside``."""
     Gf, Sdf, Usd, UsdGeom, UsdSkel, Vt = _pxr()
-    stage = _open(path)
+    stage = _open(path, allow_outside)
     skel, found = _find_skeleton(stage, path, UsdSkel, skeleton)
     joints = list(skel.GetJointsAttr().Get() or [])
     if not joints:

@@ -9,6 +9,8 @@ arrive, so a killed batch keeps what it finished, and ``--resume`` finds it.
 
 from __future__ import annotations
 
+import errno
+import fnmatch
 import functools
 import glob
 import hashlib
@@ -37,9 +39,13 @@ class Options:
     fps: float | None = None
     units: str | None = None
     up: str | None = None
+    allow_outside: bool = False  # the sources may read files outside their folders
 
     def digest(self) -> str:
-        return hashlib.sha1(json.dumps(asdict(self), sort_keys=True, default=str).encode()).hexdigest()[:16]
+        options = asdict(self)
+        if not options["allow_outside"]:  # the digests of batches made before the option stay as they were
+            del options["allow_outside"]
+        return hashlib.sha1(json.dumps(options, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 
 @dataclass(frozen=True)
@@ -55,26 +61,76 @@ class Job:
 
 def find_sources(patterns: Iterable[str], readable: Callable[[Path], bool]) -> list[tuple[Path, Path]]:
     """(source, path relative to its folder) for files, folders (searched recursively for
-    every ``readable`` file) and glob patterns, in sorted order, each source once."""
+    every ``readable`` file) and glob patterns (``**`` for any folders), in sorted order,
+    each source once. Symlinked folders are followed, each real folder once, so a
+    symlink loop ends."""
     found: dict[Path, Path] = {}
     for pattern in patterns:
         p = Path(pattern)
         if p.is_dir():
-            for f in sorted(p.rglob("*")):
-                if f.is_file() and readable(f):
+            for f in walk(p):
+                if readable(f):
                     found.setdefault(f.resolve(), f.relative_to(p))
         elif p.is_file():
             found.setdefault(p.resolve(), Path(p.name))
         else:
-            matches = sorted(glob.glob(pattern, recursive=True))
+            base = _fixed_part(pattern)
+            rest = Path(pattern).parts[len(base.parts):]
+            match = _matcher(rest)
+            matches = [f for f in walk(base, None if "**" in rest else len(rest))
+                       if match(f.relative_to(base).parts)]
             if not matches:
                 raise FileNotFoundError(f"{pattern}: no such file, folder or matching files")
-            base = _fixed_part(pattern)
-            for m in matches:
-                f = Path(m)
-                if f.is_file() and readable(f):
-                    found.setdefault(f.resolve(), Path(os.path.relpath(f, base)))
+            for f in matches:
+                if readable(f):
+                    found.setdefault(f.resolve(), f.relative_to(base))
     return sorted(((s, r) for s, r in found.items()), key=lambda sr: str(sr[1]))
+
+
+def walk(folder: Path, depth: int | None = None) -> Iterator[Path]:
+    """Every file under ``folder`` (``depth``: at most that many names below it), in
+    sorted order; symlinks followed, every real folder visited once."""
+    seen: set[tuple[int, int]] = set()
+
+    def visit(d: Path, level: int) -> Iterator[Path]:
+        try:
+            st = d.stat()
+            entries = sorted(os.scandir(d), key=lambda e: e.name)
+        except OSError:
+            return
+        if (st.st_dev, st.st_ino) in seen:
+            return
+        seen.add((st.st_dev, st.st_ino))
+        for e in entries:
+            try:
+                if e.is_dir():
+                    if depth is None or level + 1 < depth:
+                        yield from visit(Path(e.path), level + 1)
+                elif e.is_file():
+                    yield Path(e.path)
+            except OSError:  # a dangling link, a file gone meanwhile
+                continue
+
+    yield from visit(Path(folder), 0)
+
+
+def _matcher(parts: tuple[str, ...]) -> Callable[[tuple[str, ...]], bool]:
+    """Whether a relative path's names match glob names ``parts``: ``*``, ``?`` and
+    ``[...]`` within a name (not a leading dot, as glob), ``**`` for any folders."""
+    def name_ok(pat: str, name: str) -> bool:
+        return fnmatch.fnmatchcase(name, pat) and (pat.startswith(".") or not name.startswith("."))
+
+    def match(names: tuple[str, ...]) -> bool:
+        @functools.lru_cache(maxsize=None)
+        def at(i: int, k: int) -> bool:  # parts[i:] against names[k:]
+            if i == len(parts):
+                return k == len(names)
+            if parts[i] == "**":
+                return at(i + 1, k) or (k < len(names) and not names[k].startswith(".") and at(i, k + 1))
+            return k < len(names) and name_ok(parts[i], names[k]) and at(i + 1, k + 1)
+        return at(0, 0)
+
+    return match
 
 
 def _fixed_part(pattern: str) -> Path:
@@ -178,7 +234,7 @@ def run_one(job: Job) -> dict:
     try:
         target = Path(job.target)
         opts = job.options
-        motion = formats.read(job.source, units=opts.units, up=opts.up)
+        motion = formats.read(job.source, units=opts.units, up=opts.up, allow_outside=opts.allow_outside)
         motion = steps.run(steps_for(opts), motion)
         if opts.ext == ".anim" and not skeletons.is_performer(motion.skeleton):
             motion = steps.Retarget(skeletons.performer())(motion)  # as convert does: .anim holds the performer
@@ -202,7 +258,7 @@ class BatchLog:
     def last_records(self) -> dict[str, dict]:
         """The last record of each source; a line cut off by a killed batch is ignored."""
         out: dict[str, dict] = {}
-        if not self.path.exists():
+        if not self.path.exists() or self.path.is_symlink():
             return out
         for line in self.path.read_text(errors="replace").splitlines():
             try:
@@ -215,7 +271,14 @@ class BatchLog:
 
     def __enter__(self):
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._fh = open(self.path, "a", encoding="utf-8")
+        try:  # never through a symlink: a planted link would make the batch write another file
+            fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0), 0o666)
+        except OSError as e:
+            if e.errno == errno.ELOOP:
+                raise OSError(e.errno, "is a symlink; batch records are never written through one: remove it",
+                              str(self.path)) from None
+            raise
+        self._fh = open(fd, "a", encoding="utf-8")
         if self._fh.tell() and not self.path.read_bytes().endswith(b"\n"):
             self._fh.write("\n")  # a line cut off by a killed batch stays alone on its line
         return self
@@ -293,15 +356,20 @@ def run_local(jobs: list[Job], workers: int) -> Iterator[dict]:
                 yield future.result()
 
 
-def run_dask(jobs: list[Job], address: str) -> Iterator[dict]:
+def run_dask(jobs: list[Job], address: str, tls: tuple[str, str, str] | None = None) -> Iterator[dict]:
     """On a running Dask distributed cluster at ``address``. Dask reschedules the jobs of
-    a worker that is lost; results stream back as they complete."""
+    a worker that is lost; results stream back as they complete. ``tls``: (CA file,
+    client certificate, client key) for a ``tls://`` scheduler; without it, Dask's own
+    security settings (``distributed.comm.tls.*`` in its config) apply."""
     try:
         from distributed import Client, as_completed
+        from distributed.security import Security
     except ImportError:
         raise ImportError("--scheduler needs Dask: pip install 'mocap-cli[dask]'") from None
+    security = Security(tls_ca_file=tls[0], tls_client_cert=tls[1], tls_client_key=tls[2],
+                        require_encryption=True) if tls else None
     try:
-        client = Client(address, timeout="10s")
+        client = Client(address, timeout="10s", security=security)
     except (OSError, TimeoutError) as e:
         raise OSError(f"--scheduler {address}: no Dask scheduler answers there ({e})") from None
     with client:

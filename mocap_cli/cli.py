@@ -17,6 +17,7 @@ import click
 from devices.errors import DeviceError
 from formats.errors import FormatError
 from mocap_cli.errors import InputError, ParamError, message
+from mocap_cli.terminal import printable
 
 EXIT_BAD_INPUT = 2
 EXIT_BUG = 70  # EX_SOFTWARE: an internal error, not the user's input
@@ -82,7 +83,7 @@ class Main(click.Group):
             bug = click.ClickException(f"internal error, a bug in mocap: {type(e).__name__}: {message(e)}; "
                                        "run 'mocap --debug ...' for the traceback and report it")
             bug.exit_code = EXIT_BUG
-            bug.show = lambda file=None: click.echo(f"error: {bug.format_message()}", err=True)
+            bug.show = lambda file=None: click.echo(printable(f"error: {bug.format_message()}"), err=True)
             raise bug from None
 
 

@@ -12,8 +12,9 @@ from mocap_cli.errors import InputError
 GLTF = (".gltf", ".glb")
 
 
-def load_target(spec: str) -> tuple[Skeleton, dict]:
-    """(skeleton, meta) for ``spec``: a built-in name (``performer``, ``kinect_v2``) or a file."""
+def load_target(spec: str, allow_outside: bool = False) -> tuple[Skeleton, dict]:
+    """(skeleton, meta) for ``spec``: a built-in name (``performer``, ``kinect_v2``) or a file
+    (``allow_outside``: a USD target may compose layers outside its folder)."""
     if spec in skeletons.BUILTIN:
         return skeletons.BUILTIN[spec](), {"format": spec}
     path = Path(spec)
@@ -22,7 +23,7 @@ def load_target(spec: str) -> tuple[Skeleton, dict]:
         raise InputError(f"{spec}: no such file, and not a built-in skeleton ({names})")
     if path.suffix.lower() in GLTF:
         return gltf_skeleton(path), {"format": "gltf", "source": str(path)}
-    motion = formats.read(path)
+    motion = formats.read(path, allow_outside=allow_outside)
     return motion.skeleton, motion.meta
 
 

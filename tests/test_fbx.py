@@ -59,7 +59,7 @@ def test_written_fbx_is_posed_by_ufbx_as_the_source(tmp_path):
     version, nodes = fbx_nodes.parse(data)
     assert version == 7400
     curves = [n for n in {n.name: n for n in nodes}["Objects"].children if n.name == "AnimationCurve"]
-    times = curves[0].find("KeyTime").props[0]
+    times = curves[0].value("KeyTime")
     assert len(times) == m.frames and np.all(times == np.round(m.times * fbx_curves.TICKS))
     assert b"KeyTime" in data and data.count(b"x\x01") >= len(curves)  # arrays zlib-compressed, as real exporters do
 

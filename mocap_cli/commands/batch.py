@@ -38,11 +38,21 @@ def _readable(path: Path) -> bool:
 @click.option("--up", type=click.Choice(["y", "z"], case_sensitive=False), help="The inputs' up axis.")
 @click.option("--jobs", type=click.IntRange(min=1), default=None,
               help="Local worker processes, each one file at a time (default: the number of cores).")
-@click.option("--scheduler", metavar="ADDRESS", help="Run on the Dask cluster at ADDRESS (tcp://HOST:PORT).")
+@click.option("--scheduler", metavar="ADDRESS",
+              help="Run on the Dask cluster at ADDRESS (tls://HOST:PORT, or tcp:// on a network you trust).")
+@click.option("--tls-ca-file", type=click.Path(exists=True, dir_okay=False), metavar="FILE",
+              help="The CA certificate a tls:// scheduler's certificate is checked against.")
+@click.option("--tls-cert", type=click.Path(exists=True, dir_okay=False), metavar="FILE",
+              help="This client's certificate for a tls:// scheduler.")
+@click.option("--tls-key", type=click.Path(exists=True, dir_okay=False), metavar="FILE",
+              help="This client's private key (default: in --tls-cert).")
+@click.option("--allow-outside", is_flag=True,
+              help="Let the sources read files outside their own folders (glTF buffers, USD layers): only "
+                   "for files you trust.")
 @click.option("--resume", is_flag=True, help="Skip files whose output exists and was made ok with the same options.")
 @click.option("--force", is_flag=True, help="Redo every file, replacing existing outputs.")
-def command(sources, outdir, ext, retarget_to, method, limits, fps, units, up, jobs, scheduler, resume, force,
-            **params):
+def command(sources, outdir, ext, retarget_to, method, limits, fps, units, up, jobs, scheduler, tls_ca_file, tls_cert,
+            tls_key, allow_outside, resume, force, **params):
     """Run every readable file of SOURCES (files, folders searched recursively, or glob
     patterns) through the same steps as convert, retarget, filter and limits, writing
     OUTDIR/<path relative to its source folder> with the new extension.
@@ -66,6 +76,11 @@ def command(sources, outdir, ext, retarget_to, method, limits, fps, units, up, j
 
     if resume and force:
         raise UserError("--resume and --force contradict each other: give one")
+    tls = (tls_ca_file, tls_cert, tls_key or tls_cert) if tls_ca_file or tls_cert or tls_key else None
+    if tls and not (tls_ca_file and tls_cert):
+        raise UserError("--tls-ca-file and --tls-cert go together (with --tls-key when the key is apart)")
+    if tls and not (scheduler or "").startswith("tls://"):
+        raise UserError("--tls-* options are for a tls:// --scheduler")
     ext = "." + ext.lower().lstrip(".")
     known = [e for f in formats.FORMATS.values() for e in f.extensions]
     if ext not in known:
@@ -82,7 +97,7 @@ def command(sources, outdir, ext, retarget_to, method, limits, fps, units, up, j
     if retarget_to:
         batch.target_skeleton(retarget_to)  # a bad target is one error now, not one per file
     options = batch.Options(ext, retarget_to, method, tuple(sorted(chosen.items())), limits, fps, units,
-                            up.lower() if up else None)
+                            up.lower() if up else None, allow_outside)
     found = batch.find_sources(sources, _readable)
     shown, outdir = outdir / batch.LOG_NAME, outdir.resolve()
     found = [(s, r) for s, r in found if not s.is_relative_to(outdir)]  # never our own outputs
@@ -99,7 +114,7 @@ def command(sources, outdir, ext, retarget_to, method, limits, fps, units, up, j
     where = f"the Dask cluster at {scheduler}" if scheduler else f"{workers} process{'es' if workers > 1 else ''}"
     click.echo(f"batch: {len(jobs_list)} files, {len(todo)} to do, on {where}", err=True)
     start = time.perf_counter()
-    runner = batch.run_dask(todo, scheduler) if scheduler else batch.run_local(todo, workers)
+    runner = batch.run_dask(todo, scheduler, tls) if scheduler else batch.run_local(todo, workers)
 
     def note(record: dict) -> None:
         log.write(record)

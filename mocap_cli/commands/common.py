@@ -11,6 +11,7 @@ import click
 
 import formats
 from mocap_cli.progress import progress
+from mocap_cli.terminal import printable
 
 EXIT_BAD_INPUT = 2
 
@@ -21,12 +22,12 @@ class UserError(click.ClickException):
     exit_code = EXIT_BAD_INPUT
 
     def show(self, file=None):
-        click.echo(f"error: {self.format_message()}", err=True)
+        click.echo(printable(f"error: {self.format_message()}"), err=True)
 
 
 def warn(motion) -> None:
     for w in motion.meta.get("warnings", []):
-        click.echo(f"warning: {w}", err=True)
+        click.echo(printable(f"warning: {w}"), err=True)
 
 
 def _same_file(a: Path, b: Path) -> bool:
@@ -72,8 +73,13 @@ def input_options(f):
     take), handed to the command as one ``reading`` dict for ``read(source, **reading)``."""
 
     @functools.wraps(f)
-    def command(*args, units, up, skeleton, take, **kwargs):
-        return f(*args, reading={"units": units, "up": up, "skeleton": skeleton, "take": take}, **kwargs)
+    def command(*args, units, up, skeleton, take, allow_outside, **kwargs):
+        return f(*args, reading={"units": units, "up": up, "skeleton": skeleton, "take": take,
+                                 "allow_outside": allow_outside or None}, **kwargs)
+
+    command = click.option("--allow-outside", is_flag=True,
+                           help="Let the input read files outside its own folder (glTF buffers, USD layers): "
+                                "only for a file you trust.")(command)
 
     command = click.option("--take", metavar="NAME",
                            help="The take to read: an FBX animation stack or a glTF animation, by name "

@@ -10,6 +10,7 @@ import click
 
 import formats
 from mocap_cli.commands.common import UserError
+from mocap_cli.terminal import printable
 
 OUTPUTS = ("take", "take.anim", "take.bvh", "take.usda", "preview.png")
 DEMO_FILTER = "butterworth"
@@ -62,4 +63,4 @@ def command(out_dir, seconds, force):
         formats.write(out_dir / name, motion)
         click.echo(f"wrote {out_dir / name}")
     click.echo(f"wrote {pv.contact_sheet(motion, out_dir / 'preview.png')}")
-    click.echo(render(describe(formats.read(out_dir / "take.usda"))))
+    click.echo(printable(render(describe(formats.read(out_dir / "take.usda")))))

@@ -8,6 +8,7 @@ import click
 from mocap_cli.commands.common import (check_output, force_option, groups_option, input_options, output_option, read,
                                        source_argument, split_groups, write)
 from mocap_cli.filters import METHODS, PARAMETERS
+from mocap_cli.terminal import printable
 
 
 def parameter_options(f):
@@ -55,5 +56,5 @@ def command(source, target, method, groups, report, force, reading, **params):
     motion = read(source, **reading)
     out = step(motion)
     if report:
-        click.echo(render_change(change_report(motion, out)))
+        click.echo(printable(render_change(change_report(motion, out))))
     write(target, out, force)

@@ -8,15 +8,16 @@ from pathlib import Path
 import click
 
 from mocap_cli.commands.common import input_options, read
+from mocap_cli.terminal import printable
 
 
-def take_facts(path: Path) -> tuple[dict, list[str]]:
+def take_facts(path: Path, allow_outside: bool = False) -> tuple[dict, list[str]]:
     """A take's facts (``rawtake.describe_take``) with each 64-byte glove stream's
     gesture counts, and those as text lines."""
     from formats import rawtake
     from mocap_cli.solve.glove import stream_gestures
 
-    take = rawtake.read_take(path)
+    take = rawtake.read_take(path, allow_outside)
     facts = rawtake.describe_take(take)
     lines = []
     for name, stream in take.streams.items():
@@ -48,8 +49,8 @@ def command(path, as_json, scale, reading):
     if path.is_dir():
         from formats import rawtake
 
-        facts, lines = take_facts(path)
-        click.echo(json.dumps(facts, indent=2) if as_json else "\n".join([rawtake.render_take(facts), *lines]))
+        facts, lines = take_facts(path, bool(reading["allow_outside"]))
+        click.echo(json.dumps(facts, indent=2) if as_json else printable("\n".join([rawtake.render_take(facts), *lines])))
         return
     facts = describe(read(path, scale=scale, **reading))
-    click.echo(json.dumps(facts, indent=2) if as_json else render(facts))
+    click.echo(json.dumps(facts, indent=2) if as_json else printable(render(facts)))

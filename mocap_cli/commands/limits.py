@@ -8,6 +8,7 @@ import click
 
 from mocap_cli.commands.common import (check_output, force_option, groups_option, input_options, output_option, read,
                                        source_argument, split_groups, write)
+from mocap_cli.terminal import printable
 
 
 @click.command(short_help="Enforce anatomical joint limits.")
@@ -38,5 +39,5 @@ def command(source, target, table, groups, report, force, reading):
     check_output(source, target, force)
     out = step(read(source, **reading))
     if report:
-        click.echo(render_violations(out.meta["limits_report"]))
+        click.echo(printable(render_violations(out.meta["limits_report"])))
     write(target, out, force)

@@ -49,7 +49,7 @@ def command(source, to, target, map_file, force, reading):
     from mocap_cli.targets import load_target
 
     check_output(source, target, force)
-    target_skeleton, meta = load_target(to)
+    target_skeleton, meta = load_target(to, bool(reading["allow_outside"]))
     out = Retarget(target_skeleton, load_map(map_file), meta)(read(source, **reading))
     info = out.meta["retarget"]
     rest = "a T-pose" if info["source_tpose"] else f"corrected to a T-pose ({info['source_rest_deviation_deg']:.0f}° off)"

@@ -56,7 +56,7 @@ def load_hand_model(path: Path | None):
 
 
 def solve(take_dir: Path, fps=None, offsets=None, calibration=None, hand_model=None, face_model=None,
-          origin: bool = True, body: str = "auto", height: float | None = None):
+          origin: bool = True, body: str = "auto", height: float | None = None, allow_outside: bool = False):
     """The solved take (moved to the origin unless ``origin`` is False), with a progress bar
     on long face work and its warnings shown."""
     from mocap_cli.solve.glove import Calibration
@@ -65,7 +65,7 @@ def solve(take_dir: Path, fps=None, offsets=None, calibration=None, hand_model=N
     cal = Calibration.load(calibration) if calibration else None
     bars = functools.partial(progress, min_items=VIDEO_BAR_FRAMES)  # a bar per long video step, on a terminal
     motion = solve_take(take_dir, fps, offsets, cal, hand_model, face=True, face_model=face_model,
-                        progress=bars, body=body, height=height)
+                        progress=bars, body=body, height=height, allow_outside=allow_outside)
     warn(motion)
     return to_origin(motion) if origin else motion
 
@@ -96,9 +96,11 @@ def solve(take_dir: Path, fps=None, offsets=None, calibration=None, hand_model=N
 @click.option("--origin/--keep-camera-space", default=True, show_default=True,
               help="Put the performer's first-frame root above the origin, facing +Z, feet on the floor; or keep "
                    "what the sensor saw.")
+@click.option("--allow-outside", is_flag=True,
+              help="Let take.json name stream files outside the take directory: only for a take you trust.")
 @force_option
 def command(take_dir, target, fps, filter_method, limits, calibration, save_calibration, hand_model, offsets,
-            face_model, body, height, origin, force):
+            face_model, body, height, origin, allow_outside, force):
     """Turn TAKE_DIR's raw streams into joints of the thesis performer on one timeline:
     Kinect body frames (or Kinect colour + depth, or webcam video, through MediaPipe
     Pose: the 'pose' extra) to the body, glove reports to the fingers, webcam frames
@@ -129,9 +131,10 @@ def command(take_dir, target, fps, filter_method, limits, calibration, save_cali
         from mocap_cli.solve.face import LBFLandmarker
 
         LBFLandmarker(face_model)  # a file that is not a model fails here, before any work
-    motion = run(steps, solve(take_dir, fps, offsets, calibration, model, face_model, origin, body, height))
+    motion = run(steps, solve(take_dir, fps, offsets, calibration, model, face_model, origin, body, height,
+                              allow_outside))
     if save_calibration:
-        text = calibration_json(take_calibrations(rawtake.read_take(take_dir)))
+        text = calibration_json(take_calibrations(rawtake.read_take(take_dir, allow_outside)))
         with atomic_open(save_calibration, replace=force) as fh:
             fh.write(text)
         click.echo(f"wrote the glove calibration {save_calibration}", err=True)

@@ -84,7 +84,7 @@ def body_source(take, body: str = "auto") -> tuple[str | None, str | None]:
 
 def solve_take(path, fps: float | None = None, offsets: dict | None = None, calibration=None,
                hand_model=None, face: bool = True, face_model=None, progress=None, body: str = "auto",
-               height: float | None = None):
+               height: float | None = None, allow_outside: bool = False):
     """Solve every stream of the take at ``path`` and merge them on one timeline.
 
     ``fps``: output rate (default: the body stream's measured rate, else 30).
@@ -95,9 +95,10 @@ def solve_take(path, fps: float | None = None, offsets: dict | None = None, cali
     FacemarkLBF with the model file ``face_model``). ``body``: where the body comes
     from (``body_source``); ``height``: the performer's, for a webcam body (metres).
     ``progress(label, total)``: a context yielding ``update(done)`` for each long video
-    step (``mocap_cli.progress.progress``); None: silent.
+    step (``mocap_cli.progress.progress``); None: silent. ``allow_outside``: stream files
+    may lie outside the take directory.
     """
-    take = rawtake.read_take(path)
+    take = rawtake.read_take(path, allow_outside)
     offsets = offsets or {}
     bars = progress or _silent
     devices = take.manifest.get("devices", {})
