@@ -14,8 +14,9 @@ MAX_DEPTH = 1000  # joints nested in one chain; real rigs nest tens (a long tail
 MAX_NESTING = 256  # levels of a container format's own tree (FBX nodes, JSON); real files nest under 10
 MAX_LINE = 1 << 24  # bytes of one text line (16 MiB); a frame line of .anim or BVH is a few kB
 ZLIB_RATIO = 1032  # zlib's largest possible expansion: no stream of n bytes inflates beyond this times n
-INFLATE_FLOOR = 64 << 20  # bytes any file may inflate or decode to, whatever its size
-INFLATE_RATIO = 64  # beyond that floor, bytes per byte of the file
+INFLATE_FLOOR = 32 << 20  # bytes any file may inflate (zlib) to, whatever its size
+INFLATE_RATIO = 32  # beyond that floor, bytes per byte of the file (real FBX animation inflates under 10x)
+DECODE_FLOOR = 16 << 20  # bytes of buffer a glTF's accessors may read beyond its buffers' own bytes
 SAMPLE_FLOOR = 10_000_000  # frame x joint samples any file may fill in (about 0.6 GB of arrays)
 SAMPLE_RATIO = 64  # beyond that floor, samples per value the file holds
 
@@ -29,7 +30,7 @@ def check_depth(depths, path, line: int | None = None) -> None:
 
 
 def inflate_budget(file_size: int) -> int:
-    """Bytes a file of ``file_size`` bytes may inflate (zlib) or decode into, in all."""
+    """Bytes a file of ``file_size`` bytes may inflate (zlib) into, in all."""
     return INFLATE_FLOOR + INFLATE_RATIO * file_size
 
 

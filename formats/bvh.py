@@ -44,12 +44,16 @@ class _Joint:
 def _tokens(lines, path):
     """Hierarchy tokens ``(lineno, token)`` up to MOTION; returns (tokens, motion line index)."""
     out = []
+    depth = 0  # of braces so far, so a hierarchy nested past bounds.MAX_DEPTH stops here, not after
     for i, line in enumerate(lines):
         toks = line.split()
         if not toks:
             continue
         if toks[0] == "MOTION":
             return out, i
+        depth += line.count("{") - line.count("}")
+        if depth > bounds.MAX_DEPTH + 1:
+            bounds.check_depth(depth - 1, path, i + 1)
         for k, tok in enumerate(toks):
             if tok in ("ROOT", "JOINT"):
                 # the name is the rest of the line (names may hold spaces), less a trailing '{'

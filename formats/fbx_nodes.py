@@ -105,7 +105,7 @@ class Packed:
         self.budget[0] -= len(raw)
         if len(raw) != size:
             raise NodeError(f"an array of {self.count:,} values holds {len(raw)} bytes", self.at)
-        return np.frombuffer(raw, dtype=dtype).copy()
+        return np.frombuffer(raw, dtype=dtype)  # read-only, over the inflated bytes: no second copy
 
 
 def is_binary(data: bytes) -> bool:

@@ -229,18 +229,20 @@ def load(path) -> tuple[dict, bytes | None]:
 class _Source:
     """A document's buffers and accessors, each decoded once: buffers from the GLB chunk,
     a data URI or a file beside the document (``formats.resolver``), accessors bounded
-    by the bytes their views really hold, everything decoded within one budget."""
+    by the bytes their views really hold. Accessors may read, in all, the buffers' bytes
+    and ``bounds.DECODE_FLOOR`` more: accessors that alias one view many times over (a
+    file made to decode its bytes a thousand times) are refused."""
 
     def __init__(self, path, doc: dict, chunk: bytes | None, allow_outside: bool = False):
         self.path, self.doc, self.chunk, self.allow_outside = path, doc, chunk, allow_outside
         self.buffers: dict[int, bytes] = {}
         self.accessors: dict[int, np.ndarray] = {}
-        self.budget = bounds.inflate_budget(Path(path).stat().st_size)
+        self.budget = bounds.DECODE_FLOOR
 
     def _spend(self, nbytes: int, what: str) -> None:
         if nbytes > self.budget:
-            raise FormatError(self.path, f"{what} would decode to {nbytes:,} bytes, more than the file can hold "
-                                         f"({self.budget:,} left of what mocap decodes from a file this size)")
+            raise FormatError(self.path, f"{what} reads {nbytes:,} bytes, more than the file's buffers hold for it "
+                                         f"({self.budget:,} left: accessors that read the same bytes over and over)")
         self.budget -= nbytes
 
     def buffer(self, i: int) -> bytes:
@@ -265,11 +267,11 @@ class _Source:
             size = file.stat().st_size
             if declared > size:
                 raise FormatError(self.path, f"buffer {i} is cut off ({size} of {declared} bytes)")
-            self.budget += bounds.INFLATE_RATIO * size  # what the file holds includes its buffers
             with open(file, "rb") as fh:
                 data = fh.read(declared if declared else size)
         if len(data) < declared:
             raise FormatError(self.path, f"buffer {i} is cut off ({len(data)} of {declared} bytes)")
+        self.budget += len(data)  # each byte of a buffer may be read once
         self.buffers[i] = data
         return data
 
@@ -299,7 +301,7 @@ class _Source:
                 else np.zeros(0, np.uint8)
             rows = np.lib.stride_tricks.as_strided(raw, (count, dtype.itemsize * width), (stride, 1)) \
                 if count else raw
-        self._spend(8 * count * width, what)  # checked before the array exists
+        self._spend(count * width * dtype.itemsize, what)  # before the array exists
         if rows is None:
             out = np.zeros((count, width))
         else:

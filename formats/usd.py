@@ -306,29 +306,29 @@ def _face_points(stage, motion: Motion, UsdGeom, Vt, Sdf):
 # -- reading ------------------------------------------------------------------
 
 
-_CLIP_KEYS = ("clips", "clipAssetPaths", "clipManifestAssetPath", "clipTemplateAssetPath")
+_CLIP_ASSETS = ("assetPaths", "manifestAssetPath", "templateAssetPath")  # a clip set's entries that name layers
 
 
 def _clip_assets(layer) -> list[str]:
-    """Asset paths of the value clips the layer's prims name (layers pxr opens when values are read)."""
+    """Asset paths of the value clips the layer's prims name (layers pxr opens when values
+    are read): each clip set's ``assetPaths``, ``manifestAssetPath`` and template (its
+    ``#`` as a digit), and the older ``clipAssetPaths``-style metadata."""
     found = []
 
     def visit(at):
-        if not at.IsPrimPath():
+        spec = layer.GetPrimAtPath(at) if at.IsPrimPath() else None
+        if spec is None:
             return
-        spec = layer.GetPrimAtPath(at)
-        for key in _CLIP_KEYS:
-            if spec is None or not spec.HasInfo(key):
-                continue
-            value = spec.GetInfo(key)
-            sets = value.values() if key == "clips" else [{key: value}]
-            for clip_set in sets:
-                for v in clip_set.values():
-                    for a in (v if isinstance(v, (list, tuple)) or hasattr(v, "__len__") and
-                              not isinstance(v, str) else [v]):
-                        p = getattr(a, "path", a)
-                        if isinstance(p, str) and p:
-                            found.append(p.replace("#", "0"))
+        sets = list(spec.GetInfo("clips").values()) if spec.HasInfo("clips") else []
+        sets.append({key: spec.GetInfo("clip" + key[0].upper() + key[1:]) for key in _CLIP_ASSETS
+                     if spec.HasInfo("clip" + key[0].upper() + key[1:])})
+        for clip_set in sets:
+            for key in _CLIP_ASSETS:
+                value = clip_set.get(key)
+                for a in (list(value) if key == "assetPaths" and value is not None else [value]):
+                    p = getattr(a, "path", a)
+                    if isinstance(p, str) and p:
+                        found.append(p.replace("#", "0"))
 
     layer.Traverse("/", visit)
     return found

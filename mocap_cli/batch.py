@@ -59,16 +59,19 @@ class Job:
     options: Options
 
 
-def find_sources(patterns: Iterable[str], readable: Callable[[Path], bool]) -> list[tuple[Path, Path]]:
+def find_sources(patterns: Iterable[str], readable: Callable[[Path], bool], outside: list | None = None,
+                 allow_outside: bool = False) -> list[tuple[Path, Path]]:
     """(source, path relative to its folder) for files, folders (searched recursively for
     every ``readable`` file) and glob patterns (``**`` for any folders), in sorted order,
-    each source once. Symlinked folders are followed, each real folder once, so a
-    symlink loop ends."""
+    each source once. Symlinks in a folder are followed only where they stay inside it
+    (unless ``allow_outside``; the others are added to ``outside``), each real folder
+    once, so a symlink loop ends."""
     found: dict[Path, Path] = {}
+    outside = [] if outside is None else outside
     for pattern in patterns:
         p = Path(pattern)
         if p.is_dir():
-            for f in walk(p):
+            for f in walk(p, outside=None if allow_outside else outside):
                 if readable(f):
                     found.setdefault(f.resolve(), f.relative_to(p))
         elif p.is_file():
@@ -77,7 +80,7 @@ def find_sources(patterns: Iterable[str], readable: Callable[[Path], bool]) -> l
             base = _fixed_part(pattern)
             rest = Path(pattern).parts[len(base.parts):]
             match = _matcher(rest)
-            matches = [f for f in walk(base, None if "**" in rest else len(rest))
+            matches = [f for f in walk(base, None if "**" in rest else len(rest), None if allow_outside else outside)
                        if match(f.relative_to(base).parts)]
             if not matches:
                 raise FileNotFoundError(f"{pattern}: no such file, folder or matching files")
@@ -87,10 +90,12 @@ def find_sources(patterns: Iterable[str], readable: Callable[[Path], bool]) -> l
     return sorted(((s, r) for s, r in found.items()), key=lambda sr: str(sr[1]))
 
 
-def walk(folder: Path, depth: int | None = None) -> Iterator[Path]:
+def walk(folder: Path, depth: int | None = None, outside: list | None = None) -> Iterator[Path]:
     """Every file under ``folder`` (``depth``: at most that many names below it), in
-    sorted order; symlinks followed, every real folder visited once."""
+    sorted order; symlinks followed, every real folder visited once. With ``outside`` (a
+    list), a symlink whose target lies outside ``folder`` is not followed but added to it."""
     seen: set[tuple[int, int]] = set()
+    root = Path(folder).resolve()
 
     def visit(d: Path, level: int) -> Iterator[Path]:
         try:
@@ -103,12 +108,14 @@ def walk(folder: Path, depth: int | None = None) -> Iterator[Path]:
         seen.add((st.st_dev, st.st_ino))
         for e in entries:
             try:
-                if e.is_dir():
+                if outside is not None and e.is_symlink() and not Path(e.path).resolve().is_relative_to(root):
+                    outside.append(Path(e.path))
+                elif e.is_dir():
                     if depth is None or level + 1 < depth:
                         yield from visit(Path(e.path), level + 1)
                 elif e.is_file():
                     yield Path(e.path)
-            except OSError:  # a dangling link, a file gone meanwhile
+            except (OSError, RuntimeError):  # a dangling link, a loop of links, a file gone meanwhile
                 continue
 
     yield from visit(Path(folder), 0)
@@ -255,8 +262,9 @@ class BatchLog:
     def __init__(self, outdir: Path):
         self.path = Path(outdir) / LOG_NAME
 
-    def last_records(self) -> dict[str, dict]:
-        """The last record of each source; a line cut off by a killed batch is ignored."""
+    def last_records(self, statuses: tuple[str, ...] | None = None) -> dict[str, dict]:
+        """The last record of each source (of those ``statuses``); a line cut off by a
+        killed batch is ignored."""
         out: dict[str, dict] = {}
         if not self.path.exists() or self.path.is_symlink():
             return out
@@ -265,7 +273,7 @@ class BatchLog:
                 r = json.loads(line)
             except json.JSONDecodeError:
                 continue
-            if isinstance(r, dict) and "source" in r:
+            if isinstance(r, dict) and "source" in r and (statuses is None or r.get("status") in statuses):
                 out[r["source"]] = r
         return out
 
@@ -309,23 +317,34 @@ def _record(job: Job, status: str, error: str | None = None) -> dict:
             "options": job.options.digest(), "worker": None, "seconds": 0.0}
 
 
+def started(job: Job) -> dict:
+    """The record written before a job is handed out: its output, if one appears, is this
+    batch's own (a Ctrl-C or a SIGKILL may come before the job's own record)."""
+    return _record(job, "started")
+
+
 def triage(jobs: list[Job], log: BatchLog, resume: bool, force: bool) -> tuple[list[Job], list[dict]]:
-    """The jobs to run, and the records of those not run: with ``resume``, ``skipped``
-    for each output that exists and whose last record is ``ok`` with the same options;
-    without ``force``, ``failed`` for every other output that exists (never replaced).
-    Temporary files of writes a killed batch cut off are removed."""
+    """The jobs to run, and the records of those not run. An output that exists is
+    replaced with ``force``; with ``resume`` it is ``skipped`` when its last record is
+    ``ok`` with the same options and redone when it is ``started`` (an interrupted
+    batch's), judged by the last ``ok`` or ``started`` record (a failed job wrote
+    nothing); any other existing output is never replaced: a ``failed`` record says why
+    and what would. Temporary files of writes a killed batch cut off are removed."""
     remove_partials(jobs)  # writes a killed batch cut off
-    last = log.last_records() if resume else {}
+    last = log.last_records(("ok", "started"))  # what made each output: a failed job wrote nothing
     todo, settled = [], []
     for job in jobs:
         r = last.get(job.source)
-        if not Path(job.target).exists() or force:
+        same = bool(r) and r.get("options") == job.options.digest() and r.get("target") in (None, job.target)
+        status = r.get("status") if same else None
+        if not Path(job.target).exists() or force or (resume and status == "started"):
             todo.append(job)
-        elif r and r.get("status") == "ok" and r.get("options") == job.options.digest():
+        elif resume and status == "ok":
             settled.append(_record(job, "skipped"))
         else:
-            why = "made with other options or not ok; --force redoes it" if resume else \
-                "--force replaces it, --resume keeps it"
+            why = {"ok": "--resume keeps it, --force replaces it",
+                   "started": "an interrupted batch's: --resume redoes it, --force replaces it"}.get(
+                       status, "not made by a batch with these options; --force replaces it")
             settled.append(_record(job, "failed", f"{job.source}: {job.target}: the output exists; {why}"))
     return todo, settled
 
@@ -333,10 +352,21 @@ def triage(jobs: list[Job], log: BatchLog, resume: bool, force: bool) -> tuple[l
 # -- runners: each yields records as jobs finish -----------------------------------------
 
 
-def run_local(jobs: list[Job], workers: int) -> Iterator[dict]:
-    """On ``workers`` processes (1: in this process), each one file at a time."""
+def _ignore_interrupts() -> None:
+    """In a worker process: Ctrl-C is the driver's to handle (it drains the jobs running)."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def run_local(jobs: list[Job], workers: int, submitted: Callable[[Job], None] = lambda job: None) -> Iterator[dict]:
+    """On ``workers`` processes (1: in this process), each one file at a time;
+    ``submitted(job)`` is called before a job is handed out. On Ctrl-C no job is handed
+    out any more, the jobs running finish and yield their records, then
+    KeyboardInterrupt goes on."""
     if workers <= 1:
         for job in jobs:
+            submitted(job)
             yield run_one(job)
         return
     import multiprocessing
@@ -347,16 +377,34 @@ def run_local(jobs: list[Job], workers: int) -> Iterator[dict]:
     # forked workers start with the modules the driver has loaded: no second of imports each
     method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
     pending = iter(jobs)
-    with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context(method)) as pool:
-        running = {pool.submit(run_one, job) for job in _take(pending, workers * WINDOW_PER_WORKER)}
-        while running:
-            done, running = wait(running, return_when=FIRST_COMPLETED)
-            running |= {pool.submit(run_one, job) for job in _take(pending, len(done))}
-            for future in done:
-                yield future.result()
+
+    def submit(pool, n):
+        out = set()
+        for job in _take(pending, n):
+            submitted(job)
+            out.add(pool.submit(run_one, job))
+        return out
+
+    with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context(method),
+                             initializer=_ignore_interrupts) as pool:
+        running = submit(pool, workers * WINDOW_PER_WORKER)
+        try:
+            while running:
+                done, running = wait(running, return_when=FIRST_COMPLETED)
+                running |= submit(pool, len(done))
+                for future in done:
+                    yield future.result()
+        except KeyboardInterrupt:
+            for future in running:
+                future.cancel()  # not started yet: its output never appears
+            for future in wait(running).done:
+                if not future.cancelled():
+                    yield future.result()
+            raise
 
 
-def run_dask(jobs: list[Job], address: str, tls: tuple[str, str, str] | None = None) -> Iterator[dict]:
+def run_dask(jobs: list[Job], address: str, tls: tuple[str, str, str] | None = None,
+             submitted: Callable[[Job], None] = lambda job: None) -> Iterator[dict]:
     """On a running Dask distributed cluster at ``address``. Dask reschedules the jobs of
     a worker that is lost; results stream back as they complete. ``tls``: (CA file,
     client certificate, client key) for a ``tls://`` scheduler; without it, Dask's own
@@ -375,12 +423,16 @@ def run_dask(jobs: list[Job], address: str, tls: tuple[str, str, str] | None = N
     with client:
         workers = max(1, len(client.scheduler_info().get("workers", {})))
         pending = iter(jobs)
-        futures = as_completed([client.submit(run_one, job, pure=False)
-                                for job in _take(pending, workers * WINDOW_PER_WORKER)])
+
+        def submit(job):
+            submitted(job)
+            return client.submit(run_one, job, pure=False)
+
+        futures = as_completed([submit(job) for job in _take(pending, workers * WINDOW_PER_WORKER)])
         for future in futures:
             yield future.result()
             for job in _take(pending, 1):
-                futures.add(client.submit(run_one, job, pure=False))
+                futures.add(submit(job))
 
 
 def _take(it: Iterator, n: int) -> list:

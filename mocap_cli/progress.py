@@ -24,15 +24,14 @@ def progress(label: str, total: int, stream=None, min_items: int = MIN_ITEMS, un
         yield lambda done: None
         return
     start = time.perf_counter()
+    shown = 0  # items done so far (click calls item_show_func already when the bar opens)
 
     def rate(_item):
         secs = time.perf_counter() - start
-        return f"{bar.pos / secs:.1f} {unit}/s" if unit and secs > 0 and bar.pos else ""
+        return f"{shown / secs:.1f} {unit}/s" if secs > 0 and shown else ""
 
     with click.progressbar(length=total, label=label, file=stream, show_eta=True,
                            item_show_func=rate if unit else None) as bar:
-        shown = 0
-
         def update(done: int) -> None:
             nonlocal shown
             bar.update(done - shown)

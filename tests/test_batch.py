@@ -37,8 +37,10 @@ def tree(root: Path, copies: int = 1) -> list[Path]:
     return good + [root / "set0" / "pixar.usda"]
 
 
-def records(outdir: Path) -> list[dict]:
-    return [json.loads(line) for line in (outdir / "batch.jsonl").read_text().splitlines() if line.strip()]
+def records(outdir: Path, started: bool = False) -> list[dict]:
+    """The records of batch.jsonl; the 'started' ones (written as each job is handed out) only with ``started``."""
+    out = [json.loads(line) for line in (outdir / "batch.jsonl").read_text().splitlines() if line.strip()]
+    return [r for r in out if started or r["status"] != "started"]
 
 
 def outputs(outdir: Path) -> dict[str, bytes]:

@@ -11,6 +11,7 @@ import click
 from mocap_cli.commands.common import UserError
 from mocap_cli.commands.filter import parameter_options
 from mocap_cli.filters import METHODS
+from mocap_cli.terminal import printable
 
 
 def _readable(path: Path) -> bool:
@@ -58,8 +59,12 @@ def command(sources, outdir, ext, retarget_to, method, limits, fps, units, up, j
     OUTDIR/<path relative to its source folder> with the new extension.
 
     Each file's record (source, target, status ok/failed/skipped, error, seconds,
-    worker) is appended to OUTDIR/batch.jsonl as it finishes; a failing file never
-    stops the others. Exit 0 when every file is ok or skipped, 2 when any failed.
+    worker) is appended to OUTDIR/batch.jsonl as it finishes, after a 'started'
+    record written when it was handed out; a failing file never stops the others.
+    Ctrl-C lets the files being worked on finish and records them; the same command
+    with --resume then finishes the batch (an output of a 'started' file is redone,
+    an 'ok' one kept). Exit 0 when every file is ok or skipped, 2 when any failed,
+    130 when interrupted.
     With --scheduler, the workers need the same mocap installed and the sources
     and OUTDIR on a filesystem they share.
 
@@ -98,7 +103,11 @@ def command(sources, outdir, ext, retarget_to, method, limits, fps, units, up, j
         batch.target_skeleton(retarget_to)  # a bad target is one error now, not one per file
     options = batch.Options(ext, retarget_to, method, tuple(sorted(chosen.items())), limits, fps, units,
                             up.lower() if up else None, allow_outside)
-    found = batch.find_sources(sources, _readable)
+    outside: list = []
+    found = batch.find_sources(sources, _readable, outside, allow_outside)
+    if outside:
+        click.echo(printable(f"warning: {len(outside)} symlink(s) pointing outside their folder not followed "
+                             f"(first: {outside[0]}); --allow-outside follows them"), err=True)
     shown, outdir = outdir / batch.LOG_NAME, outdir.resolve()
     found = [(s, r) for s, r in found if not s.is_relative_to(outdir)]  # never our own outputs
     if not found:
@@ -108,30 +117,45 @@ def command(sources, outdir, ext, retarget_to, method, limits, fps, units, up, j
     except ValueError as e:
         raise UserError(str(e)) from None
     log = batch.BatchLog(outdir)
-    todo, settled = batch.triage(jobs_list, log, resume, force)
     counts = {"ok": 0, "failed": 0, "skipped": 0}
     workers = jobs or os.cpu_count() or 1
     where = f"the Dask cluster at {scheduler}" if scheduler else f"{workers} process{'es' if workers > 1 else ''}"
-    click.echo(f"batch: {len(jobs_list)} files, {len(todo)} to do, on {where}", err=True)
-    start = time.perf_counter()
-    runner = batch.run_dask(todo, scheduler, tls) if scheduler else batch.run_local(todo, workers)
 
     def note(record: dict) -> None:
         log.write(record)
         counts[record["status"]] += 1
         if record["status"] == "failed":
-            click.echo(f"error: {record['error']}", err=True)
+            click.echo(printable(f"error: {record['error']}"), err=True)
 
-    with log, progress("files", len(todo), min_items=2, unit="files") as update:
-        for record in settled:
-            note(record)
-        for done, record in enumerate(runner, 1):
-            note(record)
-            update(done)
-    batch.remove_partials(todo)  # a lost worker's cut-off writes, now that every job is done
+    with log:  # opened first: a record file that cannot be written stops the batch before any work
+        todo, settled = batch.triage(jobs_list, log, resume, force)
+        click.echo(f"batch: {len(jobs_list)} files, {len(todo)} to do, on {where}", err=True)
+        start = time.perf_counter()
+        runner = batch.run_dask(todo, scheduler, tls, _started(log)) if scheduler \
+            else batch.run_local(todo, workers, _started(log))
+        try:
+            with progress("files", len(todo), min_items=2, unit="files") as update:
+                for record in settled:
+                    note(record)
+                for done, record in enumerate(runner, 1):
+                    note(record)
+                    update(done)
+        except KeyboardInterrupt:
+            click.echo(f"batch: interrupted with {sum(counts.values())} of {len(jobs_list)} files recorded; "
+                       f"'mocap batch' with the same arguments and --resume finishes it", err=True)
+            raise
+        finally:
+            batch.remove_partials(todo)  # a lost worker's cut-off writes, now that no job runs
     secs = time.perf_counter() - start
     rate = f", {len(todo) / secs:.1f} files/s" if todo and secs > 0 else ""
     click.echo(f"batch: {counts['ok']} ok, {counts['failed']} failed, {counts['skipped']} skipped in {secs:.1f} s"
                f"{rate}; records in {shown}", err=True)
     if counts["failed"]:
         raise click.exceptions.Exit(2)
+
+
+def _started(log):
+    """Records a job as started before it is handed out (``batch.started``)."""
+    from mocap_cli import batch
+
+    return lambda job: log.write(batch.started(job))

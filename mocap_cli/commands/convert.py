@@ -28,7 +28,9 @@ def to_performer_for_anim(target: Path, motion):
 
 @click.command(short_help="Convert between .anim, BVH, USD, FBX and glTF.")
 @source_argument
-@click.argument("target", type=click.Path(dir_okay=False, path_type=Path))
+@click.argument("positional_target", metavar="[TARGET]", required=False, type=click.Path(dir_okay=False, path_type=Path))
+@click.option("-o", "--output", "target", type=click.Path(dir_okay=False, path_type=Path),
+              help="Output file (or give it as the second argument).")
 @click.option("--fps", type=click.FloatRange(min=0, min_open=True), help="Resample to this frame rate.")
 @click.option("--scale", type=click.FloatRange(min=0, min_open=True),
               help="Metres per unit of a BVH input (default: detected from the skeleton's size).")
@@ -44,9 +46,11 @@ def to_performer_for_anim(target: Path, motion):
                    "(about three times the size; other tools read the standard float samples).")
 @input_options
 @force_option
-def command(source, target, fps, scale, rest_frame, rotation_order, out_units, no_mesh, usd_double, force, reading):
-    """Convert SOURCE to TARGET; formats from the extensions (.anim, .bvh, .usda, .usdc,
-    .usd, .fbx, .glb, .gltf).
+def command(source, positional_target, target, fps, scale, rest_frame, rotation_order, out_units, no_mesh, usd_double,
+            force, reading):
+    """Convert SOURCE to TARGET (-o TARGET, as every command writes, or the second
+    argument); formats from the extensions (.anim, .bvh, .usda, .usdc, .usd, .fbx,
+    .glb, .gltf).
 
     A skeleton other than the thesis performer is retargeted onto it when
     TARGET is .anim. The output is written atomically: an interrupted
@@ -54,6 +58,7 @@ def command(source, target, fps, scale, rest_frame, rotation_order, out_units, n
 
     \b
     Examples:
+      mocap convert walk.bvh -o walk.usdc
       mocap convert walk.bvh walk.usdc
       mocap convert take.usdc copy.usdc --usd-double
       mocap convert take.bvh take.glb
@@ -66,6 +71,9 @@ def command(source, target, fps, scale, rest_frame, rotation_order, out_units, n
     """
     from mocap_cli.steps import Resample
 
+    if (target is None) == (positional_target is None):
+        raise click.UsageError("give the output once: -o TARGET (or TARGET after SOURCE)")
+    target = target or positional_target
     check_output(source, target, force)
     motion = read(source, scale=scale, rest_frame=rest_frame, **reading)
     if fps:
