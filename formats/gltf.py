@@ -366,40 +366,45 @@ def _parents(nodes: list, path) -> dict[int, int]:
     """Each node's parent, from the nodes' ``children``; a node listed as a child twice
     (its own child, or two parents) or an index out of range is refused, so the
     hierarchy is the forest of trees the specification requires."""
-    parent_of: dict[int, int] = {}
-    for i, n in enumerate(nodes):
-        kids = n.get("children", []) if isinstance(n, dict) else None
-        if not isinstance(kids, list):
-            raise FormatError(path, f"node {i}: expected a node object with a list of children")
-        for c in kids:
-            if not isinstance(c, int) or not 0 <= c < len(nodes):
-                raise FormatError(path, f"node {i}: expected children that are node indices, found {c!r}")
-            if c == i:
-                raise FormatError(path, f"node {i} is its own child")
-            if c in parent_of:
-                raise FormatError(path, f"node {c} is a child of both node {parent_of[c]} and node {i}; "
-                                        "glTF nodes have one parent")
-            parent_of[c] = i
-    return parent_of
+    if not all(isinstance(n, dict) and isinstance(n.get("children", []), list) for n in nodes):
+        bad = next(i for i, n in enumerate(nodes) if not (isinstance(n, dict) and isinstance(n.get("children", []), list)))
+        raise FormatError(path, f"node {bad}: expected a node object with a list of children")
+    pairs = [(c, i) for i, n in enumerate(nodes) for c in n.get("children", ())]
+    if not pairs:
+        return {}
+    kids = np.array([c if type(c) is int else -1 for c, _ in pairs], dtype=np.int64)  # a bool or float: refused
+    owner = np.array([i for _, i in pairs], dtype=np.int64)
+    wrong = np.flatnonzero((kids < 0) | (kids >= len(nodes)))
+    if len(wrong):
+        raise FormatError(path, f"node {owner[wrong[0]]}: expected children that are node indices, "
+                                f"found {pairs[wrong[0]][0]!r}")
+    own = np.flatnonzero(kids == owner)
+    if len(own):
+        raise FormatError(path, f"node {owner[own[0]]} is its own child")
+    order = np.argsort(kids, kind="stable")
+    twice = np.flatnonzero(np.diff(kids[order]) == 0)
+    if len(twice):
+        a, b = order[twice[0]], order[twice[0] + 1]
+        raise FormatError(path, f"node {kids[a]} is a child of both node {owner[a]} and node {owner[b]}; "
+                                "glTF nodes have one parent")
+    return dict(zip(kids.tolist(), owner.tolist()))
 
 
 def _depths(parent_of: dict[int, int], count: int, path) -> np.ndarray:
-    """Ancestors of each node, each node walked once; a cycle of parents is refused."""
-    depth = np.full(count, -1, dtype=np.int64)
-    for start in range(count):
-        chain, k = [], start
-        while depth[k] < 0 and k in parent_of:
-            depth[k] = -2  # on the chain being walked
-            chain.append(k)
-            k = parent_of[k]
-            if depth[k] == -2:
-                raise FormatError(path, f"nodes {k} and {chain[-1]} are each other's ancestors: the node "
-                                        "hierarchy has a cycle")
-        base = depth[k] if depth[k] >= 0 else 0
-        depth[k] = base
-        for d, c in enumerate(reversed(chain), 1):
-            depth[c] = base + d
-    return depth
+    """Ancestors of each node, by pointer jumping (each round doubles the reach: log2 of
+    the node count rounds over arrays); a cycle of parents is refused."""
+    up = np.full(count, -1, dtype=np.int64)
+    if parent_of:
+        up[np.fromiter(parent_of.keys(), np.int64)] = np.fromiter(parent_of.values(), np.int64)
+    depth = (up >= 0).astype(np.int64)
+    for _ in range(max(count, 2).bit_length() + 1):
+        has = np.flatnonzero(up >= 0)
+        if not len(has):
+            return depth
+        depth[has] += depth[up[has]]
+        up[has] = up[up[has]]
+    raise FormatError(path, f"the ancestors of node {int(np.flatnonzero(up >= 0)[0])} form a cycle: a node "
+                            "hierarchy has none")
 
 
 def skeleton_of(doc: dict, path) -> tuple[list[int], list[str], np.ndarray, np.ndarray, np.ndarray, dict]:
@@ -410,7 +415,7 @@ def skeleton_of(doc: dict, path) -> tuple[list[int], list[str], np.ndarray, np.n
     parent_of = _parents(nodes, path)
     skins = doc.get("skins") or []
     joints = list(skins[0].get("joints", [])) if skins else list(range(len(nodes)))
-    if not joints or any(not isinstance(j, int) or not 0 <= j < len(nodes) for j in joints):
+    if not joints or not all(type(j) is int for j in joints) or not 0 <= min(joints) <= max(joints) < len(nodes):
         raise FormatError(path, "expected the skin's joints to be node indices")
     depth = _depths(parent_of, len(nodes), path)
     bounds.check_depth(depth[joints], path)

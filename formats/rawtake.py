@@ -129,9 +129,10 @@ def _next_record(data: bytes, pos: int, last: tuple[int, int] | None) -> int | N
     the CRC work is bounded too, against files made to look like records everywhere."""
     n = len(data)
     lo, stop = pos + 1, n - _FRAME.size - _BODY.size + 1
-    work = RESYNC_FLOOR
+    work, window = RESYNC_FLOOR, 1 << 16  # the window grows: the next record is usually a record away
     while lo < stop:
-        hi = min(stop, lo + RESYNC_WINDOW)
+        hi = min(stop, lo + window)
+        window = min(4 * window, RESYNC_WINDOW)
         m = hi - lo
         at = np.arange(lo, hi)
         length = np.ndarray((m,), "<u4", data, lo, (1,))

@@ -418,6 +418,9 @@ def run_dask(jobs: list[Job], address: str, tls: tuple[str, str, str] | None = N
                         require_encryption=True) if tls else None
     try:
         client = Client(address, timeout="10s", security=security)
+    except TypeError as e:  # Dask's word for a tls:// address without TLS settings
+        raise OSError(f"--scheduler {address}: no TLS settings to connect with (give --tls-ca-file and --tls-cert, "
+                      f"or Dask's distributed.comm.tls configuration): {e}") from None
     except (OSError, TimeoutError) as e:
         raise OSError(f"--scheduler {address}: no Dask scheduler answers there ({e})") from None
     with client:

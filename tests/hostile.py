@@ -465,14 +465,17 @@ def build(name: str, base: Path) -> Path:
 
 
 # The child a case runs in: limits on memory and CPU time, then mocap's own entry point; at
-# exit it writes its peak resident memory (kB) to the file named by MOCAP_PEAK_FILE.
+# exit it writes its peak resident memory (kB) to the file named by MOCAP_PEAK_FILE. (VmHWM
+# of this process's memory, not ru_maxrss: Linux carries that over from the parent across
+# fork and exec, so it would report the test runner's own peak.)
 RUNNER = """
 import atexit, os, resource, sys
 resource.setrlimit(resource.RLIMIT_AS, (6 << 30, 6 << 30))
 resource.setrlimit(resource.RLIMIT_CPU, (120, 120))
 def peak():
+    hwm = [line.split()[1] for line in open("/proc/self/status") if line.startswith("VmHWM:")]
     with open(os.environ["MOCAP_PEAK_FILE"], "w") as fh:
-        fh.write(str(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss))
+        fh.write(hwm[0])
 atexit.register(peak)
 sys.argv = ["mocap"] + sys.argv[1:]
 from mocap_cli.cli import main

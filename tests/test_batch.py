@@ -175,3 +175,59 @@ def test_a_dask_cluster_losing_a_worker_finishes_every_file_as_the_local_run(tmp
     assert all(x["status"] == "ok" for x in recs if "broken" not in x["source"])
     assert {x["worker"] for x in recs} >= {"w1", "w2"}
     assert outputs(out) == outputs(tmp_path / "local")  # and no part-written file of the lost worker left
+
+
+def certificates(folder: Path) -> dict[str, Path]:
+    """A CA and a certificate it signs for 127.0.0.1 (the scheduler's, workers' and client's), by openssl."""
+    folder.mkdir()
+    ca, key, cert = folder / "ca.pem", folder / "node.key", folder / "node.pem"
+    ssl = ["openssl"]
+    subprocess.run(ssl + ["req", "-x509", "-newkey", "rsa:2048", "-nodes", "-keyout", folder / "ca.key", "-out", ca,
+                          "-days", "2", "-subj", "/CN=mocap test CA"], check=True, capture_output=True)
+    subprocess.run(ssl + ["req", "-newkey", "rsa:2048", "-nodes", "-keyout", key, "-out", folder / "node.csr",
+                          "-subj", "/CN=127.0.0.1"], check=True, capture_output=True)
+    (folder / "san.cnf").write_text("subjectAltName=IP:127.0.0.1\n")
+    subprocess.run(ssl + ["x509", "-req", "-in", folder / "node.csr", "-CA", ca, "-CAkey", folder / "ca.key",
+                          "-CAcreateserial", "-out", cert, "-days", "2", "-extfile", folder / "san.cnf"],
+                   check=True, capture_output=True)
+    return {"ca": ca, "cert": cert, "key": key}
+
+
+def test_a_tls_scheduler_takes_the_batch_with_certificates_and_refuses_it_without(tmp_path):
+    pytest.importorskip("distributed")
+    certs = certificates(tmp_path / "certs")
+    tls = ["--tls-ca-file", str(certs["ca"]), "--tls-cert", str(certs["cert"]), "--tls-key", str(certs["key"])]
+    port = free_port()
+    address = f"tls://127.0.0.1:{port}"
+    procs = [subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler", "--protocol", "tls", "--host",
+                               "127.0.0.1", "--port", str(port), "--no-dashboard", *tls],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+    procs.append(subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", address, "--nthreads", "1",
+                                   "--host", "127.0.0.1", "--no-dashboard", "--local-directory", str(tmp_path / "w"),
+                                   *tls], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+    try:
+        from distributed import Client
+        from distributed.security import Security
+
+        security = Security(tls_ca_file=str(certs["ca"]), tls_client_cert=str(certs["cert"]),
+                            tls_client_key=str(certs["key"]), require_encryption=True)
+        with Client(address, timeout="30s", security=security) as client:
+            client.wait_for_workers(1, timeout=60)
+        src = tmp_path / "src"
+        src.mkdir()
+        shutil.copy(BVH / "bvhio_example.bvh", src)
+        r = run([src, "-o", tmp_path / "out", "--to", "bvh", "--scheduler", address, *tls])
+        assert r.exit_code == 0, r.output
+        assert [x["status"] for x in records(tmp_path / "out")] == ["ok"]
+        cmd = [sys.executable, "-m", "mocap_cli.cli", "batch", str(src), "-o", str(tmp_path / "plain"), "--to", "bvh"]
+        no_certs = subprocess.run(cmd + ["--scheduler", address], capture_output=True, text=True, timeout=120)
+        assert no_certs.returncode == 2 and "Traceback" not in no_certs.stderr, no_certs.stderr
+        assert no_certs.stderr.strip().splitlines()[-1].startswith("error: --scheduler"), no_certs.stderr
+        plain = subprocess.run(cmd + ["--scheduler", f"tcp://127.0.0.1:{port}"], capture_output=True, text=True,
+                               timeout=120)
+        assert plain.returncode == 2 and "error: --scheduler" in plain.stderr, plain.stderr
+        assert not (tmp_path / "plain" / "bvhio_example.bvh").exists()
+    finally:
+        for p in procs:
+            p.kill()
+            p.wait()
