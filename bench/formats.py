@@ -95,21 +95,41 @@ def max_rss(code: str) -> int:
     return int(out.stdout.split()[-1]) * 1024  # kB
 
 
+def retimed(source: Path, path: Path, how: str) -> None:
+    """``source`` with its times printed to 6 decimals (``six``: what a recorder with a
+    real clock writes) or moved by 3 ms of jitter (``jitter``: truly irregular)."""
+    import re
+
+    text = source.read_text()
+    times = np.array([float(t) for t in re.findall(r"time:([0-9.]+)", text)])
+    if how == "jitter":
+        times = np.sort(times + np.random.default_rng(0).normal(0.0, 0.003, len(times)))
+    new = iter(f"time:{t:.6f}" for t in times)
+    path.write_text(re.sub(r"time:[0-9.]+", lambda _: next(new), text))
+
+
 def peak_memory(motion, frames: int, d: Path) -> None:
     source, target = d / "long.anim", d / "long.bvh"
     arrays = long_anim(motion, frames, source)
     interpreter = max_rss("import numpy, scipy, formats.anim, formats.bvh, mocap_cli.cli")
-    t = time.perf_counter()
-    peak = max_rss("from mocap_cli.cli import main\ntry:\n    main(['convert', %r, %r])\nexcept SystemExit:\n"
-                   "    pass" % (str(source), str(target)))
-    secs = time.perf_counter() - t
-    if not target.exists():
-        raise SystemExit("the conversion failed")
-    print(f"4. mocap convert {frames:,}-frame .anim ({source.stat().st_size / 1e6:.0f} MB) -> BVH in {secs:.1f} s:")
-    print(f"   peak RSS {peak / 1e6:.0f} MB; Motion arrays {arrays / 1e6:.0f} MB; interpreter with numpy, "
-          f"scipy and the formats {interpreter / 1e6:.0f} MB")
-    print(f"   peak / (2 x arrays + 200 MB) = {peak / (2 * arrays + 200e6):.2f} (goal <= 1); "
-          f"(peak - interpreter) / arrays = {(peak - interpreter) / arrays:.2f}")
+    print(f"4. mocap convert of a {frames:,}-frame .anim ({source.stat().st_size / 1e6:.0f} MB) -> BVH; Motion "
+          f"arrays {arrays / 1e6:.0f} MB; interpreter with numpy, scipy and the formats {interpreter / 1e6:.0f} MB")
+    for how in ("exact", "six", "jitter"):
+        src = source if how == "exact" else d / f"long_{how}.anim"
+        if how != "exact":
+            retimed(source, src, how)
+        t = time.perf_counter()
+        peak = max_rss("from mocap_cli.cli import main\ntry:\n    main(['convert', %r, %r, '--force'])\n"
+                       "except SystemExit:\n    pass" % (str(src), str(target)))
+        secs = time.perf_counter() - t
+        if not target.exists():
+            raise SystemExit("the conversion failed")
+        what = {"exact": "times as written", "six": "times to 6 decimals (regular within 1 % of a frame)",
+                "jitter": "3 ms of clock jitter (irregular: resampled in blocks)"}[how]
+        print(f"   {what}: {secs:.1f} s, peak RSS {peak / 1e6:.0f} MB, peak / (2 x arrays + 200 MB) = "
+              f"{peak / (2 * arrays + 200e6):.2f} (goal <= 1); (peak - interpreter) / arrays = "
+              f"{(peak - interpreter) / arrays:.2f}")
+        target.unlink()
     t = time.perf_counter()
     peak = max_rss("from mocap_cli.cli import main\ntry:\n    main(['filter', %r, '-o', %r, '--method', 'savgol'])\n"
                    "except SystemExit:\n    pass" % (str(source), str(d / "smooth.anim")))

@@ -470,10 +470,12 @@ def write(path, motion: Motion, rotation_order: str | None = None, fps: float | 
         rotation_order = rotation_order.upper()
         if sorted(rotation_order) != ["X", "Y", "Z"]:
             raise FormatError(path, f"expected a rotation order of X, Y and Z (like ZXY), found {rotation_order!r}")
+    grid = None if fps is not None else motion.grid()
     if fps is not None:
         motion = motion.resample(fps)
-    elif not motion.is_regular():
+    elif grid is None:  # irregular: BVH holds one frame time
         motion = motion.resample(round(motion.fps, 6))
+    rate = grid[0] if grid is not None else (motion.fps or 30.0)  # frames within the grid's tolerance: as they are
     sk = motion.skeleton
     if units is not None:
         scale = parse_units(units)
@@ -515,9 +517,8 @@ def write(path, motion: Motion, rotation_order: str | None = None, fps: float | 
         emit(int(root), 0)
     values = np.concatenate(columns, axis=1) if columns else np.zeros((motion.frames, 0))
     values = np.where(np.abs(values) < 0.5 * 10.0 ** -precision, 0.0, values)  # no "-0.000000"
-    rate = motion.fps or 30.0
     source_ft = motion.meta.get("bvh", {}).get("frame_time")  # kept as written while the rate is the same
-    same = source_ft and motion.is_regular() and abs(_frame_rate(source_ft) - rate) <= 1e-9 * rate
+    same = source_ft and abs(_frame_rate(source_ft) - rate) <= 1e-9 * rate
     header += ["MOTION", f"Frames: {motion.frames}", f"Frame Time: {source_ft if same else f'{1.0 / rate:.10g}'}"]
     row = " ".join([f"%.{precision}f"] * values.shape[1])
     with atomic_open(path, "w", replace=replace, newline="\n") as fh:

@@ -189,7 +189,8 @@ def _header(motion: Motion, take: str, ticks: np.ndarray, joints: int, curves: i
                                        ("Hour", now.hour), ("Minute", now.minute), ("Second", now.second),
                                        ("Millisecond", now.microsecond // 1000))]
     creator = "mocap (formats/fbx.py)"
-    mode, custom = _time_mode(float(motion.fps))
+    grid = motion.grid()
+    mode, custom = _time_mode(float(grid[0] if grid is not None and grid[0] > 0 else motion.fps))
     settings = [_p("UpAxis", "int", "Integer", "", 1), _p("UpAxisSign", "int", "Integer", "", 1),
                 _p("FrontAxis", "int", "Integer", "", 2), _p("FrontAxisSign", "int", "Integer", "", 1),
                 _p("CoordAxis", "int", "Integer", "", 0), _p("CoordAxisSign", "int", "Integer", "", 1),

@@ -148,6 +148,7 @@ def document(motion: Motion, mesh: bool = True) -> tuple[dict, bytes]:
     if len(roots) == 1:
         skin["skeleton"] = roots[0]
     times = blob.add(motion.times.astype(np.float32), "SCALAR", minmax=True)
+    grid = motion.grid()
     samplers, channels = [], []
     xyzw = motion.rotations[..., [1, 2, 3, 0]].astype(np.float32)
     moves = np.any(np.abs(motion.translations - sk.offsets) > 1e-9, axis=(0, 2))
@@ -161,7 +162,7 @@ def document(motion: Motion, mesh: bool = True) -> tuple[dict, bytes]:
     doc = {"asset": {"version": "2.0", "generator": "mocap (formats/gltf.py)"},
            "scene": 0, "scenes": [{"nodes": roots}], "nodes": nodes, "skins": [skin],
            "animations": [{"name": str(motion.meta.get("take") or "take"), "samplers": samplers, "channels": channels,
-                           "extras": {"fps": float(motion.fps)} if motion.is_regular() and motion.frames > 1 else {}}]}
+                           "extras": {"fps": grid[0]} if grid is not None and motion.frames > 1 else {}}]}
     figure = _mannequin(motion, blob) if mesh else None
     if figure is not None:
         doc["meshes"] = [figure]

@@ -16,6 +16,9 @@ import numpy as np
 
 from formats import rotations as rot
 
+GRID_TOLERANCE = 0.01  # frames: times within this of a uniform timeline are regular (printed digits, clock jitter)
+BLOCK = 4096  # frames per block of the passes that make temporaries
+
 
 @dataclass(frozen=True, eq=False)
 class Skeleton:
@@ -210,12 +213,17 @@ class Motion:
         """Seconds between consecutive frames."""
         return np.diff(self.times)
 
-    def is_regular(self, tolerance: float = 1e-5) -> bool:
-        """True when every interval is within ``tolerance`` (relative) of 1/fps."""
-        if self.frames < 3:
-            return True
-        dt = self.intervals()
-        return bool(np.all(np.abs(dt * self.fps - 1.0) <= tolerance))
+    def grid(self, tolerance: float = GRID_TOLERANCE) -> tuple[float, float] | None:
+        """(rate, largest deviation in seconds) of the uniform timeline every frame lies
+        within ``tolerance`` frames of, or None: the take is irregular. Times printed
+        to a few decimals, or stamped by a clock with a little jitter, are regular; a
+        dropped frame is not. The rate is the ``fps`` hint, a whole rate or an NTSC
+        rate (24, 30 or 60 x 1000/1001) when one fits, else the best fit."""
+        return uniform_grid(self.times, tolerance, self.meta.get("fps"))
+
+    def is_regular(self, tolerance: float = GRID_TOLERANCE) -> bool:
+        """True when every frame lies on a uniform timeline (``grid``)."""
+        return self.grid(tolerance) is not None
 
     def first_non_finite(self) -> tuple[str, int, str] | None:
         """(joint name, frame, "rotation"/"translation"/"confidence") of the first value
@@ -278,7 +286,8 @@ class Motion:
 
     def resample(self, fps: float) -> "Motion":
         """Uniform timeline at ``fps`` from the first frame: slerp for rotations,
-        linear interpolation for translations and confidence."""
+        linear interpolation for translations and confidence (a block of frames at a
+        time: memory of the output and a block, not of copies of the take)."""
         if fps <= 0:
             raise ValueError("fps must be positive")
         if self.frames == 0:
@@ -291,31 +300,59 @@ class Motion:
                             meta={**self.meta, "fps": float(fps)})
 
 
-def interpolate(times: np.ndarray, at: np.ndarray, rotations=None, translations=None, confidence=None):
+def interpolate(times: np.ndarray, at: np.ndarray, rotations=None, translations=None, confidence=None,
+                block: int = BLOCK):
     """Samples at times ``at`` (seconds, clamped to the recorded span) of per-frame arrays
-    with the time axis first: slerp for rotations (..., 4), linear for translations and
-    confidence. Arrays given as None come back as None."""
+    with the time axis first: slerp for rotations (..., 4), made sign-continuous along
+    time, linear for translations and confidence; ``block`` output samples at a time.
+    Arrays given as None come back as None."""
     times = np.asarray(times, dtype=np.float64)
     at = np.asarray(at, dtype=np.float64)
-    if len(times) == 1:
-        idx = nxt = np.zeros(len(at), dtype=np.int64)
-        w = np.zeros(len(at))
-    else:
-        idx = np.clip(np.searchsorted(times, at, side="right") - 1, 0, len(times) - 2)
-        nxt = idx + 1
-        w = np.clip((at - times[idx]) / (times[nxt] - times[idx]), 0.0, 1.0)
+    out = [None if v is None else np.empty((len(at),) + v.shape[1:], dtype=np.result_type(v, np.float64))
+           for v in (rotations, translations, confidence)]
+    for s in range(0, len(at), block):
+        part = at[s:s + block]
+        if len(times) == 1:
+            idx = nxt = np.zeros(len(part), dtype=np.int64)
+            w = np.zeros(len(part))
+        else:
+            idx = np.clip(np.searchsorted(times, part, side="right") - 1, 0, len(times) - 2)
+            nxt = idx + 1
+            w = np.clip((part - times[idx]) / (times[nxt] - times[idx]), 0.0, 1.0)
+        if rotations is not None:
+            q = rot.slerp(rotations[idx], rotations[nxt], w.reshape((-1,) + (1,) * (rotations.ndim - 2))
+                          * np.ones(rotations.shape[1:-1]))
+            out[0][s:s + block] = rot.continuous(q, axis=0, after=out[0][s - 1] if s else None)
+        for k, v in ((1, translations), (2, confidence)):
+            if v is not None:
+                ww = w.reshape((-1,) + (1,) * (v.ndim - 1))
+                out[k][s:s + block] = (1 - ww) * v[idx] + ww * v[nxt]
+    return tuple(out)
 
-    def linear(v):
-        if v is None:
-            return None
-        ww = w.reshape((-1,) + (1,) * (v.ndim - 1))
-        return (1 - ww) * v[idx] + ww * v[nxt]
 
-    rots = None
-    if rotations is not None:
-        q = rot.continuous(rotations, axis=0)
-        rots = rot.slerp(q[idx], q[nxt], w.reshape((-1,) + (1,) * (q.ndim - 2)) * np.ones(q.shape[1:-1]))
-    return rots, linear(translations), linear(confidence)
+NTSC = (24000 / 1001, 30000 / 1001, 60000 / 1001)
+
+
+def uniform_grid(times: np.ndarray, tolerance: float = None, hint: float | None = None):
+    """(rate, largest deviation s) of a uniform timeline within ``tolerance`` frames of
+    every time (``Motion.grid``), or None."""
+    tolerance = GRID_TOLERANCE if tolerance is None else tolerance
+    times = np.asarray(times, dtype=np.float64)
+    n = len(times)
+    if n < 3:
+        return (float(1.0 / (times[1] - times[0])) if n == 2 else float(hint or 0.0)), 0.0
+    k = np.arange(n, dtype=np.float64)
+    slope = float(np.polyfit(k, times, 1)[0])  # least squares: rounding and jitter average out
+    if not slope > 0:
+        return None
+    fit = 1.0 / slope
+    for rate in [r for r in (hint, round(fit), *NTSC) if r and abs(r - fit) <= 0.01 * fit] + [fit]:
+        residual = times - k / rate
+        offset = 0.5 * (residual.max() + residual.min())  # the grid's start that centres the deviations
+        worst = float(np.max(np.abs(residual - offset)))
+        if worst <= tolerance / rate:
+            return float(rate), worst
+    return None
 
 
 def _relative(wr, wp, joints, parents):

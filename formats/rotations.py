@@ -188,19 +188,23 @@ def slerp(a: np.ndarray, b: np.ndarray, t: np.ndarray) -> np.ndarray:
     return normalize(wa * a + wb * b)
 
 
-def continuous(q: np.ndarray, axis: int = 0) -> np.ndarray:
+def continuous(q: np.ndarray, axis: int = 0, after: np.ndarray | None = None) -> np.ndarray:
     """Flip signs along ``axis`` so that neighbouring quaternions have dot >= 0.
 
     ``q`` and ``-q`` are the same rotation; filters and interpolation need
-    the sequence on one hemisphere relative to its predecessor.
+    the sequence on one hemisphere relative to its predecessor. ``after``: the
+    quaternions that come before ``q[0]`` (a previous block), which it then follows.
     """
     q = np.moveaxis(np.asarray(q, dtype=np.float64), axis, 0)
+    if after is not None:
+        q = np.concatenate([np.asarray(after, dtype=np.float64)[None], q], axis=0)
     if len(q) < 2:
         return np.moveaxis(q.copy(), 0, axis)
     dots = np.sum(q[1:] * q[:-1], axis=-1)
     flips = np.cumsum(dots < 0, axis=0) % 2
     sign = np.concatenate([np.ones((1,) + flips.shape[1:]), 1.0 - 2.0 * flips], axis=0)
-    return np.moveaxis(q * sign[..., None], 0, axis)
+    out = q * sign[..., None]
+    return np.moveaxis(out[1:] if after is not None else out, 0, axis)
 
 
 def swing_twist(q: np.ndarray, axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

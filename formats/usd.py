@@ -154,9 +154,10 @@ def _posed_by_pxr(query, codes, parents, rest_m, above):
 
 def _time_codes(motion: Motion) -> tuple[float, np.ndarray]:
     """Time codes per second and the code of each frame."""
-    tcps = motion.fps or 30.0
-    if motion.frames and motion.is_regular() and abs(motion.times[0] * tcps - round(motion.times[0] * tcps)) < 1e-6:
-        return tcps, np.round(motion.times * tcps)
+    grid = motion.grid()
+    tcps = grid[0] if grid is not None and grid[0] > 0 else (motion.fps or 30.0)
+    if motion.frames and grid is not None and abs(motion.times[0] * tcps - round(motion.times[0] * tcps)) < 0.01:
+        return tcps, np.round(motion.times * tcps)  # on the grid: whole time codes
     return tcps, motion.times * tcps
 
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from formats.motion import Motion
+from formats.motion import GRID_TOLERANCE, Motion
 from formats.units import stature
 
 TRACKED = 0.999  # confidence at or above this counts as tracked (1 = tracked, 0.5 = inferred)
@@ -15,7 +15,10 @@ def describe(motion: Motion) -> dict:
     units, groups with the fraction of tracked samples, warnings."""
     sk = motion.skeleton
     dt = motion.intervals()
-    timing = {"regular": motion.is_regular()}
+    grid = motion.grid()
+    timing = {"regular": grid is not None, "tolerance_frames": GRID_TOLERANCE}
+    if grid is not None and motion.frames > 2:
+        timing.update(grid_fps=grid[0], grid_deviation_ms=1e3 * grid[1])
     if len(dt):
         mean = float(np.mean(dt))
         timing.update(min_interval=float(dt.min()), max_interval=float(dt.max()),
@@ -55,7 +58,11 @@ def render(info: dict) -> str:
     if info["frames"] < 2:
         rate = "n/a (single frame)"
     elif t["regular"]:
-        rate = f"{info['fps']:.6g} fps (regular)"
+        rate = f"{t.get('grid_fps', info['fps']):.6g} fps (regular"
+        if t.get("grid_deviation_ms", 0.0) > 1e-6:
+            rate += (f": every frame within {t['grid_deviation_ms']:.4f} ms of a uniform timeline; up to "
+                     f"{100 * t['tolerance_frames']:g} % of a frame counts as regular")
+        rate += ")"
     else:
         rate = (f"{info['fps']:.6g} fps median, irregular: intervals {t['min_interval'] * 1e3:.2f}"
                 f"-{t['max_interval'] * 1e3:.2f} ms, sd {t['interval_sd_percent']:.1f} %")

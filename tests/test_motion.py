@@ -2,6 +2,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+import formats
 from formats import rotations as rot
 from formats import skeletons
 from formats.motion import Motion, Skeleton
@@ -111,3 +112,37 @@ def test_builtin_skeletons_shape_and_proportions():
     k = skeletons.kinect_v2()
     assert len(k) == 25 and set(k.names) == set(skeletons.kinect_v2_order())
     assert skeletons.kinect_v2_order()[20] == "SpineShoulder"
+
+
+def test_times_printed_to_six_decimals_or_ntsc_are_regular_and_a_dropped_frame_is_not():
+    from formats.motion import uniform_grid
+
+    rate, worst = uniform_grid(np.round(np.arange(27_000) / 30, 6))
+    assert rate == 30.0 and worst <= 5e-7
+    assert uniform_grid(np.round(np.arange(900) * 1001 / 30000, 6))[0] == 30000 / 1001
+    assert uniform_grid(np.delete(np.arange(300) / 30, 150)) is None
+    assert uniform_grid(np.arange(300) / 30 + np.random.default_rng(0).normal(0, 0.003, 300)) is None
+    assert uniform_grid(np.arange(300) / 30 + 0.0002 * np.sin(np.arange(300))) is not None  # 0.6 % of a frame
+
+
+def test_a_take_with_six_decimal_times_goes_to_bvh_frame_for_frame(tmp_path, take):
+    m = take.resample(30)
+    m = m.replace(times=np.round(m.times, 6), meta={})
+    assert m.is_regular()
+    formats.write(tmp_path / "t.bvh", m)
+    back = formats.read(tmp_path / "t.bvh")
+    assert back.frames == m.frames and back.fps == 30.0
+    _, p0 = m.world()
+    _, p1 = back.world()
+    assert np.abs(p1 - p0).max() < 1e-5
+
+
+def test_resampling_in_blocks_is_resampling_whole(take):
+    from formats.motion import interpolate
+
+    at = np.linspace(take.times[0], take.times[-1], 97)
+    whole = interpolate(take.times, at, take.rotations, take.translations, take.confidence, block=10 ** 9)
+    blocks = interpolate(take.times, at, take.rotations, take.translations, take.confidence, block=7)
+    for a, b in zip(whole, blocks):
+        assert np.array_equal(a, b)
+    assert np.all(np.sum(blocks[0][1:] * blocks[0][:-1], axis=-1) >= 0), "sign-continuous across blocks"
