@@ -451,6 +451,19 @@ def _angles(q: np.ndarray, order: str) -> tuple[np.ndarray, str]:
     return ang, full
 
 
+def _unit_that_reads_back(sk, joints: list[int], preferred: float) -> float:
+    """BVH declares no unit, so the reader detects one from the rig (``formats.units.detect``):
+    ``preferred`` (metres per unit) when the reader would detect it back from the written
+    offsets, else the first common unit that it would, so a round trip keeps the size
+    (a human-named rig of 103 m is written in millimetres: in centimetres it would read
+    back 10x smaller). ``joints``: those written as joints, not End Sites."""
+    names = [sk.names[j] for j in joints]
+    for s in dict.fromkeys([preferred, *(UNITS[u] for u in ("cm", "m", "mm", "in", "dm"))]):
+        if abs(detect_units(names, sk.parents, sk.offsets / s)[1] - s) <= 1e-9 * s:
+            return s
+    return preferred
+
+
 def write(path, motion: Motion, rotation_order: str | None = None, fps: float | None = None,
           scale: float | None = None, precision: int = 6, progress=None, replace: bool = True, units=None,
           **_options) -> None:
@@ -477,14 +490,17 @@ def write(path, motion: Motion, rotation_order: str | None = None, fps: float | 
         motion = motion.resample(round(motion.fps, 6))
     rate = grid[0] if grid is not None else (motion.fps or 30.0)  # frames within the grid's tolerance: as they are
     sk = motion.skeleton
+    layout = _layout(motion, rotation_order)
     if units is not None:
         scale = parse_units(units)
-    elif scale is None and "retarget" in motion.meta and "bvh" in motion.meta:
-        scale = float(motion.meta.get("scale", 1.0))  # retargeted onto a BVH rig: that file's unit
     elif scale is None:
-        human = HUMAN_STATURE[0] <= stature(sk.parents, sk.offsets) <= HUMAN_STATURE[1] or looks_human(sk.names)
-        scale = UNITS["cm"] if human else float(motion.meta.get("scale", 1.0)) if "bvh" in motion.meta else 1.0
-    layout = _layout(motion, rotation_order)
+        if "retarget" in motion.meta and "bvh" in motion.meta:
+            preferred = float(motion.meta.get("scale", 1.0))  # retargeted onto a BVH rig: that file's unit
+        elif HUMAN_STATURE[0] <= stature(sk.parents, sk.offsets) <= HUMAN_STATURE[1] or looks_human(sk.names):
+            preferred = UNITS["cm"]
+        else:
+            preferred = float(motion.meta.get("scale", 1.0)) if "bvh" in motion.meta else 1.0
+        scale = _unit_that_reads_back(sk, [j for j in range(len(sk)) if layout[j] is not None], preferred)
     columns, header = [], ["HIERARCHY"]
     children = [[] for _ in sk.names]
     for j, p in enumerate(sk.parents):

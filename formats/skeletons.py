@@ -199,10 +199,15 @@ def numbered(names) -> list[str]:
 
 
 def guess_groups(names) -> dict[str, list[int]]:
-    """Groups for a foreign skeleton from its joint names: fingers of each hand
-    in ``hand_left``/``hand_right``, everything else in ``body``."""
-    groups: dict[str, list[int]] = {"body": [], "hand_left": [], "hand_right": []}
+    """Groups for a skeleton whose file holds none, from its joint names: the thesis
+    performer's own names in the performer's groups (so its face and hands come back
+    whatever format carried them; an End Site ``X_End`` goes with ``X``), other fingers
+    of each hand in ``hand_left``/``hand_right``, everything else in ``body``."""
+    _, performer = _performer_rows(float(_table()["height"]))
+    known = {n: g for g, members in performer.items() for n in members}
+    groups: dict[str, list[int]] = {"body": [], "hand_left": [], "hand_right": [], "face": []}
     for j, name in enumerate(names):
-        which = side(name) if _FINGER.search(name) else None
-        groups[f"hand_{which}" if which else "body"].append(j)
+        own = known.get(name[:-4] if name.endswith("_End") else name)
+        which = side(name) if own is None and _FINGER.search(name) else None
+        groups[own or (f"hand_{which}" if which else "body")].append(j)
     return {k: v for k, v in groups.items() if v}

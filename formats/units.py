@@ -81,15 +81,20 @@ def looks_human(names) -> bool:
 def detect(names, parents, offsets) -> tuple[str, float, str, bool]:
     """(unit name, metres per unit, why, a guess?) for a skeleton of file units.
 
-    The unit that makes the estimated stature human (``HUMAN_STATURE``) wins,
-    the one nearest ``TYPICAL_STATURE`` among several (then it is a guess); a
-    rig whose names say human but that no unit makes human gets the nearest
-    unit, also a guess; anything else is taken as metres.
+    For a rig whose names say human (``looks_human``), the unit that makes the
+    estimated stature human (``HUMAN_STATURE``) wins, the one nearest
+    ``TYPICAL_STATURE`` among several (then it is a guess), and when none does,
+    the nearest unit, also a guess. A rig of ``HUMAN_MIN_JOINTS`` or more joints
+    whose names do not say human is taken as metres, a guess; a smaller one as
+    metres.
     """
     size = stature(parents, offsets)
     human = looks_human(names)
-    if size <= 0 or (len(names) < HUMAN_MIN_JOINTS and not human):
+    if size <= 0 or len(names) < HUMAN_MIN_JOINTS:
         return "m", 1.0, "not a human rig: taken as metres", False
+    if not human:  # a hand, a prop, a quadruped: its size says nothing of its unit
+        return "m", 1.0, (f"not a human rig by its joint names (no head, hands and feet): taken as metres "
+                          f"({size:.3g} m tall); give --units if it is not"), True
     fits = sorted((abs(np.log(size * s / TYPICAL_STATURE)), name, s) for name, s in UNITS.items()
                   if HUMAN_STATURE[0] <= size * s <= HUMAN_STATURE[1])
     if fits:
