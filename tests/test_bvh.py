@@ -159,7 +159,7 @@ Frame Time: 0.01
     assert any("repeats" in w for w in m.meta["warnings"])
     np.testing.assert_allclose(m.translations[0, 1], [0.12, 0, 0])  # position channel replaces OFFSET
     formats.write(tmp_path / "o.bvh", m)
-    back = formats.read(tmp_path / "o.bvh", scale=0.01)
+    back = formats.read(tmp_path / "o.bvh")  # written in a unit read back as written: metres for a small rig
     assert back.skeleton.names == m.skeleton.names
     np.testing.assert_allclose(back.world()[1], m.world()[1], atol=1e-8)
 
