@@ -141,12 +141,13 @@ def document(motion: Motion, mesh: bool = True) -> tuple[dict, bytes]:
             node["children"] = kids
         nodes.append(node)
     roots = np.flatnonzero(sk.parents < 0).tolist()
+    if len(roots) > 1:  # the skin's joints need one common root: a node above them, not a joint
+        nodes.append({"name": "skeleton", "children": roots})
+        roots = [len(nodes) - 1]
     wr, wp = sk.rest_world()
     inverse_bind = np.linalg.inv(_matrix(wr, wp))
-    skin = {"joints": list(range(J)), "inverseBindMatrices":
+    skin = {"joints": list(range(J)), "skeleton": roots[0], "inverseBindMatrices":
             blob.add(np.swapaxes(inverse_bind, -1, -2).reshape(J, 16).astype(np.float32), "MAT4")}
-    if len(roots) == 1:
-        skin["skeleton"] = roots[0]
     times = blob.add(motion.times.astype(np.float32), "SCALAR", minmax=True)
     grid = motion.grid()
     samplers, channels = [], []

@@ -194,3 +194,21 @@ def test_mutated_gltf_files_raise_format_error_or_read(tmp_path):
             else:
                 assert np.isfinite(back.rotations).all() and np.isfinite(back.translations).all()
                 assert np.all(np.diff(back.times) > 0)
+
+
+def test_a_skin_of_several_roots_is_written_under_one_common_root(tmp_path, validator):
+    """assimp's quad skin: ten root joints under a scaled armature; what mocap writes of it
+    validates (SKIN_NO_COMMON_ROOT before) and poses the joints where the source has them."""
+    src = DATA / "gltf" / "assimp_quad_skin.glb"
+    m = formats.read(src)
+    assert (m.skeleton.parents < 0).sum() == 10
+    for ext in ("glb", "gltf"):
+        formats.write(tmp_path / f"q.{ext}", m)
+        issues = validator(tmp_path / f"q.{ext}")
+        assert issues["numErrors"] == 0, issues["messages"][:5]
+        back = formats.read(tmp_path / f"q.{ext}")
+        assert back.skeleton.names == m.skeleton.names
+        np.testing.assert_allclose(back.world()[1], m.world()[1], atol=1e-6)
+    doc = gltf.load(tmp_path / "q.glb")[0]
+    top = doc["skins"][0]["skeleton"]
+    assert top not in doc["skins"][0]["joints"] and sorted(doc["nodes"][top]["children"]) == list(range(10))
