@@ -53,7 +53,7 @@ def batch(source: Path, out: Path, *extra: str) -> tuple[float, list[dict], int]
     """Wall seconds, the records and the driver's peak memory (bytes) of one batch."""
     shutil.rmtree(out, ignore_errors=True)
     code = (f"from mocap_cli.cli import main\ntry:\n    main(['batch', {str(source)!r}, '-o', {str(out)!r}, "
-            f"'--to', 'bvh', *{list(extra)!r}])\nexcept SystemExit:\n    pass" + HWM)
+            f"'--format', 'bvh', *{list(extra)!r}])\nexcept SystemExit:\n    pass" + HWM)
     t = time.perf_counter()
     run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     secs = time.perf_counter() - t
@@ -73,7 +73,7 @@ def halves_at_once(d: Path) -> float:
             shutil.copy(p, half / p.parent.name / p.name)
     t = time.perf_counter()
     procs = [subprocess.Popen([sys.executable, "-m", "mocap_cli.cli", "batch", str(d / f"half{k}"), "-o",
-                               str(d / f"half_out{k}"), "--to", "bvh", "--jobs", "1"], stderr=subprocess.DEVNULL)
+                               str(d / f"half_out{k}"), "--format", "bvh", "--jobs", "1"], stderr=subprocess.DEVNULL)
              for k in (0, 1)]
     for p in procs:
         p.wait()

@@ -26,11 +26,41 @@ register(Format("usd", (".usda", ".usdc", ".usd", ".usdz"), "formats.usd", "USD 
 
 
 def read(path, format: str | None = None, up: str | None = None, **options):
-    """Read ``path`` into a ``Motion``; the format from ``format`` or the extension.
-    ``up`` ("y" or "z") overrides the file's up axis; other options go to the reader."""
+    """Read ``path`` into a ``Motion``; the format from ``format``, else from the content
+    when it shows one (a file renamed with the wrong extension is read as what it is,
+    with a warning), else the extension. ``up`` ("y" or "z") overrides the file's up
+    axis; other options go to the reader."""
     from formats.parsed import to_motion
 
-    return to_motion(lookup(path, format).load().parse(path, **options), up)
+    fmt, warning = identify(path, format)
+    motion = to_motion(fmt.load().parse(path, **options), up)
+    if warning:
+        motion.meta.setdefault("warnings", []).insert(0, warning)
+    return motion
+
+
+def identify(path, format: str | None = None) -> tuple[Format, str | None]:
+    """The format to read ``path`` with, and a warning when its name says another."""
+    from formats.sniff import sniff
+
+    if format is not None:
+        return lookup(path, format), None
+    shown = sniff(path)
+    try:
+        named = lookup(path)
+    except FormatError:
+        if shown is None:
+            raise
+        return FORMATS[shown], None
+    if shown is None or shown == named.name:
+        return named, None
+    return FORMATS[shown], (f"{path}: this is {_a(FORMATS[shown])} file, not {_a(named)} one as its name says; "
+                            f"read as {shown}")
+
+
+def _a(fmt: Format) -> str:
+    name = {"anim": ".anim", "bvh": "BVH", "fbx": "FBX", "gltf": "glTF", "usd": "USD"}.get(fmt.name, fmt.name)
+    return ("an " if name[0] in "AEFHILMNORSX" else "a ") + name
 
 
 def write(path, motion, format: str | None = None, replace: bool = True, **options) -> None:
@@ -57,4 +87,4 @@ def __getattr__(name):
     raise AttributeError(f"module 'formats' has no attribute {name!r}")
 
 
-__all__ = ["Motion", "Skeleton", "FORMATS", "Format", "FormatError", "lookup", "read", "register", "write"]
+__all__ = ["Motion", "Skeleton", "FORMATS", "Format", "FormatError", "identify", "lookup", "read", "register", "write"]

@@ -23,7 +23,7 @@ import numpy as np
 
 from formats.atomic import atomic_open
 from formats.errors import FormatError
-from formats.text import check_lines, check_text
+from formats.text import as_utf8, check_lines, check_text
 from formats import rotations as rot
 from formats import skeletons
 from formats.motion import Motion, forward_kinematics
@@ -218,7 +218,7 @@ def parse(path, rest_frame: int | None = None, **_options) -> Parsed:
     off in its last frame (a crashed recorder) is read up to the frame before,
     with a warning; damage anywhere else is an error.
     """
-    data = Path(path).read_bytes()
+    data = as_utf8(Path(path).read_bytes(), path)
     check_text(data, path)
     check_lines(data, path, "frame of .anim (the prototype and mocap write a line per section, a few kB)")
     last = data.rfind(b"time:")

@@ -20,7 +20,7 @@ import numpy as np
 from formats import bounds
 from formats.atomic import atomic_open
 from formats.errors import FormatError, warning
-from formats.text import check_lines, decode_text
+from formats.text import as_utf8, check_lines, decode_text
 from formats.units import detect as detect_units
 from formats.units import HUMAN_STATURE, UNITS, looks_human, parse_units, stature, unit_name
 from formats import rotations as rot
@@ -322,7 +322,7 @@ def parse(path, scale: float | None = None, units=None, **_options) -> Parsed:
     is a guess). BVH declares no up axis: ``to_motion`` detects it from the pose (a
     Z-up file, as Blender and Vicon write, is turned Y up).
     """
-    data = Path(path).read_bytes()
+    data = as_utf8(Path(path).read_bytes(), path)
     check_lines(data, path, "BVH line (a frame line of a few hundred channels is a few kB)")
     lines, body = _split(data, path)
     tokens, motion_line = _tokens(lines, path)

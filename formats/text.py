@@ -10,6 +10,18 @@ from formats.errors import FormatError
 _LINE_CHUNK = 1 << 22  # bytes examined at once for line ends
 
 
+def as_utf8(data: bytes, path) -> bytes:
+    """Text in UTF-16 (with its byte-order mark, as Windows tools save it) as UTF-8 bytes;
+    anything else as it is."""
+    if data.startswith((b"\xff\xfe", b"\xfe\xff")):
+        try:
+            return data.decode("utf-16").encode("utf-8")
+        except UnicodeDecodeError:
+            raise FormatError(path, "expected UTF-16 text after its byte-order mark, found bytes that are not", 1) \
+                from None
+    return data
+
+
 def check_text(data: bytes, path) -> None:
     """Raise a FormatError for an empty file or binary data."""
     if not data or data.isspace():
@@ -17,6 +29,9 @@ def check_text(data: bytes, path) -> None:
     head = data[:65536]
     control = len(head.translate(None, delete=bytes(range(32, 256)) + b"\t\n\r"))
     if b"\0" in head or control > len(head) // 100:
+        pairs = head[: len(head) // 2 * 2]
+        if pairs[1::2].count(0) > 0.9 * len(pairs) // 2 or pairs[0::2].count(0) > 0.9 * len(pairs) // 2:
+            raise FormatError(path, "this is UTF-16 text without a byte-order mark: save it as UTF-8", 1)
         raise FormatError(path, "this is binary data, not a text file", 1)
 
 

@@ -168,7 +168,7 @@ def plan(sources: list[tuple[Path, Path]], outdir: Path, options: Options) -> li
 
 @functools.lru_cache(maxsize=8)
 def target_skeleton(spec: str):
-    """The retargeting target of ``--retarget``, loaded once per process."""
+    """The retargeting target of ``--to``, loaded once per process."""
     from mocap_cli.targets import load_target
 
     return load_target(spec)

@@ -25,7 +25,7 @@ EXIT_BUG = 70  # EX_SOFTWARE: an internal error, not the user's input
 # name -> (module, short help); the short help is here so that listing commands imports none
 COMMANDS = {
     "info": ("mocap_cli.commands.info", "Describe an animation file or a raw take."),
-    "convert": ("mocap_cli.commands.convert", "Convert between .anim, BVH, USD and glTF."),
+    "convert": ("mocap_cli.commands.convert", "Convert between .anim, BVH, USD, FBX and glTF."),
     "batch": ("mocap_cli.commands.batch", "Convert and clean many files, on every core or a Dask cluster."),
     "filter": ("mocap_cli.commands.filter", "Smooth jitter out of a take."),
     "limits": ("mocap_cli.commands.limits", "Enforce anatomical joint limits."),
@@ -52,6 +52,17 @@ class Main(click.Group):
         command = importlib.import_module(COMMANDS[name][0]).command
         command.name = name
         return command
+
+    def resolve_command(self, ctx, args):
+        """A mistyped command is one error line that names the nearest ones."""
+        name = args[0] if args else ""
+        if name and not name.startswith("-") and name not in COMMANDS:
+            import difflib
+
+            near = difflib.get_close_matches(name, list(COMMANDS), n=2, cutoff=0.6)
+            hint = f"; did you mean {' or '.join(repr(n) for n in near)}?" if near else ""
+            raise click.UsageError(f"no command {name!r}{hint}", ctx)
+        return super().resolve_command(ctx, args)
 
     def format_commands(self, ctx, formatter):
         with formatter.section("Commands"):
@@ -98,12 +109,12 @@ def _terminate(signum, frame):
 def cli(debug):
     """Low-budget performance capture: record Kinect v2, 5DT gloves and a webcam; solve,
     inspect, convert, filter, limit and retarget skeletal animation in the thesis
-    .anim format, BVH and USD.
+    .anim format, BVH, USD, FBX and glTF.
 
     \b
     Examples:
       mocap info take.bvh
-      mocap convert take.bvh take.usda
+      mocap convert take.bvh -o take.usda
       mocap filter take.anim -o smooth.anim --method one-euro --report
       mocap limits smooth.anim -o final.anim --report
       mocap retarget cmu.bvh --to performer -o take.anim
@@ -111,8 +122,17 @@ def cli(debug):
     """
 
 
+def _debug_first(argv: list[str]) -> list[str]:
+    """``--debug`` anywhere (``mocap convert a -o b --debug``) as the group's option."""
+    end = argv.index("--") if "--" in argv else len(argv)
+    if "--debug" not in argv[:end]:
+        return argv
+    return ["--debug"] + [a for a in argv[:end] if a != "--debug"] + argv[end:]
+
+
 def main(argv=None):
     signal.signal(signal.SIGTERM, _terminate)
+    argv = _debug_first(list(sys.argv[1:] if argv is None else argv))
     try:
         code = cli.main(args=argv, prog_name="mocap", standalone_mode=False)
     except click.exceptions.Exit as e:

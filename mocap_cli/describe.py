@@ -10,6 +10,20 @@ from formats.units import stature
 TRACKED = 0.999  # confidence at or above this counts as tracked (1 = tracked, 0.5 = inferred)
 
 
+def joint_counts(motion: Motion) -> tuple[int, int]:
+    """(joints, End Sites): a BVH source's End Sites (``meta["bvh"]["end_sites"]``) are where
+    a chain ends, not joints; every command counts them apart, whatever format holds them."""
+    names = set(motion.skeleton.names)
+    ends = sum(n in names for n in motion.meta.get("bvh", {}).get("end_sites", []))
+    return len(names) - ends, ends
+
+
+def counted(motion: Motion) -> str:
+    """``31 joints (+5 End Sites), 2752 frames``: the same words from every command."""
+    joints, ends = joint_counts(motion)
+    return f"{joints} joints" + (f" (+{ends} End Sites)" if ends else "") + f", {motion.frames} frames"
+
+
 def describe(motion: Motion) -> dict:
     """Facts of a motion: format, joints, frames, duration (s), fps, timing regularity,
     units, groups with the fraction of tracked samples, warnings."""
@@ -24,17 +38,20 @@ def describe(motion: Motion) -> dict:
         timing.update(min_interval=float(dt.min()), max_interval=float(dt.max()),
                       interval_sd_percent=float(100.0 * np.std(dt) / mean) if mean > 0 else 0.0)
     groups = {}
+    ends = set(motion.meta.get("bvh", {}).get("end_sites", []))
     for name, idx in motion.groups.items():
         c = motion.confidence[:, idx]
-        groups[name] = {"joints": int(len(idx)), "tracked": float(np.mean(c >= TRACKED)) if c.size else 0.0}
+        groups[name] = {"joints": int(sum(sk.names[j] not in ends for j in idx)),  # End Sites apart, as above
+                        "tracked": float(np.mean(c >= TRACKED)) if c.size else 0.0}
     meta = motion.meta
-    end_sites = len(meta.get("bvh", {}).get("end_sites", []))
+    joints, end_sites = joint_counts(motion)
     return {
         "format": meta.get("format", "unknown"),
         "path": meta.get("source"),
         "frames": int(motion.frames),
-        "joints": int(len(sk) - end_sites),  # BVH End Sites are where a chain ends, not joints
+        "joints": joints,  # BVH End Sites are where a chain ends, not joints
         "end_sites": end_sites,
+        "skeletons": [{"path": p, "joints": n} for p, n in meta.get("skeletons", {}).items()],  # USD's Skeletons
         "roots": [sk.names[j] for j in np.flatnonzero(sk.parents < 0)],
         "duration": motion.duration,
         "fps": motion.fps,
@@ -71,7 +88,7 @@ def render(info: dict) -> str:
         units += f" ({info['scale']:.6g} m per unit, converted to metres)"
     if info.get("unit_reason"):
         units += f"; {info['unit_reason']}"
-    sites = f"; {info['end_sites']} End Sites" if info.get("end_sites") else ""
+    sites = f"; +{info['end_sites']} End Sites" if info.get("end_sites") else ""
     lines = [
         ("file", info["path"] or "-"),
         ("format", info["format"]),

@@ -53,7 +53,7 @@ def run(args):
 
 def test_a_mixed_tree_mirrors_records_and_fails_only_the_broken_file(tmp_path):
     good = tree(tmp_path / "src")
-    r = run([tmp_path / "src", "-o", tmp_path / "one", "--to", "bvh", "--jobs", "1"])
+    r = run([tmp_path / "src", "-o", tmp_path / "one", "--format", "bvh", "--jobs", "1"])
     assert r.exit_code == 2, r.output
     recs = {Path(x["source"]).name: x for x in records(tmp_path / "one")}
     assert set(recs) == {p.name for p in good} | {"broken.bvh"}  # notes.txt is not a motion format
@@ -65,40 +65,40 @@ def test_a_mixed_tree_mirrors_records_and_fails_only_the_broken_file(tmp_path):
         assert (tmp_path / "one" / p.relative_to(tmp_path / "src")).with_suffix(".bvh").is_file()
     assert "3 ok" not in r.output and f"{len(good)} ok, 1 failed, 0 skipped" in r.output
     # two processes: the same bytes
-    r2 = run([tmp_path / "src", "-o", tmp_path / "two", "--to", "bvh", "--jobs", "2"])
+    r2 = run([tmp_path / "src", "-o", tmp_path / "two", "--format", "bvh", "--jobs", "2"])
     assert r2.exit_code == 2
     assert outputs(tmp_path / "two") == outputs(tmp_path / "one")
     assert len({x["worker"] for x in records(tmp_path / "two")}) == 2
     # again without --force: every existing output is a failure that says so, and is kept
     before = outputs(tmp_path / "one")
-    r3 = run([tmp_path / "src", "-o", tmp_path / "one", "--to", "bvh", "--jobs", "1"])
+    r3 = run([tmp_path / "src", "-o", tmp_path / "one", "--format", "bvh", "--jobs", "1"])
     assert r3.exit_code == 2
     last = records(tmp_path / "one")[-len(recs):]
     assert sum("the output exists" in (x["error"] or "") for x in last) == len(good)
     assert outputs(tmp_path / "one") == before
-    assert run([tmp_path / "src", "-o", tmp_path / "one", "--to", "bvh", "--force", "--jobs", "1"]).exit_code == 2
+    assert run([tmp_path / "src", "-o", tmp_path / "one", "--format", "bvh", "--force", "--jobs", "1"]).exit_code == 2
     assert outputs(tmp_path / "one") == before  # redone, the same
 
 
 def test_bad_options_are_one_line_before_any_work(tmp_path):
     tree(tmp_path / "src")
-    for args, says in [(["--to", "obj"], "--to obj"), (["--to", "bvh", "--cutoff", "6"], "give --filter"),
-                       (["--to", "bvh", "--filter", "savgol", "--window", "4"], "--window"),
-                       (["--to", "bvh", "--resume", "--force"], "contradict"),
-                       (["--to", "bvh", "--retarget", "nowhere.glb"], "nowhere.glb")]:
+    for args, says in [(["--format", "obj"], "--format obj"), (["--format", "bvh", "--cutoff", "6"], "give --filter"),
+                       (["--format", "bvh", "--filter", "savgol", "--window", "4"], "--window"),
+                       (["--format", "bvh", "--resume", "--force"], "contradict"),
+                       (["--format", "bvh", "--to", "nowhere.glb"], "nowhere.glb")]:
         r = run([tmp_path / "src", "-o", tmp_path / "out", *args])
         assert r.exit_code == 2 and says in r.output, (args, r.output)
         assert not (tmp_path / "out").exists()
     (tmp_path / "empty").mkdir()
-    assert "no readable files" in run([tmp_path / "empty", "-o", tmp_path / "o", "--to", "bvh"]).output
-    named = run([tmp_path / "src" / "set0" / "notes.txt", "-o", tmp_path / "o", "--to", "bvh"])  # named: tried
+    assert "no readable files" in run([tmp_path / "empty", "-o", tmp_path / "o", "--format", "bvh"]).output
+    named = run([tmp_path / "src" / "set0" / "notes.txt", "-o", tmp_path / "o", "--format", "bvh"])  # named: tried
     assert named.exit_code == 2 and records(tmp_path / "o")[0]["status"] == "failed"
 
 
 def test_resume_after_sigkill_skips_what_was_done(tmp_path):
     tree(tmp_path / "src", copies=6)
     out = tmp_path / "out"
-    cmd = [sys.executable, "-m", "mocap_cli.cli", "batch", str(tmp_path / "src"), "-o", str(out), "--to", "usda",
+    cmd = [sys.executable, "-m", "mocap_cli.cli", "batch", str(tmp_path / "src"), "-o", str(out), "--format", "usda",
            "--jobs", "1"]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
@@ -112,7 +112,7 @@ def test_resume_after_sigkill_skips_what_was_done(tmp_path):
         proc.wait()
     done = {x["source"] for x in records(out) if x["status"] == "ok"}
     assert 3 <= len(done) < 26
-    r = run([tmp_path / "src", "-o", out, "--to", "usda", "--resume", "--jobs", "1"])
+    r = run([tmp_path / "src", "-o", out, "--format", "usda", "--resume", "--jobs", "1"])
     assert r.exit_code == 2  # the broken file
     resumed = records(out)[-26:]
     assert {x["source"] for x in resumed if x["status"] == "skipped"} == done
@@ -156,11 +156,11 @@ def dask_cluster(tmp_path):
 def test_a_dask_cluster_losing_a_worker_finishes_every_file_as_the_local_run(tmp_path, dask_cluster):
     address, procs = dask_cluster
     tree(tmp_path / "src", copies=10)
-    local = run([tmp_path / "src", "-o", tmp_path / "local", "--to", "bvh", "--jobs", "1"])
+    local = run([tmp_path / "src", "-o", tmp_path / "local", "--format", "bvh", "--jobs", "1"])
     assert local.exit_code == 2
     out = tmp_path / "dask"
     batch = subprocess.Popen([sys.executable, "-m", "mocap_cli.cli", "batch", str(tmp_path / "src"), "-o", str(out),
-                              "--to", "bvh", "--scheduler", address], stderr=subprocess.PIPE, text=True)
+                              "--format", "bvh", "--scheduler", address], stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline:  # kill w1 once it has finished a file
         if (out / "batch.jsonl").exists() and any(x["worker"] == "w1" for x in records(out)):
@@ -216,10 +216,10 @@ def test_a_tls_scheduler_takes_the_batch_with_certificates_and_refuses_it_withou
         src = tmp_path / "src"
         src.mkdir()
         shutil.copy(BVH / "bvhio_example.bvh", src)
-        r = run([src, "-o", tmp_path / "out", "--to", "bvh", "--scheduler", address, *tls])
+        r = run([src, "-o", tmp_path / "out", "--format", "bvh", "--scheduler", address, *tls])
         assert r.exit_code == 0, r.output
         assert [x["status"] for x in records(tmp_path / "out")] == ["ok"]
-        cmd = [sys.executable, "-m", "mocap_cli.cli", "batch", str(src), "-o", str(tmp_path / "plain"), "--to", "bvh"]
+        cmd = [sys.executable, "-m", "mocap_cli.cli", "batch", str(src), "-o", str(tmp_path / "plain"), "--format", "bvh"]
         no_certs = subprocess.run(cmd + ["--scheduler", address], capture_output=True, text=True, timeout=120)
         assert no_certs.returncode == 2 and "Traceback" not in no_certs.stderr, no_certs.stderr
         assert no_certs.stderr.strip().splitlines()[-1].startswith("error: --scheduler"), no_certs.stderr

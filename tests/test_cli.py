@@ -31,11 +31,19 @@ def test_convert_and_info_json(tmp_path):
     assert r.exit_code == 0, r.output
     r = invoke("info", out, "--json")
     facts = json.loads(r.output)
-    for key in ("format", "frames", "joints", "duration", "fps", "groups"):
+    for key in ("format", "frames", "joints", "end_sites", "duration", "fps", "groups", "skeletons"):
         assert key in facts
     assert facts["format"] == "usd" and facts["frames"] == 101 and facts["fps"] == 24.0
     assert np.isclose(facts["duration"], 100 / 24)
-    assert facts["groups"]["body"] == {"joints": 24, "tracked": 1.0}
+    # the walk's 5 End Sites are joints in USD, and counted apart everywhere: convert, info, view
+    assert facts["joints"] == 19 and facts["end_sites"] == 5
+    assert facts["groups"]["body"] == {"joints": 19, "tracked": 1.0}
+    assert facts["skeletons"] == [{"path": "/Root/Skeleton", "joints": 24}]
+    assert "19 joints (+5 End Sites), 101 frames" in r_convert_output(tmp_path)
+
+
+def r_convert_output(tmp_path):
+    return invoke("convert", WALK, "-o", tmp_path / "again.glb").output
 
 
 def test_info_text_reports_irregular_timing_units_groups_and_warnings(tmp_path):
@@ -123,3 +131,32 @@ def test_filter_and_limits_commands_with_reports(tmp_path):
     assert all(row[0] in take.skeleton.names and float(row[4].rstrip("°")) > 0 for row in table[1:])
     r = invoke("limits", tmp_path / "l.anim", "-o", tmp_path / "l2.anim", "--report")
     assert "every joint is within its limits" in r.output
+
+
+def test_mistyped_commands_name_the_nearest_and_debug_goes_anywhere(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "mocap_cli.cli", "conver", "x"], capture_output=True, text=True)
+    assert r.returncode == 2 and r.stderr.strip() == "error: no command 'conver'; did you mean 'convert'? (see 'mocap --help')"
+    bad = tmp_path / "bad.bvh"
+    bad.write_text("HIERARCHY\nROOT Hips\n{\n")
+    for args in (["--debug", "info", bad], ["info", bad, "--debug"]):
+        r = subprocess.run([sys.executable, "-m", "mocap_cli.cli", *map(str, args)], capture_output=True, text=True)
+        assert r.returncode == 2 and "Traceback" in r.stderr, r.stderr
+        assert r.stderr.strip().splitlines()[-1].startswith(f"error: {bad}:")
+
+
+def test_a_file_with_the_wrong_extension_or_in_utf16_is_read_as_what_it_is(tmp_path):
+    fbx = tmp_path / "punch.bvh"
+    fbx.write_bytes((DATA / "fbx" / "mixamo_punching_left.fbx").read_bytes())
+    r = invoke("info", fbx, "--json")
+    facts = json.loads(r.output)
+    assert facts["format"] == "fbx" and facts["joints"] == 65
+    assert any("this is an FBX file, not a BVH one" in w for w in facts["warnings"])
+    text = (DATA / "bvh" / "bvhio_example.bvh").read_text()
+    (tmp_path / "u16.bvh").write_bytes(text.encode("utf-16"))
+    (tmp_path / "walk.txt").write_text(text)
+    for name in ("u16.bvh", "walk.txt"):
+        m = formats.read(tmp_path / name)
+        assert m.meta["format"] == "bvh" and m.frames == 2
+    (tmp_path / "le.bvh").write_bytes(text.encode("utf-16-le"))
+    r = invoke("info", tmp_path / "le.bvh")
+    assert r.exit_code == 2 and "UTF-16 text without a byte-order mark" in r.output

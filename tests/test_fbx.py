@@ -303,7 +303,7 @@ def test_retarget_onto_an_fbx_character_and_batch_to_fbx(tmp_path):
     src.mkdir()
     for name in ("bvhtoolbox_walk01.bvh", "fairmotion_sinusoidal.bvh"):
         (src / name).write_bytes((DATA / "bvh" / name).read_bytes())
-    r = mocap("batch", src, "-o", tmp_path / "out", "--to", "fbx", "--jobs", "1")
+    r = mocap("batch", src, "-o", tmp_path / "out", "--format", "fbx", "--jobs", "1")
     assert r.exit_code == 0, r.output
     for name in ("bvhtoolbox_walk01", "fairmotion_sinusoidal"):
         m = formats.read(tmp_path / "out" / f"{name}.fbx")

@@ -70,7 +70,7 @@ def test_hostile_file_is_one_error_line(name, cmd, tmp_path):
 def test_hostile_file_in_a_batch_is_one_failed_record(name, tmp_path):
     src = hostile.build(name, tmp_path)
     out = tmp_path / "out"
-    r, peak = run(["batch", tmp_path / "case", "-o", out, "--to", "usda", "--jobs", "1"], tmp_path)
+    r, peak = run(["batch", tmp_path / "case", "-o", out, "--format", "usda", "--jobs", "1"], tmp_path)
     assert r.returncode == 2, r.stderr[-2000:]
     errors = [ln for ln in r.stderr.splitlines() if ln.startswith("error:")]
     assert len(errors) == 1 and str(src) in errors[0] and hostile.CASES[name][1] in errors[0], r.stderr[-2000:]
@@ -147,7 +147,7 @@ def test_batch_walks_a_symlink_loop_once(tmp_path):
     os.symlink("..", src / "a" / "up")  # a/up -> src: a loop for a walk that follows links blindly
     for k, sources in enumerate(([src], [f"{src}/**/*.bvh"])):
         out = tmp_path / f"out{k}"
-        r, _ = run(["batch", *sources, "-o", out, "--to", "bvh", "--jobs", "1"], tmp_path, timeout=60)
+        r, _ = run(["batch", *sources, "-o", out, "--format", "bvh", "--jobs", "1"], tmp_path, timeout=60)
         assert r.returncode == 0, r.stderr
         assert [p.relative_to(out).as_posix() for p in sorted(out.rglob("*.bvh"))] == ["a/walk.bvh"]
 
@@ -158,7 +158,7 @@ def test_batch_never_appends_through_a_symlinked_record_file(tmp_path):
     out = tmp_path / "out"
     out.mkdir()
     os.symlink(victim, out / "batch.jsonl")
-    r, _ = run(["batch", DATA / "bvh" / "bvhio_example.bvh", "-o", out, "--to", "bvh"], tmp_path)
+    r, _ = run(["batch", DATA / "bvh" / "bvhio_example.bvh", "-o", out, "--format", "bvh"], tmp_path)
     assert r.returncode == 2 and "symlink" in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
     assert victim.read_text() == "precious\n" and not (out / "bvhio_example.bvh").exists()
 

@@ -23,7 +23,7 @@ def test_batch_draws_its_bar_and_rate_on_a_terminal(tmp_path):
     src.mkdir()
     for i in range(4):
         shutil.copy(DATA / "bvh" / "bvhio_example.bvh", src / f"{i}.bvh")
-    code, text = run_on_terminal(["batch", src, "-o", tmp_path / "out", "--to", "bvh", "--jobs", "2"])
+    code, text = run_on_terminal(["batch", src, "-o", tmp_path / "out", "--format", "bvh", "--jobs", "2"])
     assert code == 0, text
     assert "files  [" in text and "100%" in text and "files/s" in text
     assert "4 ok, 0 failed, 0 skipped" in text
@@ -35,7 +35,7 @@ def test_ctrl_c_mid_batch_keeps_a_record_of_every_output_and_resume_finishes_it(
     for i in range(40):
         shutil.copy(DATA / "bvh" / "pymo_AV_8Walk.bvh", src / f"f{i:02d}.bvh")
     out = tmp_path / "out"
-    args = ["batch", src, "-o", out, "--to", "usdc", "--jobs", "2"]
+    args = ["batch", src, "-o", out, "--format", "usdc", "--jobs", "2"]
     code, text = run_on_terminal(args, interrupt=lambda _: len(list(out.glob("*.usdc"))) >= 6)
     assert code == 130 and "interrupted" in text and "--resume finishes it" in text, text
     made = {p.name for p in out.glob("*.usdc")}

@@ -15,10 +15,11 @@ from mocap_cli.terminal import printable
 
 
 def _readable(path: Path) -> bool:
+    """A file batch takes: one whose content or extension names a format it reads."""
     import formats
 
     try:
-        formats.lookup(path)
+        formats.identify(path)
     except formats.FormatError:
         return False
     return True
@@ -28,9 +29,11 @@ def _readable(path: Path) -> bool:
 @click.argument("sources", nargs=-1, required=True)
 @click.option("-o", "--output", "outdir", required=True, type=click.Path(file_okay=False, path_type=Path),
               help="Folder the outputs go to, mirroring the sources' folders; batch.jsonl records each file.")
-@click.option("--to", "ext", required=True, help="Output format: anim, bvh, glb, gltf, usda, usdc or usd.")
-@click.option("--retarget", "retarget_to", metavar="TARGET",
-              help="Retarget every file onto TARGET (performer, kinect_v2 or a skeleton file).")
+@click.option("--format", "ext", metavar="EXT", help="Output format: anim, bvh, fbx, glb, gltf, usda, usdc or usd.")
+@click.option("--to", "retarget_to", metavar="TARGET",
+              help="Retarget every file onto the skeleton TARGET (performer, kinect_v2 or a skeleton file), as "
+                   "'mocap retarget --to' does.")
+@click.option("--retarget", "retarget_alias", metavar="TARGET", hidden=True)
 @click.option("--filter", "method", type=click.Choice(METHODS), help="Filter every file with this method.")
 @parameter_options
 @click.option("--limits", is_flag=True, help="Enforce the performer's joint limits (after --retarget performer).")
@@ -52,7 +55,7 @@ def _readable(path: Path) -> bool:
                    "for files you trust.")
 @click.option("--resume", is_flag=True, help="Skip files whose output exists and was made ok with the same options.")
 @click.option("--force", is_flag=True, help="Redo every file, replacing existing outputs.")
-def command(sources, outdir, ext, retarget_to, method, limits, fps, units, up, jobs, scheduler, tls_ca_file, tls_cert,
+def command(sources, outdir, ext, retarget_to, retarget_alias, method, limits, fps, units, up, jobs, scheduler, tls_ca_file, tls_cert,
             tls_key, allow_outside, resume, force, **params):
     """Run every readable file of SOURCES (files, folders searched recursively, or glob
     patterns) through the same steps as convert, retarget, filter and limits, writing
@@ -70,10 +73,10 @@ def command(sources, outdir, ext, retarget_to, method, limits, fps, units, up, j
 
     \b
     Examples:
-      mocap batch mocap-dataset/ -o out/ --to usdc
-      mocap batch 'cmu/**/*.bvh' -o cleaned/ --to bvh --filter butterworth --cutoff 6 --jobs 2
-      mocap batch takes/ -o perf/ --to anim --retarget performer --limits --resume
-      mocap batch dataset/ -o out/ --to usdc --scheduler tcp://10.0.0.5:8786
+      mocap batch mocap-dataset/ -o out/ --format usdc
+      mocap batch 'cmu/**/*.bvh' -o cleaned/ --format bvh --filter butterworth --cutoff 6 --jobs 2
+      mocap batch takes/ -o perf/ --format anim --to performer --limits --resume
+      mocap batch dataset/ -o out/ --format usdc --scheduler tcp://10.0.0.5:8786
     """
     import formats
     from mocap_cli import batch
@@ -86,12 +89,18 @@ def command(sources, outdir, ext, retarget_to, method, limits, fps, units, up, j
         raise UserError("--tls-ca-file and --tls-cert go together (with --tls-key when the key is apart)")
     if tls and not (scheduler or "").startswith("tls://"):
         raise UserError("--tls-* options are for a tls:// --scheduler")
-    ext = "." + ext.lower().lstrip(".")
     known = [e for f in formats.FORMATS.values() for e in f.extensions]
+    retarget_to = retarget_to or retarget_alias
+    if ext is None:
+        if retarget_to and "." + retarget_to.lower().lstrip(".") in known and not Path(retarget_to).exists():
+            raise UserError(f"--to {retarget_to}: --to names the skeleton to retarget onto, as in 'mocap retarget'; "
+                            f"give the output format as --format {retarget_to.lstrip('.')}")
+        raise UserError("give the output format: --format bvh, usdc, fbx, glb, ...")
+    ext = "." + ext.lower().lstrip(".")
     if ext not in known:
-        raise UserError(f"--to {ext[1:]}: expected one of {', '.join(e[1:] for e in known if e != '.usdz')}")
+        raise UserError(f"--format {ext[1:]}: expected one of {', '.join(e[1:] for e in known if e != '.usdz')}")
     if ext == ".usdz":
-        raise UserError("--to usdz: USDZ packages are read, not written; use usdc")
+        raise UserError("--format usdz: USDZ packages are read, not written; use usdc")
     chosen = {k: v for k, v in params.items() if v is not None}
     if chosen and not method:
         raise UserError(f"--{next(iter(chosen)).replace('_', '-')} is a filter option: give --filter METHOD too")

@@ -97,7 +97,9 @@ def write(target: Path, motion, force: bool = False, **options) -> None:
     """Write ``target`` atomically; an existing one only with ``force``."""
     with progress(f"writing {target.name}", motion.frames) as update:
         formats.write(target, motion, progress=update, replace=force, **options)
-    click.echo(f"wrote {target}: {len(motion.skeleton)} joints, {motion.frames} frames", err=True)
+    from mocap_cli.describe import counted
+
+    click.echo(printable(f"wrote {target}: {counted(motion)}"), err=True)
 
 
 def split_groups(value: str | None):

@@ -27,6 +27,7 @@ def command(source, target, force, reading):
       mocap view mixamo.fbx -o mixamo.html
     """
     from formats.atomic import atomic_open
+    from mocap_cli.describe import counted
     from mocap_cli.view import page
 
     check_output(source, target, force, known_format=False)
@@ -39,4 +40,4 @@ def command(source, target, force, reading):
         raise UserError(f"{source}: {e}") from None
     with atomic_open(target, "w", replace=force, encoding="utf-8") as fh:
         fh.write(text)
-    click.echo(f"wrote {target}: {len(motion.skeleton)} joints, {motion.frames} frames", err=True)
+    click.echo(f"wrote {target}: {counted(motion)}", err=True)
