@@ -148,7 +148,7 @@ def test_a_file_with_the_wrong_extension_or_in_utf16_is_read_as_what_it_is(tmp_p
     fbx = tmp_path / "punch.bvh"
     fbx.write_bytes((DATA / "fbx" / "mixamo_punching_left.fbx").read_bytes())
     r = invoke("info", fbx, "--json")
-    facts = json.loads(r.output)
+    facts = json.loads(r.stdout)
     assert facts["format"] == "fbx" and facts["joints"] == 65
     assert any("this is an FBX file, not a BVH one" in w for w in facts["warnings"])
     text = (DATA / "bvh" / "bvhio_example.bvh").read_text()
