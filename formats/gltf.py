@@ -27,7 +27,7 @@ import numpy as np
 
 from formats import rotations as rot
 from formats.atomic import atomic_path
-from formats import bounds
+from formats import bounds, gltf_schema
 from formats.errors import FormatError
 from formats.motion import Motion
 from formats.parsed import Parsed
@@ -37,7 +37,7 @@ from formats.skeletons import numbered
 GLB_MAGIC, JSON_CHUNK, BIN_CHUNK = b"glTF", 0x4E4F534A, 0x004E4942
 FLOAT, USHORT, UINT = 5126, 5123, 5125
 ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER = 34962, 34963
-WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT4": 16}
+WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
 DTYPE = {5120: np.int8, 5121: np.uint8, 5122: np.int16, 5123: np.uint16, 5125: np.uint32, 5126: np.float32}
 
 
@@ -149,7 +149,7 @@ def document(motion: Motion, mesh: bool = True) -> tuple[dict, bytes]:
     skin = {"joints": list(range(J)), "skeleton": roots[0], "inverseBindMatrices":
             blob.add(np.swapaxes(inverse_bind, -1, -2).reshape(J, 16).astype(np.float32), "MAT4")}
     times = blob.add(motion.times.astype(np.float32), "SCALAR", minmax=True)
-    grid = motion.grid()
+    grid = motion.grid() if motion.frames > 1 else ((float(motion.meta["fps"]), 0.0) if motion.meta.get("fps") else None)
     samplers, channels = [], []
     xyzw = motion.rotations[..., [1, 2, 3, 0]].astype(np.float32)
     moves = np.any(np.abs(motion.translations - sk.offsets) > 1e-9, axis=(0, 2))
@@ -163,7 +163,7 @@ def document(motion: Motion, mesh: bool = True) -> tuple[dict, bytes]:
     doc = {"asset": {"version": "2.0", "generator": "mocap (formats/gltf.py)"},
            "scene": 0, "scenes": [{"nodes": roots}], "nodes": nodes, "skins": [skin],
            "animations": [{"name": str(motion.meta.get("take") or "take"), "samplers": samplers, "channels": channels,
-                           "extras": {"fps": grid[0]} if grid is not None and motion.frames > 1 else {}}]}
+                           "extras": {"fps": grid[0]} if grid is not None and grid[0] > 0 else {}}]}
     figure = _mannequin(motion, blob) if mesh else None
     if figure is not None:
         doc["meshes"] = [figure]
@@ -225,6 +225,7 @@ def load(path) -> tuple[dict, bytes | None]:
         raise FormatError(path, f"not a readable glTF file ({e})") from None
     if not isinstance(doc, dict) or not isinstance(doc.get("nodes"), list):
         raise FormatError(path, "expected a glTF document with nodes")
+    gltf_schema.check(doc, path)
     return doc, chunk
 
 
@@ -349,6 +350,9 @@ def rest_of(path) -> tuple[tuple[str, ...], np.ndarray, np.ndarray, np.ndarray]:
 
 def _rest_of(path):
     doc, _ = load(path)
+    if not doc.get("skins"):
+        raise FormatError(path, "expected a skinned character (a skin's joints), found no skin: as a target, a glTF "
+                                "file needs one")
     _, names, parents, rest, offsets, above = skeleton_of(doc, path)
     rest, offsets = _composed(above, rest, offsets)
     return tuple(names), parents, rest, offsets
@@ -519,6 +523,9 @@ def _parse(path, animation: int, take: str | None, allow_outside: bool) -> Parse
             keys = source.accessor(sampler["input"])[:, 0]
             values = source.accessor(sampler["output"])
             if sampler.get("interpolation") == "CUBICSPLINE":
+                if len(values) != 3 * len(keys):
+                    raise FormatError(path, f"animation {animation}: a cubic-spline sampler holds {len(values)} "
+                                            f"values for {len(keys)} keys (expected three per key)")
                 values = values.reshape(len(keys), 3, -1)[:, 1]  # the keyed values, not the tangents
             if len(keys) == 0 or len(values) != len(keys) or np.any(np.diff(keys) <= 0):
                 raise FormatError(path, f"animation {animation}: a sampler's times must increase, one key per value")
@@ -535,9 +542,12 @@ def _parse(path, animation: int, take: str | None, allow_outside: bool) -> Parse
             trans[:, j] = _sample(times, keys, values[:, :3], False, step)
     rots, trans = _composed(above, rots, trans)  # the roots' non-joint ancestors (static nodes)
     rest, offsets = _composed(above, rest, offsets)
-    times, rate = _regular(times, (anims[animation].get("extras") or {}).get("fps") if anims else None)
+    extras = (anims[animation].get("extras") or {}) if anims else {}
+    hint = extras.get("fps") if isinstance(extras, dict) and isinstance(extras.get("fps"), (int, float)) else None
+    times, rate = _regular(times, hint)
     step = float(np.median(np.diff(times))) if F > 1 else 0.0
-    meta = {"format": "gltf", "source": str(path), "units": "m", "fps": rate or (1.0 / step if step > 0 else 30.0),
+    meta = {"format": "gltf", "source": str(path), "units": "m",
+            "fps": rate or (1.0 / step if step > 0 else hint),  # one frame: the written rate, else none
             "takes": [a.get("name", f"animation {i}") for i, a in enumerate(anims)],
             "take": anims[animation].get("name", f"animation {animation}") if anims else None, "warnings": []}
     return Parsed(tuple(names), parents, offsets, rest, times, rots, trans, meta=meta, up="y")

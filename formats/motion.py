@@ -292,7 +292,7 @@ class Motion:
             raise ValueError("fps must be positive")
         if self.frames == 0:
             return self.replace(meta={**self.meta, "fps": float(fps)})
-        n = int(np.floor(self.duration * fps + 1e-6)) + 1
+        n = int(np.floor(self.duration * fps + GRID_TOLERANCE)) + 1  # a last frame a hair early still counts
         times = self.times[0] + np.arange(n) / fps
         times[-1] = min(times[-1], self.times[-1])
         rots, trans, conf = interpolate(self.times, times, self.rotations, self.translations, self.confidence)

@@ -163,9 +163,9 @@ def tpose(skeleton: Skeleton, mapping: dict[int, str]) -> TPose:
     return TPose(rot.mul(correction, rest_rot), worst, worst <= TPOSE_TOLERANCE_DEG)
 
 
-def leg_length(skeleton: Skeleton, mapping: dict[int, str]) -> float:
+def leg_length(skeleton: Skeleton, mapping: dict[int, str]) -> float | None:
     """Hip to knee to ankle, metres, from bone lengths (so a rest pose that lies down or
-    stands on its root does not matter); the stature over two when no leg is mapped."""
+    stands on its root does not matter); None when no leg is mapped."""
     _, pos = skeleton.rest_world()
     inverse = {c: j for j, c in mapping.items()}
     legs = []
@@ -173,9 +173,26 @@ def leg_length(skeleton: Skeleton, mapping: dict[int, str]) -> float:
         chain = [inverse.get(f"{n}{side}") for n in ("Hip", "Knee", "Ankle")]
         if None not in chain:
             legs.append(sum(np.linalg.norm(pos[b] - pos[a]) for a, b in zip(chain, chain[1:])))
-    if legs:
-        return float(np.mean(legs))
-    return stature(skeleton.parents, skeleton.offsets) / 2.0
+    return float(np.mean(legs)) if legs else None
+
+
+def size_of(skeleton: Skeleton) -> float:
+    """A rig's size for scaling its root path when it has no legs: its stature from bone
+    lengths, else (a single chain, no two ends) the extent of its rest pose; metres."""
+    return stature(skeleton.parents, skeleton.offsets) or skeleton.height()
+
+
+def root_scale(source: Skeleton, target: Skeleton, ms: dict, mt: dict) -> tuple[float, str]:
+    """The factor the root path is scaled by, and by what: the ratio of leg lengths when
+    both rigs have mapped legs, else of their sizes (``size_of``)."""
+    legs = leg_length(source, ms), leg_length(target, mt)
+    if None not in legs and legs[0] > 1e-6:
+        return legs[1] / legs[0], "leg lengths"
+    sizes = size_of(source), size_of(target)
+    if not sizes[0] > 1e-6:
+        raise InputError("the source's rest pose has no size (every joint at one point): there is nothing to scale "
+                         "its root path by; check its offsets or rest pose")
+    return sizes[1] / sizes[0], "the rigs' sizes (no legs on both to compare)"
 
 
 def pairs(source: Skeleton, target: Skeleton, user_map: dict[str, str] | None = None) -> dict[int, int]:
@@ -218,11 +235,7 @@ def retarget(motion: Motion, target: Skeleton, user_map: dict[str, str] | None =
 
     src_root = next((j for j, c in ms.items() if c == "SpineBase"), int(np.flatnonzero(source.parents < 0)[0]))
     tgt_root = next((k for k, j in matched.items() if j == src_root), None)
-    source_leg = leg_length(source, ms)
-    if not source_leg > 1e-6:
-        raise InputError("the source's legs have no length (zero-length bones): there is nothing to scale its "
-                         "path by; check its OFFSETs or rest pose")
-    ratio = leg_length(target, mt) / source_leg
+    ratio, scaled_by = root_scale(source, target, ms, mt)
     for k in range(J):
         p = target.parents[k]
         pw = world[:, p] if p >= 0 else np.broadcast_to(rot.IDENTITY, (F, 4))
@@ -245,7 +258,7 @@ def retarget(motion: Motion, target: Skeleton, user_map: dict[str, str] | None =
         rots = align_anatomy(Motion(target, motion.times, rots, trans)).rotations
     info = {"source_joints": len(source), "target_joints": J, "mapped": len(matched),
             "source_tpose": ts.is_tpose, "source_rest_deviation_deg": round(ts.deviation_deg, 2),
-            "hip_ratio": ratio}
+            "hip_ratio": ratio, "root_scaled_by": scaled_by}
     layout = {k: v for k, v in (target_meta or {}).items() if k in TARGET_LAYOUT}
     meta = {**{k: v for k, v in motion.meta.items() if k not in TARGET_LAYOUT}, **layout, "retarget": info}
     return Motion(target, motion.times.copy(), rots, trans, conf, groups, meta)

@@ -2,6 +2,7 @@
 the glTF 2.0 specification (not our reader), then read back."""
 
 import json
+import re
 import shutil
 import struct
 import subprocess
@@ -212,3 +213,50 @@ def test_a_skin_of_several_roots_is_written_under_one_common_root(tmp_path, vali
     doc = gltf.load(tmp_path / "q.glb")[0]
     top = doc["skins"][0]["skeleton"]
     assert top not in doc["skins"][0]["joints"] and sorted(doc["nodes"][top]["children"]) == list(range(10))
+
+
+INTERNALS = ("' object", "NoneType", "subscriptable", "unpack", "not supported between", "operand", "unhashable",
+             "inhomogeneous", "list indices", "could not convert", "an integer is required", "cannot be interpreted")
+
+
+def test_a_document_breaking_the_schema_is_named_where_never_in_python_words(tmp_path):
+    """Values of the wrong kind put anywhere mocap reads (an index that is a string, a list
+    where a number goes, a negative count): one line saying where and what was expected."""
+    import random
+
+    m = formats.read(DATA / "bvh" / "bvhio_example.bvh")
+    formats.write(tmp_path / "s.gltf", m, mesh=False)
+    source = json.loads((tmp_path / "s.gltf").read_text())
+
+    def places(x, at=()):
+        if isinstance(x, dict):
+            for k, v in x.items():
+                if k != "uri":
+                    yield from places(v, at + (k,))
+        elif isinstance(x, list) and x and not all(isinstance(v, (int, float)) for v in x):
+            for i, v in enumerate(x[:3]):
+                yield from places(v, at + (i,))
+        else:
+            yield at
+
+    every = list(places(source))
+    wrong = ["x", -1, 10 ** 12, [1, 2], None, 1.5, {"a": 1}, True, [], 0]
+    rng = random.Random(0)
+    refused = 0
+    for seed in range(600):
+        doc = json.loads(json.dumps(source))
+        for _ in range(1 + seed % 2):
+            at = rng.choice(every)
+            node = doc
+            for k in at[:-1]:
+                node = node[k]
+            node[at[-1]] = rng.choice(wrong)
+        path = tmp_path / "m.gltf"
+        path.write_text(json.dumps(doc))
+        try:
+            formats.read(path)
+        except formats.FormatError as e:
+            refused += 1
+            assert not any(w in e.message for w in INTERNALS), e.message
+            assert not re.search(r"a required (?!')", e.message), e.message  # a KeyError of a value, not a key
+    assert refused > 400

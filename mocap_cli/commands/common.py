@@ -4,6 +4,7 @@ and writing with warnings and progress."""
 from __future__ import annotations
 
 import functools
+import json
 import os
 from pathlib import Path
 
@@ -112,3 +113,20 @@ output_option = click.option("-o", "--output", "target", required=True,
 force_option = click.option("--force", is_flag=True, help="Replace the output if it exists.")
 source_argument = click.argument("source", type=click.Path(exists=True, dir_okay=False, path_type=Path))
 groups_option = click.option("--groups", help="Comma-separated groups (body,hand_left,hand_right,face); default all.")
+
+
+def load_map(path: Path | None) -> dict | None:
+    """A user's joint map: a JSON object of source joint -> target joint names."""
+    if path is None:
+        return None
+    try:
+        user_map = json.loads(path.read_text())
+    except json.JSONDecodeError as e:
+        raise UserError(f"{path}:{e.lineno}: expected a JSON object of joint names ({e.msg})") from None
+    if not isinstance(user_map, dict) or not all(isinstance(v, str) for v in user_map.values()):
+        raise UserError(f"{path}: expected a JSON object of source joint -> target joint names")
+    return user_map
+
+
+map_option = click.option("--map", "map_file", type=click.Path(exists=True, dir_okay=False, path_type=Path),
+                          help="JSON object of source joint -> target joint names, adding to the automatic matching.")

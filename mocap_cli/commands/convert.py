@@ -7,19 +7,21 @@ from pathlib import Path
 import click
 
 import formats
-from mocap_cli.commands.common import check_output, force_option, input_options, read, source_argument, write
+from mocap_cli.commands.common import (check_output, force_option, input_options, load_map, map_option, read,
+                                       source_argument, write)
 
 ORDERS = ["XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX"]
 
 
-def to_performer_for_anim(target: Path, motion):
-    """``.anim`` holds the thesis performer only: retarget anything else onto it."""
+def to_performer_for_anim(target: Path, motion, user_map: dict | None = None):
+    """``.anim`` holds the thesis performer only: retarget anything else onto it
+    (``user_map``: source joint -> performer joint names, as ``--map`` gives)."""
     from formats import skeletons
     from mocap_cli.steps import Retarget
 
     if formats.lookup(target).name != "anim" or skeletons.is_performer(motion.skeleton) or not motion.frames:
         return motion  # (the writer refuses a take of no frames)
-    out = Retarget(skeletons.performer())(motion)
+    out = Retarget(skeletons.performer(), user_map)(motion)
     info = out.meta["retarget"]
     click.echo(f"retargeted onto the thesis performer for .anim: {info['mapped']} of "
                f"{info['source_joints']} joints mapped", err=True)
@@ -44,10 +46,11 @@ def to_performer_for_anim(target: Path, motion):
 @click.option("--usd-double", is_flag=True,
               help="Also store double-precision copies in a USD output, so USD -> USD is bit-exact "
                    "(about three times the size; other tools read the standard float samples).")
+@map_option
 @input_options
 @force_option
 def command(source, positional_target, target, fps, scale, rest_frame, rotation_order, out_units, no_mesh, usd_double,
-            force, reading):
+            map_file, force, reading):
     """Convert SOURCE to TARGET (-o TARGET, as every command writes, or the second
     argument); formats from the extensions (.anim, .bvh, .usda, .usdc, .usd, .fbx,
     .glb, .gltf).
@@ -78,7 +81,7 @@ def command(source, positional_target, target, fps, scale, rest_frame, rotation_
     motion = read(source, scale=scale, rest_frame=rest_frame, **reading)
     if fps:
         motion = Resample(fps)(motion)
-    motion = to_performer_for_anim(target, motion)
+    motion = to_performer_for_anim(target, motion, load_map(map_file))
     options = {"rotation_order": rotation_order.upper()} if rotation_order else {}
     if usd_double:
         options["precise"] = True

@@ -2,26 +2,10 @@
 
 from __future__ import annotations
 
-import json
-from pathlib import Path
-
 import click
 
-from mocap_cli.commands.common import (UserError, check_output, force_option, input_options, output_option, read,
-                                       source_argument, write)
-
-
-def load_map(path: Path | None) -> dict | None:
-    """A user's joint map: a JSON object of source joint -> target joint names."""
-    if path is None:
-        return None
-    try:
-        user_map = json.loads(path.read_text())
-    except json.JSONDecodeError as e:
-        raise UserError(f"{path}:{e.lineno}: expected a JSON object of joint names ({e.msg})") from None
-    if not isinstance(user_map, dict) or not all(isinstance(v, str) for v in user_map.values()):
-        raise UserError(f"{path}: expected a JSON object of source joint -> target joint names")
-    return user_map
+from mocap_cli.commands.common import (check_output, force_option, input_options, load_map, map_option, output_option,
+                                       read, source_argument, write)
 
 
 @click.command(short_help="Transfer a take onto another skeleton.")
@@ -29,8 +13,7 @@ def load_map(path: Path | None) -> dict | None:
 @click.option("--to", "to", required=True,
               help="Target skeleton: performer, kinect_v2, or a .bvh, .usd(a/c), .fbx, .gltf or .glb file.")
 @output_option
-@click.option("--map", "map_file", type=click.Path(exists=True, dir_okay=False, path_type=Path),
-              help='JSON object of source joint -> target joint names, adding to the automatic matching.')
+@map_option
 @input_options
 @force_option
 def command(source, to, target, map_file, force, reading):
@@ -54,5 +37,5 @@ def command(source, to, target, map_file, force, reading):
     info = out.meta["retarget"]
     rest = "a T-pose" if info["source_tpose"] else f"corrected to a T-pose ({info['source_rest_deviation_deg']:.0f}° off)"
     click.echo(f"mapped {info['mapped']} of {info['target_joints']} target joints; source rest {rest}; "
-               f"root scaled by {info['hip_ratio']:.3f}", err=True)
+               f"root scaled by {info['hip_ratio']:.3f} ({info['root_scaled_by']})", err=True)
     write(target, out, force)
