@@ -350,9 +350,6 @@ def rest_of(path) -> tuple[tuple[str, ...], np.ndarray, np.ndarray, np.ndarray]:
 
 def _rest_of(path):
     doc, _ = load(path)
-    if not doc.get("skins"):
-        raise FormatError(path, "expected a skinned character (a skin's joints), found no skin: as a target, a glTF "
-                                "file needs one")
     _, names, parents, rest, offsets, above = skeleton_of(doc, path)
     rest, offsets = _composed(above, rest, offsets)
     return tuple(names), parents, rest, offsets

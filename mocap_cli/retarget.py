@@ -186,7 +186,10 @@ def root_scale(source: Skeleton, target: Skeleton, ms: dict, mt: dict) -> tuple[
     """The factor the root path is scaled by, and by what: the ratio of leg lengths when
     both rigs have mapped legs, else of their sizes (``size_of``)."""
     legs = leg_length(source, ms), leg_length(target, mt)
-    if None not in legs and legs[0] > 1e-6:
+    if None not in legs:
+        if not legs[0] > 1e-6:
+            raise InputError("the source's legs have no length (its hip, knee and ankle at one point): there is "
+                             "nothing to scale its root path by; check its offsets or rest pose")
         return legs[1] / legs[0], "leg lengths"
     sizes = size_of(source), size_of(target)
     if not sizes[0] > 1e-6:
@@ -219,7 +222,10 @@ def retarget(motion: Motion, target: Skeleton, user_map: dict[str, str] | None =
     source = motion.skeleton
     matched = pairs(source, target, user_map)
     if not matched:
-        raise InputError("no joints of the source match the target; give a joint map (--map)")
+        why = ""
+        if (target_meta or {}).get("format") == "gltf" and not target_meta.get("skinned", True):
+            why = f" (the target glTF has no skin: its {len(target)} nodes were taken as joints)"
+        raise InputError(f"no joints of the source match the target{why}; give a joint map (--map)")
     _, ms = canonical_names(source)
     _, mt = canonical_names(target)
     for k, j in matched.items():  # user-mapped joints join the shared vocabulary for the T-pose

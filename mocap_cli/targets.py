@@ -22,7 +22,10 @@ def load_target(spec: str, allow_outside: bool = False) -> tuple[Skeleton, dict]
         names = ", ".join(skeletons.BUILTIN)
         raise InputError(f"{spec}: no such file, and not a built-in skeleton ({names})")
     if path.suffix.lower() in GLTF:
-        return gltf_skeleton(path), {"format": "gltf", "source": str(path)}
+        from formats.gltf import load
+
+        skinned = bool(load(path)[0].get("skins"))
+        return gltf_skeleton(path), {"format": "gltf", "source": str(path), "skinned": skinned}
     motion = formats.read(path, allow_outside=allow_outside)
     return motion.skeleton, motion.meta
 

@@ -51,12 +51,12 @@ def test_convert_to_anim_takes_the_map_its_message_suggests(tmp_path):
     assert r.exit_code == 0, r.output
 
 
-def test_a_glb_without_a_skin_is_refused_as_a_target_for_that(tmp_path):
+def test_a_glb_without_a_skin_as_a_target_says_so_when_nothing_matches(tmp_path):
     doc = {"asset": {"version": "2.0"}, "nodes": [{"name": "box"}], "scenes": [{"nodes": [0]}]}
     (tmp_path / "box.gltf").write_text(json.dumps(doc))
     r = mocap("retarget", DATA / "bvh" / "bvhtoolbox_walk01.bvh", "--to", tmp_path / "box.gltf", "-o",
               tmp_path / "o.bvh")
-    assert r.exit_code == 2 and "found no skin" in r.output and "no joints" not in r.output
+    assert r.exit_code == 2 and "the target glTF has no skin: its 1 nodes were taken as joints" in r.output
 
 
 @pytest.mark.parametrize("ext", [".glb", ".bvh", ".usda", ".fbx"])
