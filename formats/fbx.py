@@ -43,7 +43,7 @@ from formats.errors import FormatError
 from formats.fbx_curves import LINEAR, TICKS
 from formats import bounds
 from formats.fbx_nodes import Int64, Node, NodeError, encode_binary, parse as parse_nodes
-from formats.motion import Motion, locals_of_worlds
+from formats.motion import Motion, locals_of_worlds, take_name
 from formats.parsed import Parsed
 from formats.skeletons import numbered
 from formats.fbx_transforms import world_state
@@ -147,7 +147,7 @@ def document(motion: Motion) -> list[Node]:
                                          Node("Matrix", [np.ascontiguousarray(world[j].T).reshape(16)])]))
     objects.append(_object("Pose", next(ids), "BindPose", "Pose", "BindPose",
                            [Node("Type", ["BindPose"]), Node("Version", [100]), Node("NbPoseNodes", [J])] + pose))
-    take = str(motion.meta.get("take") or "Take 001")
+    take = take_name(motion)
     start, stop = Int64(int(ticks[0])), Int64(int(ticks[-1]))
     stack, layer = next(ids), next(ids)
     objects.append(_object("AnimationStack", stack, take, "AnimStack", "", [Node("Properties70", [], [

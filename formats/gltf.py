@@ -29,7 +29,7 @@ from formats import rotations as rot
 from formats.atomic import atomic_path
 from formats import bounds, gltf_schema
 from formats.errors import FormatError
-from formats.motion import Motion
+from formats.motion import Motion, take_name
 from formats.parsed import Parsed
 from formats.resolver import resolve
 from formats.skeletons import numbered
@@ -162,7 +162,7 @@ def document(motion: Motion, mesh: bool = True) -> tuple[dict, bytes]:
             channels.append({"sampler": len(samplers) - 1, "target": {"node": j, "path": "translation"}})
     doc = {"asset": {"version": "2.0", "generator": "mocap (formats/gltf.py)"},
            "scene": 0, "scenes": [{"nodes": roots}], "nodes": nodes, "skins": [skin],
-           "animations": [{"name": str(motion.meta.get("take") or "take"), "samplers": samplers, "channels": channels,
+           "animations": [{"name": take_name(motion), "samplers": samplers, "channels": channels,
                            "extras": {"fps": grid[0]} if grid is not None and grid[0] > 0 else {}}]}
     figure = _mannequin(motion, blob) if mesh else None
     if figure is not None:

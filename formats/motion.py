@@ -92,6 +92,18 @@ def depths(parents: np.ndarray) -> np.ndarray:
     return depth
 
 
+def take_name(motion: "Motion") -> str:
+    """The name a format that names takes gives this one (an FBX animation stack, a glTF
+    animation): ``meta["name"]`` (``convert --name``), else the take it was read as,
+    else its source file's name without the extension, else ``take``."""
+    import os
+
+    meta = motion.meta
+    source = meta.get("source")
+    stem = os.path.splitext(os.path.basename(str(source).rstrip("/\\")))[0] if source else ""
+    return str(meta.get("name") or meta.get("take") or stem or "take")
+
+
 def levels(depth: np.ndarray) -> list[np.ndarray]:
     """The joints of each depth, shallowest first (one sort, not a scan per level)."""
     if not len(depth):

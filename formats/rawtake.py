@@ -318,9 +318,15 @@ def describe_take(take: Take) -> dict:
     streams = {name: stream_stats(s, counts.get(name)) for name, s in take.streams.items()}
     starts = [s.times()[0] for s in take.streams.values() if len(s.host_ns)]
     ends = [s.times()[-1] for s in take.streams.values() if len(s.host_ns)]
+    start = take.manifest.get("start_host_ns")
+    events = [{"device": str(e.get("device")), "event": str(e.get("event")), "message": str(e.get("message")),
+               **({"at_s": (e["time_ns"] - start) * 1e-9} if isinstance(e.get("time_ns"), int)
+                  and isinstance(start, int) and e["time_ns"] >= start else {})}
+              for e in take.manifest.get("events", []) if isinstance(e, dict)]
     return {"format": "take", "path": str(take.path), "status": take.status,
             "duration": float(max(ends) - min(starts)) if starts else 0.0,
-            "devices": take.manifest.get("devices", {}), "streams": streams, "problems": dict(take.problems)}
+            "devices": take.manifest.get("devices", {}), "streams": streams, "problems": dict(take.problems),
+            "events": events}
 
 
 def render_take(info: dict) -> str:
@@ -335,4 +341,7 @@ def render_take(info: dict) -> str:
             rows.append(f"  warning: {s['problem']}")
     for name, problem in info.get("problems", {}).items():
         rows.append(f"warning: stream {name}: {problem}")
+    for e in info.get("events", []):  # devices that failed to start (--keep-going) or failed mid-take
+        when = f" at {e['at_s']:.1f} s" if "at_s" in e else ""
+        rows.append(f"warning: device {e['device']} {e['event']}{when}: {e['message']}")
     return "\n".join(rows)

@@ -7,7 +7,9 @@ it runs, so ``mocap --help`` loads neither numpy nor pxr.
 
 from __future__ import annotations
 
+import contextlib
 import importlib
+import os
 import signal
 import sys
 import traceback
@@ -21,6 +23,7 @@ from mocap_cli.terminal import printable
 
 EXIT_BAD_INPUT = 2
 EXIT_BUG = 70  # EX_SOFTWARE: an internal error, not the user's input
+EXIT_PIPE = 141  # 128 + SIGPIPE, as a shell reports a writer whose reader went away
 
 # name -> (module, short help); the short help is here so that listing commands imports none
 COMMANDS = {
@@ -76,6 +79,9 @@ class Main(click.Group):
             return super().invoke(ctx)
         except (click.exceptions.Exit, click.Abort, KeyboardInterrupt, UserError):
             raise
+        except BrokenPipeError:  # whoever read our output is gone (| head): what was written stays, quietly
+            _quiet_output()
+            raise click.exceptions.Exit(EXIT_PIPE) from None
         except click.UsageError as e:
             where = f" (see '{e.ctx.command_path} --help')" if e.ctx else ""
             raise UserError(e.format_message() + where) from None
@@ -96,6 +102,14 @@ class Main(click.Group):
             bug.exit_code = EXIT_BUG
             bug.show = lambda file=None: click.echo(printable(f"error: {bug.format_message()}"), err=True)
             raise bug from None
+
+
+def _quiet_output() -> None:
+    """stdout and stderr to /dev/null, so nothing more fails on the closed pipe (not even at exit)."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(OSError, ValueError):
+            os.dup2(devnull, stream.fileno())
 
 
 def _terminate(signum, frame):
@@ -146,6 +160,9 @@ def main(argv=None):
     except (click.Abort, KeyboardInterrupt):
         click.echo("error: interrupted", err=True)
         code = 130
+    except BrokenPipeError:
+        _quiet_output()
+        code = EXIT_PIPE
     sys.exit(code if isinstance(code, int) else 0)
 
 

@@ -168,15 +168,18 @@ def holt_rotations(q, confidence=None, **params) -> np.ndarray:
 # -- zero-phase filters ------------------------------------------------------------
 
 
-def butterworth(values, fps: float, cutoff: float | str = 6.0, order: int = 4) -> np.ndarray:
+def butterworth(values, fps: float, cutoff: float | str = 6.0, order: int = 4, chosen: list | None = None) -> np.ndarray:
     """Zero-phase Butterworth low-pass (scipy ``butter`` + ``filtfilt``) along axis 0.
 
-    ``cutoff`` in Hz, or ``"auto"`` for Winter's residual analysis per call.
-    ``filtfilt`` runs the order-``order`` filter forward and backward (no lag).
+    ``cutoff`` in Hz, or ``"auto"`` for Winter's residual analysis per call (the cutoff it
+    chose is appended to ``chosen``). ``filtfilt`` runs the order-``order`` filter forward
+    and backward (no lag).
     """
     x = np.asarray(values, dtype=np.float64)
     if cutoff == "auto":
         cutoff = residual_cutoff(x, fps, order)
+        if chosen is not None:
+            chosen.append(cutoff)
     nyquist = 0.5 * fps
     if not 0 < cutoff < nyquist:
         raise ValueError(f"cutoff must be between 0 and the Nyquist frequency {nyquist:g} Hz, got {cutoff:g}")
@@ -281,24 +284,24 @@ def selected_joints(motion, groups=None) -> np.ndarray:
     return np.unique(np.concatenate([motion.groups[g] for g in groups])) if groups else np.zeros(0, dtype=np.int64)
 
 
-def _vector_filter(method: str, times, fps: float, params: dict):
+def _vector_filter(method: str, times, fps: float, params: dict, chosen: list | None = None):
     if method == "one-euro":
         return lambda v, conf: one_euro(v, times, **params)
     if method == "holt":
         return lambda v, conf: holt(v, conf, **params)
     if method == "butterworth":
-        return lambda v, conf: butterworth(v, fps, **params)
+        return lambda v, conf: butterworth(v, fps, **params, chosen=chosen)
     if method == "savgol":
         return lambda v, conf: savgol(v, **params)
     raise ValueError(f"unknown filter {method!r}; choose from {', '.join(METHODS)}")
 
 
-def _rotation_filter(method: str, times, fps: float, params: dict):
+def _rotation_filter(method: str, times, fps: float, params: dict, chosen: list | None = None):
     if method == "one-euro":
         return lambda q, conf: one_euro_rotations(q, times, **params)
     if method == "holt":
         return lambda q, conf: holt_rotations(q, conf, **params)
-    vector = _vector_filter(method, times, fps, params)
+    vector = _vector_filter(method, times, fps, params, chosen)
     return lambda q, conf: zero_phase_rotations(q, fps, lambda v: vector(v, conf))
 
 
@@ -367,10 +370,11 @@ def filter_motion(motion, method: str, groups=None, **params):
     use = joints[valid[:, joints].sum(axis=0) >= 2]
     out_r = motion.rotations.copy()
     out_t = motion.translations.copy()
+    chosen = {"rotations": [], "translations": []}  # the cutoffs Winter's analysis chose ('auto')
     if len(use) and motion.frames >= 3:
         fps = motion.fps
-        rotations = _rotation_filter(method, motion.times, fps, params)
-        vectors = _vector_filter(method, motion.times, fps, params)
+        rotations = _rotation_filter(method, motion.times, fps, params, chosen["rotations"])
+        vectors = _vector_filter(method, motion.times, fps, params, chosen["translations"])
         # joints are filtered independently: a few at a time keeps the temporaries small, except
         # for Butterworth's 'auto' cutoff, which is found from all the joints' residuals together
         together = method == "butterworth" and params["cutoff"] == "auto"
@@ -384,4 +388,6 @@ def filter_motion(motion, method: str, groups=None, **params):
                 t = bridge(motion.translations[:, moving], valid[:, moving])
                 out_t[:, moving] = vectors(t, motion.confidence[:, moving])
     meta = {**motion.meta, "filter": {"method": method, "groups": list(groups) if groups else None, **params}}
+    if any(chosen.values()):
+        meta["filter"]["chosen_cutoff_hz"] = {k: v[0] for k, v in chosen.items() if v}
     return motion.replace(rotations=out_r, translations=out_t, meta=meta)

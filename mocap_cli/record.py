@@ -158,6 +158,23 @@ def _start(devices: list[StreamSpec], statuses: dict, queues: dict, stop, go, ev
     return threads, [d for d in devices if d not in failed]
 
 
+def _unbreakable(report):
+    """``report`` (what draws the take's progress), made never to stop the take: once its
+    output fails (a closed pipe, a terminal gone) it is silent."""
+    if report is None:
+        return None
+    broken = threading.Event()
+
+    def call(*args):
+        if broken.is_set():
+            return
+        try:
+            report(*args)
+        except OSError:  # BrokenPipeError, EIO: nobody reads any more; the recording goes on
+            broken.set()
+    return call
+
+
 def record(take_dir, devices: list[StreamSpec], duration: float | None = None, stop: threading.Event | None = None,
            on_status=None, status_period: float = 0.5, keep_going: bool = False, on_started=None,
            performer: dict | None = None) -> dict:
@@ -197,6 +214,7 @@ def record(take_dir, devices: list[StreamSpec], duration: float | None = None, s
         "created": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
         "start_host_ns": start_ns, "settings": {"duration": duration},
         "devices": {d.name: {"kind": d.kind, **d.info} for d in devices},
+        **({"failed_devices": {e["device"]: e["message"] for e in events}} if events else {}),
         "streams": {d.name: {"file": d.name + rawtake.SUFFIX, "kind": d.kind} for d in devices},
         "status": "recording",
         **({"performer": performer} if performer else {}),
@@ -216,6 +234,7 @@ def record(take_dir, devices: list[StreamSpec], duration: float | None = None, s
         raise FormatError(take, "the disk is full; no take was made" if full else
                           f"{getattr(e, 'strerror', None) or e}; no take was made") from None
     threads = [readers[d.name] for d in devices]
+    on_started, on_status = _unbreakable(on_started), _unbreakable(on_status)
     if on_started:
         on_started([d.name for d in devices])
     gc.freeze()  # what exists now is long-lived: keep the collector's pauses out of the device threads

@@ -264,7 +264,8 @@ def retarget(motion: Motion, target: Skeleton, user_map: dict[str, str] | None =
         rots = align_anatomy(Motion(target, motion.times, rots, trans)).rotations
     info = {"source_joints": len(source), "target_joints": J, "mapped": len(matched),
             "source_tpose": ts.is_tpose, "source_rest_deviation_deg": round(ts.deviation_deg, 2),
-            "hip_ratio": ratio, "root_scaled_by": scaled_by}
+            "hip_ratio": ratio, "root_scaled_by": scaled_by,
+            "pairs": {target.names[k]: source.names[j] for k, j in sorted(matched.items())}}
     layout = {k: v for k, v in (target_meta or {}).items() if k in TARGET_LAYOUT}
     meta = {**{k: v for k, v in motion.meta.items() if k not in TARGET_LAYOUT}, **layout, "retarget": info}
     return Motion(target, motion.times.copy(), rots, trans, conf, groups, meta)

@@ -87,9 +87,11 @@ def kinect_device(mode: str, simulate: bool, seed: int = 0) -> StreamSpec:
 
 
 def build(gloves: list[tuple[str, str]], kinect: bool, webcam: str | None, simulate: bool,
-          webcam_size=(640, 480), workdir=None, seed: int = 0, kinect_mode: str | None = None) -> list[StreamSpec]:
+          webcam_size=(640, 480), workdir=None, seed: int = 0, kinect_mode: str | None = None,
+          note=None) -> list[StreamSpec]:
     """Devices for ``record``; with ``simulate`` every device is its simulated twin.
-    ``kinect_mode``: ``body`` or ``rgbd`` (default: ``default_kinect_mode``)."""
+    ``kinect_mode``: ``body`` or ``rgbd`` (default: ``default_kinect_mode``); ``note(text)``
+    hears of slow preparations (the simulated webcam's video)."""
     devices: list[StreamSpec] = []
     usb_gloves = None
     backend = None
@@ -126,7 +128,7 @@ def build(gloves: list[tuple[str, str]], kinect: bool, webcam: str | None, simul
         if simulate:
             from mocap_cli import simulate as sim
 
-            path, _ = sim.face_video(workdir, size=webcam_size)
+            path, _ = sim.face_video(workdir, size=webcam_size, cached=True, note=note)
             driver = Webcam(str(path), *webcam_size, loop=True)
             info = {"simulated": True, "source": "shipped face image under a known head motion"}
         else:

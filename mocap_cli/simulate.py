@@ -8,6 +8,8 @@ webcam runs the real OpenCV driver on a generated video file.
 
 from __future__ import annotations
 
+import hashlib
+import os
 import tempfile
 from importlib import resources
 from pathlib import Path
@@ -18,7 +20,7 @@ import formats
 from devices import kinect2
 from devices.sim.glove_usb import EmulatedGlove, GloveBackend
 from devices.sim.kinect import KinectTwin
-from devices.sim.video import make_head_video
+from devices.sim.video import head_motion, make_head_video
 from formats import rotations as rot
 from formats import skeletons
 from mocap_cli.retarget import retarget
@@ -73,9 +75,45 @@ def rgbd_twin(seed: int = 0, **options):
     return RgbdTwin(cv2.imread(str(data_path(FACE_IMAGE))), seed=seed, **options)
 
 
-def face_video(folder=None, seconds: float = 20.0, fps: float = 30.0, size=(640, 480)) -> tuple[Path, np.ndarray]:
-    """A video of the shipped face image under a known head motion; returns (path, matrices)."""
+def face_video(folder=None, seconds: float = 20.0, fps: float = 30.0, size=(640, 480),
+               cached: bool = False, note=None) -> tuple[Path, np.ndarray]:
+    """A video of the shipped face image under a known head motion; returns (path, matrices).
+
+    Writing it takes seconds (600 frames warped and encoded): with ``cached`` it is made
+    once into the user's cache folder (``$XDG_CACHE_HOME/mocap``, keyed by the image
+    and the parameters) and found there afterwards; ``note(text)`` hears when it is
+    being made."""
+    frames = int(round(seconds * fps))
+    if cached:
+        key = hashlib.sha1(data_path(FACE_IMAGE).read_bytes() + repr((seconds, fps, tuple(size), VIDEO_VERSION))
+                           .encode()).hexdigest()[:16]
+        path = _cache_folder() / f"face-{key}.avi"
+        if path.is_file():
+            return path, head_motion(frames, fps, size)
+        if _cache_folder().is_dir():
+            if note:
+                note(f"preparing the simulated webcam's video ({frames} frames; once, kept in {path.parent})")
+            from formats.atomic import atomic_path
+
+            with atomic_path(path) as tmp:
+                motion = make_head_video(data_path(FACE_IMAGE), tmp, seconds, fps, size)
+            return path, motion
     folder = Path(folder or tempfile.mkdtemp(prefix="mocap-sim-"))
+    if note:
+        note(f"preparing the simulated webcam's video ({frames} frames)")
     path = folder / "face.avi"
     motion = make_head_video(data_path(FACE_IMAGE), path, seconds, fps, size)
     return path, motion
+
+
+VIDEO_VERSION = 1  # of devices/sim/video.py's output: a change there makes a new cached video
+
+
+def _cache_folder() -> Path:
+    """Where made-once files of the simulated rig are kept; created when it can be."""
+    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "mocap"
+    try:
+        base.mkdir(parents=True, exist_ok=True)
+    except OSError:
+        pass
+    return base

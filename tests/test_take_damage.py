@@ -65,8 +65,18 @@ def test_keep_going_records_the_others_and_names_the_failed(tmp_path):
     r = mocap("record", "-o", take, "--webcam", video, "--glove", "right=serial:" + str(tmp_path / "ttyNONE"),
               "--duration", "1")
     refused(r, "webcam", "glove-right", "no take was made")
-    r = mocap("record", "-o", take, "--simulate", "--glove", "right=usb", "--duration", "1", "--keep-going")
-    assert r.returncode == 0 and json.loads((take / "take.json").read_text())["status"] == "complete"
+    from mocap_cli import simulate
+
+    video, _ = simulate.face_video(tmp_path, seconds=2.0)  # a real video file the real webcam driver plays
+    r = mocap("record", "-o", take, "--webcam", video, "--glove", "right=serial:" + str(tmp_path / "ttyNONE"),
+              "--duration", "1", "--keep-going")
+    assert r.returncode == 0, r.stderr
+    manifest = json.loads((take / "take.json").read_text())
+    assert manifest["status"] == "complete" and set(manifest["streams"]) == {"webcam"}
+    assert "ttyNONE" in manifest["failed_devices"]["glove-right"]
+    assert "warning: device glove-right failed to start" in r.stdout  # the summary names it
+    info = mocap("info", take)
+    assert "warning: device glove-right failed to start" in info.stdout and "ttyNONE" in info.stdout
 
 
 def test_a_full_disk_ends_record_with_exit_2_and_keeps_what_was_written(tmp_path):
@@ -87,3 +97,17 @@ def test_two_gloves_on_one_port_make_no_take(tmp_path):
     line = refused(mocap("record", "-o", take, "--simulate", "--glove", "right=usb0", "--glove", "left=usb0",
                          "--duration", "1"), "usb0", "already")
     assert "glove-right" in line and not take.exists()
+
+
+def test_a_reader_that_goes_away_does_not_stop_the_recording(tmp_path):
+    """``mocap record ... 2>&1 | head -1``: the pipes close before the recorder's first line;
+    it records on and keeps the whole take."""
+    take = tmp_path / "take"
+    p = subprocess.Popen([sys.executable, "-m", "mocap_cli.cli", "record", "-o", str(take), "--simulate", "--glove",
+                          "right=usb", "--kinect", "--duration", "2"], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    p.stdout.close()
+    p.stderr.close()
+    assert p.wait(timeout=120) in (0, 141)
+    t = rawtake.read_take(take)
+    assert t.status == "complete"
+    assert len(t.streams["glove-right"].payloads) > 100 and len(t.streams["kinect-body"].payloads) > 40

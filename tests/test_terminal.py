@@ -73,3 +73,21 @@ def test_record_draws_live_lines_and_ctrl_c_keeps_the_take(tmp_path):
     assert "\x1b[" in text and "samples" in text, "live lines redrawn in place"
     t = rawtake.read_take(take)
     assert t.status == "interrupted" and all(len(s.payloads) > 10 for s in t.streams.values())
+
+
+def percents(text: str, label: str) -> set[int]:
+    import re
+
+    return {int(p) for p in re.findall(rf"{label}\s+\[[#-]+\]\s+(\d+)%", text)}
+
+
+def test_solve_draws_a_moving_bar_for_the_body_and_the_face(tmp_path):
+    take = tmp_path / "cam"
+    code, text = run_on_terminal(["record", "-o", take, "--simulate", "--webcam", "0", "--duration", "11"],
+                                 timeout=180)
+    assert code == 0, text
+    code, text = run_on_terminal(["solve", take, "-o", tmp_path / "cam.bvh", "--body", "webcam"], timeout=400)
+    assert code == 0, text
+    for label in ("solving the body", "solving the face"):
+        seen = percents(text, label)
+        assert 100 in seen and any(0 < p < 100 for p in seen), (label, sorted(seen))

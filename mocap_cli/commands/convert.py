@@ -46,11 +46,14 @@ def to_performer_for_anim(target: Path, motion, user_map: dict | None = None):
 @click.option("--usd-double", is_flag=True,
               help="Also store double-precision copies in a USD output, so USD -> USD is bit-exact "
                    "(about three times the size; other tools read the standard float samples).")
+@click.option("--name", metavar="NAME",
+              help="The take's name in an FBX output (its animation stack) or a glTF one (its animation); "
+                   "default: the source's take, else its file name.")
 @map_option
 @input_options
 @force_option
 def command(source, positional_target, target, fps, scale, rest_frame, rotation_order, out_units, no_mesh, usd_double,
-            map_file, force, reading):
+            name, map_file, force, reading):
     """Convert SOURCE to TARGET (-o TARGET, as every command writes, or the second
     argument); formats from the extensions (.anim, .bvh, .usda, .usdc, .usd, .fbx,
     .glb, .gltf).
@@ -82,6 +85,8 @@ def command(source, positional_target, target, fps, scale, rest_frame, rotation_
     if fps:
         motion = Resample(fps)(motion)
     motion = to_performer_for_anim(target, motion, load_map(map_file))
+    if name:
+        motion.meta["name"] = name
     options = {"rotation_order": rotation_order.upper()} if rotation_order else {}
     if usd_double:
         options["precise"] = True

@@ -50,7 +50,8 @@ def command(out_dir, seconds, force):
         shutil.rmtree(take)
     out_dir.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="mocap-demo-") as work:
-        streams = rig.build([("right", "usb"), ("left", "usb")], True, "0", True, (640, 480), work)
+        streams = rig.build([("right", "usb"), ("left", "usb")], True, "0", True, (640, 480), work,
+                            note=lambda text: click.echo(text, err=True))
         click.echo(f"recording {seconds:g} s of simulated gloves, Kinect and webcam into {take} ...", err=True)
         manifest = record(take, streams, seconds, on_status=LiveStatus())
     if manifest["status"] != "complete":

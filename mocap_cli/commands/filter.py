@@ -57,4 +57,8 @@ def command(source, target, method, groups, report, force, reading, **params):
     out = step(motion)
     if report:
         click.echo(printable(render_change(change_report(motion, out))))
+        auto = out.meta["filter"].get("chosen_cutoff_hz")
+        if auto:
+            click.echo("cutoff chosen by Winter's residual analysis: "
+                       + ", ".join(f"{hz:.2f} Hz for {what}" for what, hz in auto.items()))
     write(target, out, force)

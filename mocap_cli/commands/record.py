@@ -86,7 +86,8 @@ def command(take_dir, gloves, kinect, kinect_mode, webcam, size, duration, heigh
     if take_dir.exists():
         raise UserError(f"{take_dir}: exists; a take is never overwritten, choose a new name")
     with tempfile.TemporaryDirectory(prefix="mocap-rig-") as work:
-        streams = rig.build(specs, kinect, webcam, simulate, size_wh, work, kinect_mode=kinect_mode)
+        streams = rig.build(specs, kinect, webcam, simulate, size_wh, work, kinect_mode=kinect_mode,
+                            note=lambda text: click.echo(text, err=True))
         def started(names):
             click.echo(f"recording {', '.join(names)} into {take_dir}"
                        + (f" for {duration:g} s" if duration else "; Ctrl-C ends the take"), err=True)

@@ -6,6 +6,22 @@ import click
 
 from mocap_cli.commands.common import (check_output, force_option, input_options, load_map, map_option, output_option,
                                        read, source_argument, write)
+from mocap_cli.terminal import printable
+
+SHOWN = 12  # names listed before "and N more"
+
+
+def mapping_lines(pairs: dict, target_names) -> str:
+    """``  joints: LeftArm <- LeftArm, ...`` and ``  not mapped: ...``: which target joints took
+    which source joint's motion, and which stayed at rest."""
+    def listed(items):
+        return ", ".join(items[:SHOWN]) + (f" and {len(items) - SHOWN} more" if len(items) > SHOWN else "")
+
+    lines = [f"  joints (target <- source): {listed([f'{t} <- {s}' for t, s in pairs.items()])}"]
+    rest = [n for n in target_names if n not in pairs]
+    if rest:
+        lines.append(f"  not mapped (kept at rest): {listed(rest)}")
+    return "\n".join(lines)
 
 
 @click.command(short_help="Transfer a take onto another skeleton.")
@@ -38,4 +54,5 @@ def command(source, to, target, map_file, force, reading):
     rest = "a T-pose" if info["source_tpose"] else f"corrected to a T-pose ({info['source_rest_deviation_deg']:.0f}° off)"
     click.echo(f"mapped {info['mapped']} of {info['target_joints']} target joints; source rest {rest}; "
                f"root scaled by {info['hip_ratio']:.3f} ({info['root_scaled_by']})", err=True)
+    click.echo(printable(mapping_lines(info["pairs"], target_skeleton.names)), err=True)
     write(target, out, force)

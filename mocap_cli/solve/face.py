@@ -132,8 +132,11 @@ def box_around(pts: np.ndarray) -> tuple:
     return (*(c - half), *(c + half))
 
 
-def landmarks(frames, landmarker, progress=None) -> tuple[np.ndarray, np.ndarray, int]:
-    """68 image points (F, 68, 2) per JPEG frame, found mask (F,), and detections run."""
+def landmarks(frames, landmarker) -> tuple[np.ndarray, np.ndarray, int]:
+    """68 image points (F, 68, 2) per JPEG frame, found mask (F,), and detections run; each
+    frame done is counted (``workers.advance``) for the progress of ``landmarks_parallel``."""
+    from mocap_cli.solve.workers import advance
+
     import cv2
 
     n = len(frames)
@@ -162,8 +165,7 @@ def landmarks(frames, landmarker, progress=None) -> tuple[np.ndarray, np.ndarray
                 box = box_around(pts)  # the next frame's box
                 break
             box, iod = None, None  # lost: detect again (once) in this frame
-        if progress and f % 50 == 49:
-            progress(f + 1)
+        advance()
     return out, found, detections
 
 
@@ -177,14 +179,10 @@ def landmarks_parallel(frames, model_path=None, workers: int | None = None, prog
     the face once at its start), for takes long enough to pay for starting them."""
     from mocap_cli.solve.workers import chunked
 
-    if len(frames) < PARALLEL_MIN_FRAMES:
-        landmarker = LBFLandmarker(model_path) if model_path else DlibLandmarker()
-        return landmarks(frames, landmarker, progress)
-    if not model_path:
+    if not model_path and len(frames) >= PARALLEL_MIN_FRAMES:
         dlib_predictor()  # load it before forking: the workers share it
-    parts = chunked(_landmarks_of_chunk, frames, model_path, min_items=PARALLEL_MIN_FRAMES, workers=workers)
-    if progress:
-        progress(len(frames))
+    parts = chunked(_landmarks_of_chunk, frames, model_path, min_items=PARALLEL_MIN_FRAMES, workers=workers,
+                    progress=progress)  # the frames each worker counts, as they are done
     return (np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts]),
             sum(p[2] for p in parts))
 
