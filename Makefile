@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 DEMO_OUT ?= demo-out
 
-.PHONY: demo test bench mutate clean
+.PHONY: demo test browser bench mutate clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -18,9 +18,22 @@ demo: $(STAMP)
 	$(BIN)/mocap demo -o $(DEMO_OUT) --force
 
 # pytest exits 5 when it collected no tests: that is a failure here.
-test: $(STAMP)
+test: $(STAMP) browser
 	$(BIN)/python -m pytest -q; status=$$?; \
 	if [ $$status -eq 5 ]; then echo "error: pytest collected no tests"; exit 1; fi; exit $$status
+
+# The page tests run a real headless browser, Debian's chromium: installed here when it is
+# missing and this user may (root, or sudo without a password); else those tests fail, and
+# MOCAP_SKIP_BROWSER=1 skips them knowingly.
+browser:
+	@command -v chromium >/dev/null 2>&1 || command -v chromium-browser >/dev/null 2>&1 || { \
+	  if [ "$$(id -u)" = 0 ]; then SUDO=; elif sudo -n true 2>/dev/null; then SUDO=sudo; else SUDO=none; fi; \
+	  if [ "$$SUDO" != none ] && command -v apt-get >/dev/null 2>&1; then \
+	    echo "installing Debian's chromium for the browser tests"; \
+	    $$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq chromium >/dev/null \
+	      || { echo "error: apt-get could not install chromium"; exit 1; }; \
+	  else echo "note: chromium is missing and cannot be installed here: the browser tests will fail" \
+	            "(MOCAP_SKIP_BROWSER=1 skips them)"; fi; }
 
 bench: $(STAMP)
 	$(BIN)/python bench/formats.py
@@ -30,6 +43,7 @@ bench: $(STAMP)
 	$(BIN)/python bench/accuracy.py
 	$(BIN)/python bench/exchange.py $(if $(BLENDER_PYTHON),--blender $(BLENDER_PYTHON))
 	$(BIN)/python bench/pose.py
+	$(BIN)/python bench/hostile.py
 
 # Mutation testing of the core modules (slow: about an hour on 2 cores); scores with `mutmut results`.
 mutate: $(STAMP)

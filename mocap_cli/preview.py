@@ -1,10 +1,10 @@
 """Stick-figure previews of a Motion with OpenCV: a contact sheet (PNG) or a video (MP4).
 
 The view is from the front (the performer facing the viewer, its left on
-the viewer's right), orthographic, framed on the whole take. Bones are
-lines (left side blue, right side red, trunk white), joints dots scaled by
-confidence, face landmarks small green dots with an enlarged inset of the
-face in the corner.
+the viewer's right), orthographic, framed on every drawn joint of the whole
+take. Bones are lines (left side blue, right side red, trunk white: the side
+from the joint's name, for any rig), joints dots scaled by confidence, face
+landmarks small green dots with an enlarged inset of the face in the corner.
 """
 
 from __future__ import annotations
@@ -17,18 +17,20 @@ import numpy as np
 from formats.atomic import atomic_open, atomic_path, quiet_native_output
 from formats.errors import FormatError
 from formats.motion import Motion
+from mocap_cli import figure
 
 BACKGROUND = (32, 32, 32)
 COLOURS = {"left": (230, 150, 60), "right": (70, 80, 230), "centre": (235, 235, 235), "face": (90, 220, 120)}
 TILE = (360, 480)  # width, height of one figure
 
 
-def _side(name: str) -> str:
-    return "left" if name.endswith("Left") else "right" if name.endswith("Right") else "centre"
+CAPTION = 22  # pixels at the bottom of a tile kept for the time, below the figure
+MARGIN = 10  # pixels around the figure
 
 
 class Painter:
-    """Draws frames of ``motion`` into images of ``size`` (w, h), framed on the whole take."""
+    """Draws frames of ``motion`` into images of ``size`` (w, h), framed on every drawn
+    joint of the whole take (nothing clipped; carrier roots left out, ``figure``)."""
 
     def __init__(self, motion: Motion, size=TILE):
         self.motion, self.size = motion, size
@@ -36,19 +38,21 @@ class Painter:
         sk = motion.skeleton
         face = set(motion.groups.get("face", []))
         self.face = np.array(sorted(j for j in face if sk.names[j].startswith("Face")), dtype=int)
-        self.bones = [(j, int(sk.parents[j]), _side(sk.names[j])) for j in range(len(sk))
-                      if sk.parents[j] >= 0 and j not in face and sk.names[sk.parents[j]] != "Root"]
-        body = [j for j in range(len(sk)) if j not in face]
-        pts = self.world[:, body, :2].reshape(-1, 2)
-        lo, hi = np.percentile(pts, 0.5, axis=0), np.percentile(pts, 99.5, axis=0)
+        carried = figure.carriers(motion)
+        self.bones = [(j, int(sk.parents[j]), figure.side(sk.names[j])) for j in range(len(sk))
+                      if sk.parents[j] >= 0 and j not in face and int(sk.parents[j]) not in carried]
+        drawn = sorted({j for b in self.bones for j in b[:2]} or set(range(len(sk))) - carried or {0})
+        self.joints = [j for j in drawn if j not in face]
+        lo, hi = figure.bounds(self.world, drawn)
         w, h = size
-        self.scale = 0.9 * min(w / max(hi[0] - lo[0], 1e-6), h / max(hi[1] - lo[1], 1e-6))
-        self.centre = (lo + hi) / 2
+        room = (w - 2 * MARGIN, h - CAPTION - 2 * MARGIN)
+        self.scale = min(room[0] / max(hi[0] - lo[0], 1e-6), room[1] / max(hi[1] - lo[1], 1e-6))
+        self.centre = (lo[:2] + hi[:2]) / 2
 
     def _xy(self, p: np.ndarray) -> np.ndarray:
         w, h = self.size
         x = w / 2 + (p[..., 0] - self.centre[0]) * self.scale
-        y = h / 2 - (p[..., 1] - self.centre[1]) * self.scale
+        y = (h - CAPTION) / 2 - (p[..., 1] - self.centre[1]) * self.scale
         return np.stack([x, y], -1).round().astype(np.int32)
 
     def frame(self, f: int) -> np.ndarray:
@@ -61,15 +65,15 @@ class Painter:
         for j, p, side in self.bones:
             colour = COLOURS[side] if min(conf[j], conf[p]) > 0 else (90, 90, 90)
             cv2.line(img, tuple(map(int, xy[p])), tuple(map(int, xy[j])), colour, 2, cv2.LINE_AA)
-        for j in {b[0] for b in self.bones}:
-            cv2.circle(img, tuple(map(int, xy[j])), 2 + int(2 * conf[j]), COLOURS[_side(self.motion.skeleton.names[j])],
-                       -1, cv2.LINE_AA)
+        for j in self.joints:
+            cv2.circle(img, tuple(map(int, xy[j])), 2 + int(2 * conf[j]),
+                       COLOURS[figure.side(self.motion.skeleton.names[j])], -1, cv2.LINE_AA)
         if len(self.face) and conf[self.face].max() > 0:
             for j in self.face:
                 cv2.circle(img, tuple(map(int, xy[j])), 1, COLOURS["face"], -1, cv2.LINE_AA)
             self._face_inset(img, f)
         t = self.motion.times[f] - self.motion.times[0]
-        cv2.putText(img, f"{t:6.2f} s", (8, h - 10), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (200, 200, 200), 1, cv2.LINE_AA)
+        cv2.putText(img, f"{t:6.2f} s", (8, h - 7), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (200, 200, 200), 1, cv2.LINE_AA)
         return img
 
     def _face_inset(self, img, f):
@@ -106,17 +110,26 @@ def contact_sheet(motion: Motion, path, count: int = 12, columns: int = 4, repla
     return Path(path)
 
 
-def video(motion: Motion, path, fps: float | None = None, replace: bool = True) -> Path:
-    """An MP4 of every frame (resampled to ``fps`` when given), written atomically; OpenCV's
-    and FFmpeg's own messages stay off the terminal, and a failed write is one error."""
+CODECS = (("avc1", "H.264"), ("mp4v", "MPEG-4 Part 2"))  # the first this OpenCV build can write wins
+
+
+def video(motion: Motion, path, fps: float | None = None, replace: bool = True) -> tuple[Path, str]:
+    """An MP4 of every frame (resampled to ``fps`` when given), written atomically: H.264
+    where this OpenCV build encodes it, else MPEG-4 Part 2; returns the path and the
+    codec's name. OpenCV's and FFmpeg's own messages stay off the terminal, and a failed
+    write is one error."""
     import cv2
 
     if fps:
         motion = motion.resample(fps)
     painter = Painter(motion)
     with atomic_path(path, replace=replace) as tmp, quiet_native_output():
-        writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*"mp4v"), motion.fps or 30.0, painter.size)
-        if not writer.isOpened():
+        for fourcc, codec in CODECS:
+            writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*fourcc), motion.fps or 30.0, painter.size)
+            if writer.isOpened():
+                break
+            writer.release()
+        else:
             raise _video_failure(path, tmp, "OpenCV cannot write an MP4 video here")
         try:
             for f in range(motion.frames):
@@ -125,7 +138,7 @@ def video(motion: Motion, path, fps: float | None = None, replace: bool = True) 
             writer.release()
         if not _playable(tmp, motion.frames):
             raise _video_failure(path, tmp, "OpenCV wrote an incomplete video; nothing was written")
-    return Path(path)
+    return Path(path), codec
 
 
 def _video_failure(path, tmp, otherwise: str) -> FormatError:

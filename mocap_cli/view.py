@@ -3,7 +3,10 @@
 The take's world joint positions (float32, base64), parents, sides and tracked
 flags are embedded in the page; a small Canvas 2D renderer written here (no
 third-party script) draws bones and face points with an orbit camera, play and
-pause, and a scrubber with frame and time. Once the first frame is drawn the
+pause, a scrubber with frame (1 to N) and time, and keys: space plays and pauses,
+the arrows step a frame, F, S and R look from the front, the side and the start.
+The figure is framed on every drawn joint of the take (carrier roots left out),
+above the controls. Once the first frame is drawn the
 page sets ``data-state="ready"``, ``data-joints`` and ``data-frames`` on
 ``<body>`` (``data-state="error"`` and ``data-error`` on a failure).
 """
@@ -18,6 +21,7 @@ import re
 import numpy as np
 
 from formats.motion import Motion
+from mocap_cli import figure
 
 TRACKED = 0.5  # confidence at or above which a sample is drawn as tracked
 
@@ -35,7 +39,8 @@ PAGE = """<!DOCTYPE html>
 <body data-state="loading">
 <canvas id="view"></canvas>
 <div id="legend">{title} &middot; <span class="l">left</span> / <span class="r">right</span> &middot;
- drag to orbit, wheel to zoom; faint: untracked</div>
+ drag to orbit, wheel to zoom; faint: untracked &middot; keys: space play/pause, &larr; &rarr; step,
+ F front, S side, R reset</div>
 <div id="bar"><button id="play">pause</button><input id="scrub" type="range" min="0" value="0">
 <span id="clock"></span></div>
 <script id="take" type="application/json">{data}</script>
@@ -56,16 +61,18 @@ PAGE = """<!DOCTYPE html>
     const scrub = document.getElementById("scrub"), clock = document.getElementById("clock");
     const play = document.getElementById("play");
     scrub.max = String(F - 1);
-    let yaw = 0.6, pitch = 0.25, zoom = 1, frame = 0, playing = F > 1, start = null;
-    const c = take.center, size = take.size;
+    const HOME = [0.6, 0.25];  // the starting orbit: yaw, pitch
+    let yaw = HOME[0], pitch = HOME[1], zoom = 1, frame = 0, playing = F > 1, start = null;
+    const c = take.center, size = take.size, bar = document.getElementById("bar");
     function project(x, y, z) {{
       x -= c[0]; y -= c[1]; z -= c[2];
       const cy = Math.cos(yaw), sy = Math.sin(yaw), cp = Math.cos(pitch), sp = Math.sin(pitch);
       const x1 = cy * x + sy * z, z1 = -sy * x + cy * z;
       const y2 = cp * y - sp * z1, z2 = sp * y + cp * z1;
-      const d = 3 * size, s = Math.min(canvas.width, canvas.height) * 0.9 * zoom / size;
+      const room = canvas.height - bar.offsetHeight;  // the figure stays above the controls
+      const d = 3 * size, s = Math.min(canvas.width, room) * 0.8 * zoom / size;
       const k = d / (d + z2);
-      return [canvas.width / 2 + x1 * s * k, canvas.height / 2 - y2 * s * k, z2];
+      return [canvas.width / 2 + x1 * s * k, room / 2 - y2 * s * k, z2];
     }}
     function colour(j, alpha) {{
       const side = take.sides[j];
@@ -96,7 +103,7 @@ PAGE = """<!DOCTYPE html>
         }}
       }}
       scrub.value = String(frame);
-      clock.textContent = "frame " + frame + " / " + (F - 1) + "   " + take.times[frame].toFixed(3) + " s";
+      clock.textContent = "frame " + (frame + 1) + " / " + F + "   " + take.times[frame].toFixed(3) + " s";
     }}
     function tick(now) {{
       if (playing && F > 1) {{
@@ -109,7 +116,18 @@ PAGE = """<!DOCTYPE html>
       }}
       requestAnimationFrame(tick);
     }}
-    play.onclick = () => {{ playing = !playing; start = null; play.textContent = playing ? "pause" : "play"; }};
+    function toggle() {{ playing = !playing; start = null; play.textContent = playing ? "pause" : "play"; }}
+    function step(by) {{
+      playing = false; play.textContent = "play"; frame = Math.max(0, Math.min(F - 1, frame + by)); draw();
+    }}
+    function look(y, p) {{ yaw = y; pitch = p; zoom = 1; draw(); }}
+    play.onclick = toggle;
+    window.onkeydown = (e) => {{
+      const key = e.key.toLowerCase(), act = {{
+        " ": toggle, "arrowleft": () => step(-1), "arrowright": () => step(1),
+        "f": () => look(0, 0), "s": () => look(Math.PI / 2, 0), "r": () => look(HOME[0], HOME[1])}}[key];
+      if (act) {{ act(); e.preventDefault(); }}
+    }};
     if (!playing) play.textContent = "play";
     scrub.oninput = () => {{ frame = Number(scrub.value); playing = false; play.textContent = "play"; draw(); }};
     let drag = null;
@@ -133,26 +151,21 @@ PAGE = """<!DOCTYPE html>
 """
 
 
-def _side(name: str) -> str:
-    from formats import skeletons
-
-    return {"left": "l", "right": "r"}.get(skeletons.side(name) or "", "")
-
-
 def page(motion: Motion, title: str) -> str:
     """The HTML page of ``motion``: world positions (metres, Y up) embedded as float32."""
     if motion.frames == 0:
         raise ValueError("the take has no frames to show")
     _, wp = motion.world()
     pts = wp.astype(np.float32)
-    lo, hi = pts.reshape(-1, 3).min(axis=0), pts.reshape(-1, 3).max(axis=0)
     sk = motion.skeleton
+    carried = figure.carriers(motion)
+    lo, hi = figure.bounds(wp, [j for j in range(len(sk)) if j not in carried] or [0])
     has_children = np.zeros(len(sk), dtype=bool)
     has_children[sk.parents[sk.parents >= 0]] = True
     face = set(int(i) for i in motion.groups.get("face", []))
     data = {
-        "parents": sk.parents.tolist(),
-        "sides": [_side(n) for n in sk.names],
+        "parents": [-1 if p in carried else int(p) for p in sk.parents],  # a carrier root's bone is not drawn
+        "sides": [{"left": "l", "right": "r"}.get(figure.side(n), "") for n in sk.names],
         "point": [bool(j in face and not has_children[j]) for j in range(len(sk))],
         "times": motion.times.tolist(),
         "center": ((lo + hi) / 2).tolist(),

@@ -36,6 +36,8 @@ def command(source, target, frames, fps, force, reading):
         raise UserError(f"{source}: the take has no frames to draw")
     if ext == ".png":
         pv.contact_sheet(motion, target, frames, replace=force)
-    else:
-        pv.video(motion, target, fps, replace=force)
-    click.echo(f"wrote {target}", err=True)
+        click.echo(f"wrote {target}", err=True)
+        return
+    _, codec = pv.video(motion, target, fps, replace=force)
+    fallback = "" if codec == pv.CODECS[0][1] else f" (this OpenCV build has no {pv.CODECS[0][1]} encoder)"
+    click.echo(f"wrote {target}: {codec}{fallback}", err=True)
