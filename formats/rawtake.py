@@ -333,9 +333,9 @@ def render_take(info: dict) -> str:
     rows = [f"take:     {info['path']}", f"status:   {info['status']}" + (
                 " (the recorder was stopped before it wrote the end: at most the last 0.5 s is lost)"
                 if info["status"] == "killed" else ""), f"duration: {info['duration']:.3f} s",
-            f"{'stream':16s} {'kind':10s} {'samples':>8s} {'rate Hz':>8s} {'gaps':>5s} {'drops':>6s} {'errors':>6s}"]
+            f"{'stream':16s} {'kind':15s} {'samples':>8s} {'rate Hz':>8s} {'gaps':>5s} {'drops':>6s} {'errors':>6s}"]
     for name, s in info["streams"].items():
-        rows.append(f"{name:16s} {s['kind']:10s} {s['samples']:8d} {s['rate']:8.2f} {s['gaps']:5d} {s['drops']:6d} "
+        rows.append(f"{name:16s} {s['kind']:15s} {s['samples']:8d} {s['rate']:8.2f} {s['gaps']:5d} {s['drops']:6d} "
                     f"{s['errors']:6d}")
         if "problem" in s:
             rows.append(f"  warning: {s['problem']}")

@@ -103,16 +103,23 @@ def build(gloves: list[tuple[str, str]], kinect: bool, webcam: str | None, simul
         if hand not in ("left", "right"):
             raise DeviceError(f"--glove {hand}={port}: the hand must be left or right")
         if port.startswith("serial:"):
-            if simulate:
-                raise DeviceError("--simulate emulates USB gloves; give --glove HAND=usb")
             parts = port.split(":")
             protocol = parts[2] if len(parts) > 2 else "ultra"
+            if protocol not in glove5dt_serial.PARSERS:
+                raise DeviceError(f"--glove {hand}={port}: unknown protocol {protocol!r}; choose from "
+                                  f"{', '.join(glove5dt_serial.PARSERS)}")
             if any(d.info.get("port") == parts[1] for d in devices):
                 raise DeviceError(f"--glove {hand}={port}: {parts[1]} is already another glove's port")
-            driver = glove5dt_serial.SerialGlove(parts[1], protocol, hand)
+            info = {"port": parts[1], "protocol": protocol, "hand": hand}
+            transport = parts[1]
+            if simulate:  # the real serial driver reads the twin's packets from a loopback port
+                from devices.sim.glove_serial import SerialGloveTwin
+
+                transport = SerialGloveTwin(protocol, hand).port
+                info.update(simulated=True, port=f"simulated {parts[1]}")
+            driver = glove5dt_serial.SerialGlove(transport, protocol, hand)
             devices.append(StreamSpec(f"glove-{hand}", "glove5dt-serial", driver,
-                                  {"protocol": protocol, "device_time": "packets read before this one"},
-                                  {"port": parts[1], "protocol": protocol, "hand": hand}, 100.0))
+                                  {"protocol": protocol, "device_time": "packets read before this one"}, info, 100.0))
             continue
         if usb_gloves is None:
             usb_gloves = glove5dt.find(backend)

@@ -2,6 +2,7 @@ import threading
 import time
 
 import numpy as np
+import pytest
 import serial
 
 from devices import glove5dt_serial as gs
@@ -94,3 +95,40 @@ def test_serial_twin_with_faults_through_the_real_driver():
         expect = [packet(i, protocol) for i in sent][:30]
         assert got == expect, protocol
         assert glove.parser.stats.bad_packets >= 1 or protocol == "dg5", protocol
+
+
+@pytest.mark.parametrize("protocol", ["ultra", "dg5", "dg16"])
+def test_a_serial_glove_recorded_with_simulate_solves_into_a_moving_hand(protocol, tmp_path):
+    """The real serial driver above the twin's loopback port, recorded by ``record
+    --simulate``, solved by ``solve``: the right hand tracked throughout, its fingers
+    curling as the scripted glove's sensors sweep (every protocol record accepts)."""
+    import formats
+    from formats import rotations as rot
+    from tests.test_edges import mocap
+
+    take = tmp_path / "take"
+    r = mocap("record", "-o", take, "--simulate", "--glove", f"right=serial:/dev/ttyUSB9:{protocol}", "--duration", "2")
+    assert r.returncode == 0, r.stderr
+    r = mocap("solve", take, "-o", tmp_path / "t.usda")
+    assert r.returncode == 0, r.stderr
+    assert "skipped" not in r.stderr
+    m = formats.read(tmp_path / "t.usda")
+    hand = m.groups["hand_right"]
+    assert (m.confidence[:, hand] == 1).all()
+    index = m.skeleton.index("IndexMCPRight")
+    curl = np.degrees(rot.angle(m.rotations[:, index]))
+    assert np.ptp(curl) > 30, (protocol, np.ptp(curl))
+
+
+def test_a_stream_solve_cannot_use_is_named(tmp_path):
+    from formats import rawtake
+    from tests.test_edges import mocap
+
+    take = tmp_path / "take"
+    assert mocap("record", "-o", take, "--simulate", "--glove", "right=usb", "--duration", "1").returncode == 0
+    w = rawtake.StreamWriter(take / "lidar.stream", "lidar", "lidar-scan")
+    for k in range(5):
+        w.append(10 ** 9 + k, float(k), b"\0" * 16)
+    w.close()
+    r = mocap("solve", take, "-o", tmp_path / "t.bvh")
+    assert r.returncode == 0 and "stream lidar skipped: its kind 'lidar-scan' is none this version solves" in r.stderr

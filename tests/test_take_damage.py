@@ -54,8 +54,11 @@ def test_a_device_that_cannot_start_makes_no_take(tmp_path):
     refused(mocap("record", "-o", take, "--webcam", tmp_path / "no-such-video.avi", "--duration", "1"),
             "could not start webcam", "no take was made")
     assert not take.exists()
-    refused(mocap("record", "-o", take, "--glove", "right=serial:" + str(tmp_path / "ttyNONE"), "--simulate",
-                  "--duration", "1"), "--glove")
+    refused(mocap("record", "-o", take, "--glove", "right=serial:" + str(tmp_path / "ttyNONE"), "--duration", "1"),
+            "glove-right", "ttyNONE", "no take was made")
+    assert not take.exists()
+    refused(mocap("record", "-o", take, "--glove", "right=serial:/dev/ttyUSB0:dg7", "--simulate", "--duration", "1"),
+            "--glove", "unknown protocol 'dg7'")
     assert not take.exists()
 
 

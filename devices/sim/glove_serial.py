@@ -40,22 +40,46 @@ def corrupt(data: bytes, protocol: str) -> bytes:
     return data[:1] + b"X" + data[2:]
 
 
+class _PortThatStartsTheGlove:
+    """The twin's ``loop://`` port as the driver sees it: the glove starts sending when the
+    port is first read, as a real glove's packets are there once its port is opened."""
+
+    def __init__(self, port, start):
+        self._port, self._start = port, start
+
+    def read(self, size: int = 1) -> bytes:
+        self._start()
+        return self._port.read(size)
+
+    @property
+    def in_waiting(self) -> int:
+        self._start()
+        return self._port.in_waiting
+
+    def __getattr__(self, name):
+        return getattr(self._port, name)
+
+
 class SerialGloveTwin:
-    """Owns a ``loop://`` port (``self.port``) and writes packets into it at ``rate`` Hz."""
+    """Owns a ``loop://`` port (``self.port``) and writes packets into it at ``rate`` Hz,
+    from ``start()`` or the port's first read."""
 
     def __init__(self, protocol: str = "ultra", hand: str = "right", rate: float = 75.0, faults=None, seed: int = 0):
         import serial
 
         self.protocol, self.hand, self.rate = protocol, hand, rate
         self.faults = dict(faults or {})
-        self.port = serial.serial_for_url("loop://", timeout=0.05)
+        self.port = _PortThatStartsTheGlove(serial.serial_for_url("loop://", timeout=0.05), self.start)
         self.rng = np.random.default_rng(seed)
         self.sent: list[int] = []  # indices of the packets written whole
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="sim-serial-glove", daemon=True)
+        self._started = threading.Lock()
 
     def start(self) -> "SerialGloveTwin":
-        self._thread.start()
+        with self._started:
+            if not self._thread.is_alive() and not self._stop.is_set():
+                self._thread.start()
         return self
 
     def _run(self) -> None:

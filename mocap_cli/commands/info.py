@@ -15,13 +15,14 @@ def take_facts(path: Path, allow_outside: bool = False) -> tuple[dict, list[str]
     """A take's facts (``rawtake.describe_take``) with each 64-byte glove stream's
     gesture counts, and those as text lines."""
     from formats import rawtake
-    from mocap_cli.solve.glove import stream_gestures
+    from mocap_cli.solve.glove import GLOVE_KINDS, stream_gestures
 
     take = rawtake.read_take(path, allow_outside)
     facts = rawtake.describe_take(take)
     lines = []
     for name, stream in take.streams.items():
-        if stream.kind == "glove5dt" and stream.payloads and stream.layout.get("report") == 64:
+        if stream.kind in GLOVE_KINDS and stream.payloads and (stream.kind != "glove5dt" or
+                                                                stream.layout.get("report") == 64):
             g = stream_gestures(stream)
             facts["streams"][name]["gestures"] = g
             lines.append(f"{name} gestures (SDK numbers, -1 none): " + ", ".join(f"{k}: {v}" for k, v in sorted(g.items())))

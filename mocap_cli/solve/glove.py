@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from devices import glove5dt
+from devices import glove5dt, glove5dt_serial
 from formats import rotations as rot
 from formats import skeletons
 from mocap_cli.solve.track import Track
@@ -78,6 +78,28 @@ class Calibration:
                              f"glove): {e}") from None
 
 
+GLOVE_KINDS = ("glove5dt", "glove5dt-serial")  # the stream kinds of 5DT gloves: USB reports, serial packets
+
+
+def sensor_values(stream) -> tuple[np.ndarray, str]:
+    """The raw sensor values (samples, 14 or 5) of a glove stream and its model (``14U`` or
+    ``5U``): USB reports, or serial packets of any protocol ``record`` accepts (the
+    Ultra's and the DG16's 16 values, the DG5's five 8-bit fingers). Raw units differ by
+    protocol; calibration scales each glove by its own range."""
+    if stream.kind == "glove5dt":
+        model = stream.layout.get("model", "14U")
+        return glove5dt.decode(b"".join(stream.payloads), model).astype(np.float64), model
+    protocol = stream.layout.get("protocol", "ultra")
+    if not stream.payloads:
+        return np.zeros((0, 14)), "14U"
+    values = np.stack([glove5dt_serial.decode_packet(p, protocol) for p in stream.payloads]).astype(np.float64)
+    if protocol.startswith("dg5"):  # thumb, index, middle, ring, little (then pitch and roll)
+        return values[:, :5], "5U"
+    if protocol == "ultra" and stream.payloads[0][1] & 0x10:  # the type byte says a 5 Ultra: its near sensors
+        return values[:, list(glove5dt.SENSORS_5)], "5U"
+    return values[:, list(glove5dt.SENSORS_14)], "14U"
+
+
 def hand_of(stream, drives: str | None = None) -> str:
     """The hand a glove stream animates: ``drives`` (from the manifest) or its name."""
     return (drives or stream.name.split("-")[-1]).lower()
@@ -87,9 +109,8 @@ def take_calibrations(take) -> dict[str, Calibration]:
     """Each glove's calibration by hand from a take of fists and flat hands."""
     out = {}
     for name, s in take.streams.items():
-        if s.kind == "glove5dt" and s.payloads:
-            model = s.layout.get("model", "14U")
-            raw = glove5dt.decode(b"".join(s.payloads), model).astype(float)
+        if s.kind in GLOVE_KINDS and s.payloads:
+            raw, model = sensor_values(s)
             drives = take.manifest.get("devices", {}).get(name, {}).get("drives_hand")
             out[hand_of(s, drives)] = Calibration.from_values(raw, model)
     if not out:
@@ -150,10 +171,9 @@ def _axes(hand_side: str):
 
 def solve(stream, times: np.ndarray, drives: str | None = None, calibration: Calibration | None = None,
           hand: HandModel | None = None, skeleton=None) -> Track:
-    """The finger track of a ``glove5dt`` stream; ``drives`` the hand it animates
-    (default: the glove's own hand, from its model layout)."""
-    model = stream.layout.get("model", "14U")
-    raw = glove5dt.decode(b"".join(stream.payloads), model).astype(np.float64)
+    """The finger track of a glove stream (``GLOVE_KINDS``: USB or serial); ``drives`` the
+    hand it animates (default: the glove's own hand, from its stream's name)."""
+    raw, model = sensor_values(stream)
     side = hand_of(stream, drives).capitalize()
     if isinstance(calibration, dict):
         calibration = calibration.get(side.lower(), calibration.get("*"))
@@ -178,8 +198,7 @@ def solve(stream, times: np.ndarray, drives: str | None = None, calibration: Cal
 
 def stream_gestures(stream, calibration: Calibration | None = None) -> dict[int, int]:
     """How many samples of a glove stream show each SDK gesture number (-1: none)."""
-    model = stream.layout.get("model", "14U")
-    raw = glove5dt.decode(b"".join(stream.payloads), model).astype(np.float64)
+    raw, model = sensor_values(stream)
     cal = calibration or Calibration.from_values(raw, model)
     values, counts = np.unique(gestures(cal.scale(raw), model), return_counts=True)
     return {int(v): int(c) for v, c in zip(values, counts, strict=True)}

@@ -136,8 +136,12 @@ def solve_take(path, fps: float | None = None, offsets: dict | None = None, cali
     for name, stream in take.streams.items():
         if not len(stream.payloads) or stream.kind in ("kinect2", "kinect2-raw"):
             continue
+        if stream.kind not in (*glove_solver.GLOVE_KINDS, "webcam"):
+            warnings.append(f"{path}: stream {name} skipped: its kind {stream.kind!r} is none this version solves "
+                            "(5DT gloves, Kinect, webcam)")
+            continue
         times, clock = stream_times(stream, offset(name, stream.kind))
-        if stream.kind == "glove5dt":
+        if stream.kind in glove_solver.GLOVE_KINDS:
             drives = devices.get(name, {}).get("drives_hand")
             track = glove_solver.solve(stream, times, drives, calibration, hand_model, skeleton)
         elif stream.kind == "webcam" and face:
