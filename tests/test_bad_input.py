@@ -159,13 +159,20 @@ def test_usd_mutations_raise_format_error_or_read(tmp_path):
     m = formats.read(DATA / "bvh" / "usdbvhanim_test_bvh.bvh")
     formats.write(tmp_path / "a.usda", m)
     text = (tmp_path / "a.usda").read_bytes()
-    for seed in range(40):
+    refused = read = 0
+    for seed in range(80):
         p = tmp_path / f"m{seed}.usda"
-        p.write_bytes(mutate(text, seed, 3))
+        p.write_bytes(mutate(text, seed, 1 + seed % 3))
         try:
-            formats.read(p)
-        except formats.FormatError:
-            pass
+            back = formats.read(p)
+        except formats.FormatError as e:
+            refused += 1
+            assert str(e).startswith(str(p)) and "\n" not in str(e), str(e)  # one line, naming the file
+        else:
+            read += 1
+            assert np.isfinite(back.rotations).all() and np.isfinite(back.translations).all()
+            assert back.frames < 2 or np.all(np.diff(back.times) > 0)
+    assert refused >= 20 and read >= 3, (refused, read)  # the mutations reach both outcomes
 
 
 def test_unknown_extension(tmp_path):

@@ -63,7 +63,7 @@ def test_a_mixed_tree_mirrors_records_and_fails_only_the_broken_file(tmp_path):
     assert all(set(x) >= {"source", "target", "status", "error", "seconds", "worker"} for x in recs.values())
     for p in good:  # the tree is mirrored
         assert (tmp_path / "one" / p.relative_to(tmp_path / "src")).with_suffix(".bvh").is_file()
-    assert "3 ok" not in r.output and f"{len(good)} ok, 1 failed, 0 skipped" in r.output
+    assert f"batch: {len(good)} ok, 1 failed, 0 skipped" in r.output
     # two processes: the same bytes
     r2 = run([tmp_path / "src", "-o", tmp_path / "two", "--format", "bvh", "--jobs", "2"])
     assert r2.exit_code == 2
@@ -76,8 +76,10 @@ def test_a_mixed_tree_mirrors_records_and_fails_only_the_broken_file(tmp_path):
     last = records(tmp_path / "one")[-len(recs):]
     assert sum("the output exists" in (x["error"] or "") for x in last) == len(good)
     assert outputs(tmp_path / "one") == before
+    spoilt = tmp_path / "one" / "set0" / "0_bvhio_example.bvh"
+    spoilt.write_text("not what the batch wrote")
     assert run([tmp_path / "src", "-o", tmp_path / "one", "--format", "bvh", "--force", "--jobs", "1"]).exit_code == 2
-    assert outputs(tmp_path / "one") == before  # redone, the same
+    assert outputs(tmp_path / "one") == before  # every output redone: the spoilt one too
 
 
 def test_bad_options_are_one_line_before_any_work(tmp_path):
@@ -231,3 +233,30 @@ def test_a_tls_scheduler_takes_the_batch_with_certificates_and_refuses_it_withou
         for p in procs:
             p.kill()
             p.wait()
+
+
+def test_more_files_than_the_pool_holds_at_once_are_all_done(tmp_path):
+    """Two processes take 4 jobs each at a time: 19 files need the window refilled as jobs end."""
+    src = tmp_path / "src"
+    src.mkdir()
+    for i in range(19):
+        shutil.copy(BVH / "bvhio_example.bvh", src / f"f{i:02d}.bvh")
+    r = run([src, "-o", tmp_path / "out", "--format", "bvh", "--jobs", "2"])
+    assert r.exit_code == 0, r.output
+    assert sorted(Path(x["source"]).name for x in records(tmp_path / "out") if x["status"] == "ok") == \
+        sorted(p.name for p in src.iterdir())
+    assert len(list((tmp_path / "out").glob("*.bvh"))) == 19
+
+
+def test_resume_redoes_nothing_made_with_other_options(tmp_path):
+    src = tmp_path / "src"
+    src.mkdir()
+    shutil.copy(BVH / "bvhtoolbox_walk01.bvh", src)
+    out = tmp_path / "out"
+    assert run([src, "-o", out, "--format", "bvh", "--jobs", "1"]).exit_code == 0
+    before = (out / "bvhtoolbox_walk01.bvh").read_bytes()
+    r = run([src, "-o", out, "--format", "bvh", "--fps", "12", "--resume", "--jobs", "1"])
+    assert r.exit_code == 2 and "not made by a batch with these options; --force replaces it" in r.output
+    assert (out / "bvhtoolbox_walk01.bvh").read_bytes() == before
+    same = run([src, "-o", out, "--format", "bvh", "--resume", "--jobs", "1"])
+    assert same.exit_code == 0 and "0 ok, 0 failed, 1 skipped" in same.output

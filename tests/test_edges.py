@@ -283,3 +283,19 @@ def test_a_disk_already_full_is_one_line_for_every_writing_command(tmp_path, tak
         for args in runs:
             refused(mocap(*args), "disk is full")
         assert [p.name for p in disk.iterdir()] == ["filler"]
+
+
+def test_writing_leaves_the_processs_umask_as_it_was(tmp_path):
+    """A private umask (0o077) holds for every file of a long-running process (a batch
+    worker writes many): asking for it must not change it."""
+    from tests.conftest import performer_take
+
+    take = performer_take()
+    old = os.umask(0o077)
+    try:
+        for ext in ("bvh", "usda", "glb"):
+            formats.write(tmp_path / f"t.{ext}", take)
+            assert stat.S_IMODE((tmp_path / f"t.{ext}").stat().st_mode) == 0o600, ext
+        assert os.umask(0o077) == 0o077
+    finally:
+        os.umask(old)

@@ -1,6 +1,7 @@
 """glTF/GLB: checked by the Khronos glTF-Validator and by an evaluator written here from
 the glTF 2.0 specification (not our reader), then read back."""
 
+import base64
 import json
 import re
 import shutil
@@ -12,6 +13,7 @@ import pytest
 
 import formats
 from formats import gltf
+from formats import rotations as rot
 from tests.conftest import DATA
 
 CMU = DATA / "bvh" / "assimp_01_01.bvh"
@@ -40,10 +42,10 @@ def validator(tmp_path_factory):
     return run
 
 
-def spec_world_positions(path, frames):
+def spec_world_positions(path, frames, rest: bool = False):
     """World joint positions at key ``frames`` of the first animation, by the glTF spec:
     node = T * R * S (column vectors), world = parent world * node; accessors read from the
-    GLB binary chunk with struct."""
+    GLB binary chunk with struct. ``rest``: the nodes' own TRS, no animation."""
     data = path.read_bytes()
     magic, _, _ = struct.unpack_from("<4sII", data, 0)
     assert magic == b"glTF"
@@ -61,8 +63,8 @@ def spec_world_positions(path, frames):
 
     nodes = doc["nodes"]
     anim = doc["animations"][0]
-    keyed = {(c["target"]["node"], c["target"]["path"]): floats(anim["samplers"][c["sampler"]]["output"])
-             for c in anim["channels"]}
+    keyed = {} if rest else {(c["target"]["node"], c["target"]["path"]): floats(anim["samplers"][c["sampler"]]["output"])
+                             for c in anim["channels"]}
 
     def local(i, f):
         x, y, z, w = keyed[(i, "rotation")][f] if (i, "rotation") in keyed else nodes[i].get("rotation", [0, 0, 0, 1])
@@ -260,3 +262,60 @@ def test_a_document_breaking_the_schema_is_named_where_never_in_python_words(tmp
             assert not any(w in e.message for w in INTERNALS), e.message
             assert not re.search(r"a required (?!')", e.message), e.message  # a KeyError of a value, not a key
     assert refused > 400
+
+
+def _doc(nodes, skin_joints, accessors=(), samplers=(), channels=(), blob=b""):
+    doc = {"asset": {"version": "2.0"}, "nodes": nodes, "skins": [{"joints": skin_joints}], "scenes": [{"nodes": [0]}]}
+    if blob:
+        doc["buffers"] = [{"byteLength": len(blob), "uri": "data:application/octet-stream;base64,"
+                           + base64.b64encode(blob).decode()}]
+        doc["bufferViews"] = [{"buffer": 0, "byteOffset": o, "byteLength": n} for o, n in accessors]
+        doc["accessors"] = []
+    return doc
+
+
+def test_node_matrices_are_column_major_as_the_specification_says(tmp_path):
+    """A root joint whose matrix turns 90 degrees about Z and moves (1, 2, 3), its child one up:
+    the child stands at R (0, 1, 0) + (1, 2, 3) = (0, 2, 3)."""
+    column_major = [0, 1, 0, 0, -1, 0, 0, 0, 0, 0, 1, 0, 1, 2, 3, 1]  # columns: x' = +y, y' = -x, t = (1,2,3)
+    nodes = [{"name": "root", "matrix": column_major, "children": [1]}, {"name": "child", "translation": [0, 1, 0]}]
+    (tmp_path / "m.gltf").write_text(json.dumps(_doc(nodes, [0, 1])))
+    _, wp = formats.read(tmp_path / "m.gltf").world()
+    np.testing.assert_allclose(wp[0, 0], [1, 2, 3], atol=1e-9)
+    np.testing.assert_allclose(wp[0, 1], [0, 2, 3], atol=1e-9)
+
+
+def test_cubic_spline_keys_are_the_values_between_their_tangents(tmp_path):
+    times = np.array([0.0, 1.0], np.float32)
+    triples = np.array([[100, 100, 100], [0.1, 0.2, 0.3], [-50, -50, -50],  # in-tangent, value, out-tangent
+                        [7, 7, 7], [0.4, 0.5, 0.6], [9, 9, 9]], np.float32)
+    blob = times.tobytes() + triples.tobytes()
+    nodes = [{"name": "root", "children": [1]}, {"name": "child", "translation": [0, 1, 0]}]
+    doc = _doc(nodes, [0, 1], accessors=[(0, 8), (8, 72)], blob=blob)
+    doc["accessors"] = [{"bufferView": 0, "componentType": 5126, "count": 2, "type": "SCALAR"},
+                        {"bufferView": 1, "componentType": 5126, "count": 6, "type": "VEC3"}]
+    doc["animations"] = [{"samplers": [{"input": 0, "output": 1, "interpolation": "CUBICSPLINE"}],
+                          "channels": [{"sampler": 0, "target": {"node": 1, "path": "translation"}}]}]
+    (tmp_path / "c.gltf").write_text(json.dumps(doc))
+    m = formats.read(tmp_path / "c.gltf")
+    np.testing.assert_allclose(m.translations[:, 1], [[0.1, 0.2, 0.3], [0.4, 0.5, 0.6]], atol=1e-6)
+
+
+def test_rest_rotations_are_written_as_the_specification_orders_them(tmp_path, validator):
+    """Mixamo's rig holds rest rotations that are not the identity: the GLB mocap writes of it
+    poses every joint where its source stands, by the spec's own evaluation (x, y, z, w)."""
+    m = formats.read(DATA / "fbx" / "mixamo_punching_left.fbx")
+    assert np.max(rot.angle(m.skeleton.rest)) > 0.1
+    path = tmp_path / "mixamo.glb"
+    formats.write(path, m)
+    assert validator(path)["numErrors"] == 0
+    frames = [0, m.frames - 1]
+    truth = spec_world_positions(path, frames)
+    _, wp = m.world()
+    for f in frames:
+        got = np.array([truth[f][n] for n in m.skeleton.names])
+        np.testing.assert_allclose(got, wp[f], atol=1e-4 * m.skeleton.height())
+    at_rest = spec_world_positions(path, [0], rest=True)[0]  # what a viewer shows of the nodes themselves
+    _, rest_pos = m.skeleton.rest_world()
+    got = np.array([at_rest[n] for n in m.skeleton.names])
+    np.testing.assert_allclose(got, rest_pos, atol=1e-4 * m.skeleton.height())

@@ -74,6 +74,10 @@ def test_rgbd_body_follows_the_card_at_its_depth(rgbd):
     truth = simulate.rgbd_twin().centre(np.arange(len(mid)) / 30.0)  # the twin's frame n is at n / 30 s
     assert np.corrcoef(mid[:, 0], truth[:, 0])[0, 1] > 0.9
     assert np.abs(mid[:, 2] - truth[:, 2]).max() < 0.05  # at the card's known depth
+    # metric, not only in step: the card's approach along Z (measured depth) at its own size, and
+    # its sway along X (0.15 m, through the lens and MediaPipe's landmarks: a few % either way)
+    assert abs(np.polyfit(truth[:, 2], mid[:, 2], 1)[0] - 1.0) < 0.01
+    assert abs(np.polyfit(truth[:, 0], mid[:, 0], 1)[0] - 1.0) < 0.06
     assert track.meta["floor"].startswith("not seen")  # a card with no feet: no floor to fit
 
 
@@ -134,8 +138,9 @@ def test_without_the_pose_extra_the_rest_of_a_take_still_solves(webcam, monkeypa
 
 
 def test_registration_puts_a_depth_pixel_where_the_colour_camera_sees_its_point():
-    ir = kinect_camera.IrParams(365.5, 365.5, 255.5, 211.5)
-    color = kinect_camera.pinhole_color(ir, 1081.4, 1081.4, 959.5, 539.5, baseline_mm=52.0)
+    # focal lengths unequal in x and y, centres off the middle: a lens read with x and y mixed up fails
+    ir = kinect_camera.IrParams(367.9, 360.2, 259.3, 205.1)
+    color = kinect_camera.pinhole_color(ir, 1062.7, 1093.1, 970.2, 531.6, baseline_mm=52.0)
     reg = kinect_camera.Registration(ir, color)
     rng = np.random.default_rng(1)
     for _ in range(20):
@@ -172,3 +177,37 @@ def test_floor_is_fitted_to_points_under_the_feet_and_walls_are_not_floors():
     np.testing.assert_allclose(plane[:3], [0, 1, 0], atol=0.02)
     assert plane[3] == pytest.approx(0.8, abs=0.01)  # the camera's height above the floor
     assert body_video.fit_floor(wall, np.array([0.0, 1.0, 0.0])) is None
+
+
+def test_the_lens_is_read_by_its_field_names():
+    """pylibfreenect2 hands the parameters as attributes: each lands in its own field."""
+    from types import SimpleNamespace
+
+    names = ("fx", "fy", "cx", "cy", "k1", "k2", "k3", "p1", "p2")
+    ir = kinect_camera.ir_from(SimpleNamespace(**{n: float(i + 1) for i, n in enumerate(names)}))
+    assert [getattr(ir, n) for n in names] == [float(i + 1) for i in range(len(names))]
+    color = kinect_camera.pinhole_color(ir, 1062.7, 1093.1, 970.2, 531.6)
+    back = kinect_camera.color_from(kinect_camera.to_dict(color))
+    assert (back.fx, back.fy, back.cx, back.cy) == (1062.7, 1093.1, 970.2, 531.6)
+
+
+def test_a_landmark_takes_the_depth_of_the_nearest_surface_under_it():
+    """A thin bar 1.5 m away before a wall at 3.5 m, a landmark on the bar (an arm seen
+    against the room): most depth pixels around it show the wall, yet the landmark lands on
+    the bar, the front surface of its pixels. (The bar runs along x, the cameras' baseline:
+    the wall seen beside it does not slide behind it in the colour image.)"""
+    from devices import kinect_camera as cam
+    from mocap_cli.solve.pose import _Lifter
+
+    ir = cam.IrParams(367.9, 360.2, 259.3, 205.1)
+    color = cam.pinhole_color(ir, 1062.7, 1093.1, 970.2, 531.6)
+    lift = _Lifter({"ir": cam.to_dict(ir), "color": cam.to_dict(color)})
+    depth = np.full(cam.DEPTH_SHAPE, 3500.0, np.float32)
+    depth[210:214, :] = 1500.0  # four depth rows: the bar, under half the pixels around the landmark
+    z = lift.reg.undistorted(depth)
+    u, v = lift.reg.color_positions(np.array([1500.0, 1500.0]), np.array([211 * 512 + 256, 212 * 512 + 256]))
+    image_xy = np.array([[u.mean() / 1920.0, v.mean() / 1080.0]])
+    idx, _ = lift.near(z, u.mean(), v.mean(), 14)
+    assert 0.2 < np.mean(z[idx] < 2000) < 0.5  # the bar is a minority of the landmark's pixels
+    points, ok, _ = lift(image_xy, depth)
+    assert ok[0] and abs(points[0, 2] - 1.5) < 0.02, points[0]

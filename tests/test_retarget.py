@@ -320,3 +320,78 @@ def test_cli_retargets_a_usd_source(tmp_path):
     r = CliRunner().invoke(cli, ["retarget", str(src), "--to", "performer", "-o", str(tmp_path / "p.anim")])
     assert r.exit_code == 0, r.output
     assert formats.read(tmp_path / "p.anim").frames == 3
+
+
+def _bone_pairs(src, out):
+    """(target joint, target child, source joint, source child) for every target bone whose
+    two ends both took a source joint's motion, the source child the source joint's own child,
+    along chains (a joint with one such child: a branching joint such as the pelvis aligns
+    one of its bones, not all, when the rigs' proportions differ)."""
+    pairs = {out.skeleton.index(t): src.skeleton.index(s) for t, s in out.meta["retarget"]["pairs"].items()}
+    found = []
+    for k2, j2 in pairs.items():
+        k = out.skeleton.parents[k2]
+        while k >= 0 and k not in pairs:
+            k = out.skeleton.parents[k]
+        if k >= 0:
+            j, up = pairs[k], src.skeleton.parents[j2]
+            while up >= 0 and up != pairs[k]:
+                up = src.skeleton.parents[up]
+            if up == j:
+                found.append((k, k2, j, j2))
+    ends = [k for k, _, _, _ in found]
+    direct = [f for f in found if out.skeleton.parents[f[1]] == f[0] and src.skeleton.parents[f[3]] == f[2]]
+    return [f for f in direct if ends.count(f[0]) == 1]
+
+
+@pytest.mark.parametrize("source,target", [
+    ("bvh/assimp_01_01.bvh", "performer"),  # CMU's rest: arms 25 degrees down, legs splayed
+    ("bvh/assimp_01_01.bvh", "fbx/mixamo_punching_left.fbx"),  # a target with rest rotations of its own
+    ("bvh/mocapnet_daz_cmu_49_04.bvh", "performer"),
+    ("fbx/mixamo_punching_left.fbx", "bvh/bvhtoolbox_walk01.bvh"),
+])
+def test_every_bone_between_mapped_joints_points_as_the_sources_does(source, target):
+    """Hands, feet, fingers and spine too, not only the long limbs: the world direction of
+    every target bone whose ends both took source joints is the source bone's, in every frame."""
+    from mocap_cli.targets import load_target
+
+    src = formats.read(DATA / source).slice(0, 3.0)
+    sk, meta = load_target(target if target == "performer" else str(DATA / target))
+    out = retarget(src, sk, target_meta=meta)
+    _, ps = src.world()
+    _, pt = out.world()
+    pairs = _bone_pairs(src, out)
+    assert len(pairs) >= 8
+    worst = {}
+    for k, k2, j, j2 in pairs:
+        v0, v1 = ps[:, j2] - ps[:, j], pt[:, k2] - pt[:, k]
+        n0, n1 = np.linalg.norm(v0, axis=-1), np.linalg.norm(v1, axis=-1)
+        if n0.min() < 1e-6 or n1.min() < 1e-6:
+            continue
+        cos = np.sum(v0 * v1, -1) / n0 / n1
+        worst[out.skeleton.names[k2]] = float(np.degrees(np.arccos(np.clip(cos, -1, 1))).max())
+    bad = {n: round(a, 2) for n, a in worst.items() if a > 1.0}
+    assert not bad, bad
+
+
+def test_a_joint_without_a_bone_of_its_own_keeps_its_parents_turn_into_the_t_pose():
+    """A performer whose rest holds the arms 45 degrees down and who has no hand tips: its
+    hands have no bone to be turned into the T-pose by, so they turn with their forearms.
+    Its rest pose retargeted onto the (T-pose) performer keeps the wrists straight."""
+    sk = skeletons.performer()
+    keep = [n for n in sk.names if not n.startswith(("HandTip", "Face"))]
+    src = skeletons.rest_motion(sk, 2).subset(keep)
+    rest = src.skeleton.rest.copy()
+    for side, sign in (("Left", -1.0), ("Right", 1.0)):
+        rest[src.skeleton.index(f"Shoulder{side}")] = rot.exp(np.array([0.0, 0.0, sign * np.pi / 4]))
+    a_pose = src.skeleton.replace(rest=rest)
+    src = skeletons.rest_motion(a_pose, 2)
+    out = retarget(src, skeletons.performer())
+    _, p = out.world()
+    sk = out.skeleton
+    for side in ("Left", "Right"):
+        fore = p[0, sk.index(f"Wrist{side}")] - p[0, sk.index(f"Elbow{side}")]
+        hand = p[0, sk.index(f"HandTip{side}")] - p[0, sk.index(f"Hand{side}")]
+        down = np.degrees(np.arcsin(-fore[1] / np.linalg.norm(fore)))
+        wrist = np.degrees(np.arccos(np.dot(fore, hand) / np.linalg.norm(fore) / np.linalg.norm(hand)))
+        assert abs(down - 45.0) < 1.0 and wrist < 1.0, (side, down, wrist)

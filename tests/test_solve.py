@@ -56,6 +56,23 @@ def test_glove_clock_offset_and_drift_do_not_misalign_the_hands(tmp_path):
     corr = [np.dot(a[max(k, 0):len(a) + min(k, 0)], b[max(-k, 0):len(b) - max(k, 0)]) for k in lags]
     assert abs(lags[int(np.argmax(corr))]) <= 1  # within one frame of the body's timeline
     assert np.corrcoef(a, b)[0, 1] > 0.99
+    # --offset glove=+0.2: the glove's times move 0.2 s later, so its motion shows 6 frames later,
+    # and the frames before the shifted stream begins (and after it ends) hold no hand
+    later = solve_take(tmp_path / "take", offsets={"glove": 0.2}, face=False)
+    moved = 2 * np.arctan2(np.linalg.norm(later.rotations[:, j, 1:], axis=-1), later.rotations[:, j, 0])
+    lags = np.arange(-12, 13)
+    a, b = moved - moved.mean(), solved - solved.mean()
+    corr = [np.dot(a[max(k, 0):len(a) + min(k, 0)], b[max(-k, 0):len(b) - max(k, 0)]) for k in lags]
+    assert lags[int(np.argmax(corr))] == 6
+    hand = later.groups["hand_right"]
+    glove_start = timeline.stream_times(rawtake.read_take(tmp_path / "take").streams["glove-right"], 0.2)[0][0]
+    before = later.times + later.meta["start_host_s"] < glove_start - 1e-6
+    assert 4 <= before.sum() <= 8 and (later.confidence[before][:, hand] == 0).all()
+    assert (later.confidence[~before][:, hand] == 1).all()
+    earlier = solve_take(tmp_path / "take", offsets={"glove": -0.2}, face=False)  # and after it ends
+    glove_end = timeline.stream_times(rawtake.read_take(tmp_path / "take").streams["glove-right"], -0.2)[0][-1]
+    after = earlier.times + earlier.meta["start_host_s"] > glove_end + 1e-6
+    assert 4 <= after.sum() <= 8 and (earlier.confidence[after][:, hand] == 0).all()
 
 
 def test_solved_and_filtered_body_beats_the_raw_kinect(tmp_path):

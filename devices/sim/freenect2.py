@@ -12,8 +12,9 @@ a flat card ``width`` m wide, facing the sensor, its centre moved by a known
 motion (``centre(t)``, camera space: sway along X, bob along Y, depth along Z),
 in front of a wall ``wall`` m away. Colour frames (1920 x 1080, BGRX) see the
 card through the colour camera, depth frames (512 x 424, float mm) through the
-depth camera, both through ``devices.kinect_camera`` with the twin's own
-parameters (an ideal pair, 52 mm apart), with 3 mm depth noise and no depth on
+depth camera, both by pinhole geometry written here with the twin's own
+parameters (an ideal pair, 52 mm apart, focal lengths unequal in x and y), with
+3 mm depth noise and no depth on
 the card's edge pixels (as libfreenect2's edge filter leaves them). Frames come
 at 30 Hz of the twin's clock.
 """
@@ -22,7 +23,7 @@ from __future__ import annotations
 
 import enum
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from types import SimpleNamespace
 
 import numpy as np
@@ -31,8 +32,11 @@ from devices import kinect_camera as cam
 
 RATE_HZ = 30.0
 TIMESTAMP_UNITS = 8000  # per second (0.125 ms)
-IR = cam.IrParams(365.5, 365.5, 255.5, 211.5)
-COLOR = cam.pinhole_color(IR, 1081.37, 1081.37, 959.5, 539.5)
+# The twin's own lenses, as one device's factory calibration might read: focal lengths that
+# differ along x and y and centres off the middle, so a driver or solver that mixes up x and y,
+# or takes the depth camera's numbers for the colour camera's, comes out wrong here.
+IR = cam.IrParams(371.6, 358.4, 258.1, 206.7)
+COLOR = cam.pinhole_color(IR, 1058.2, 1089.5, 964.4, 533.3)
 WALL_GRAY = 118
 
 
@@ -48,11 +52,9 @@ class RgbdTwin:
     bob: float = 0.04  # m, along Y
     approach: float = 0.15  # m, along Z
     seed: int = 0
-    registration: cam.Registration = field(init=False)
 
     def __post_init__(self):
         self.rng = np.random.default_rng(self.seed)
-        self.registration = cam.Registration(IR, COLOR)
         self.height = self.width * self.image.shape[0] / self.image.shape[1]
         self.bgrx = np.dstack([self.image, np.full(self.image.shape[:2], 255, np.uint8)])
 
@@ -78,10 +80,12 @@ class RgbdTwin:
                               borderMode=cv2.BORDER_CONSTANT, borderValue=(WALL_GRAY,) * 3 + (255,))
 
     def depth_mm(self, t: float) -> np.ndarray:
-        """The depth frame (424, 512) float32 in mm at time ``t``: card, wall, noise, edges."""
+        """The depth frame (424, 512) float32 in mm at time ``t``: card, wall, noise, edges.
+        Each pixel's ray from the twin's own pinhole (no lens distortion), not the driver's code."""
         c = self.centre(t)
-        reg = self.registration
-        x, y = -reg.nx * c[2], -reg.ny * c[2]  # where each pixel's ray meets the card's plane
+        rows, cols = np.mgrid[0:cam.DEPTH_SHAPE[0], 0:cam.DEPTH_SHAPE[1]].astype(np.float64)
+        rx, ry = ((cols - IR.cx) / IR.fx).ravel(), ((rows - IR.cy) / IR.fy).ravel()
+        x, y = -rx * c[2], -ry * c[2]  # where each pixel's ray meets the card's plane (camera X, Y: mirrored)
         on = (np.abs(x - c[0]) <= self.width / 2) & (np.abs(y - c[1]) <= self.height / 2)
         z = np.where(on, c[2], self.wall) * 1000.0 + self.rng.normal(0.0, 3.0, on.shape)
         on = on.reshape(cam.DEPTH_SHAPE)
