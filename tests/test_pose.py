@@ -115,7 +115,13 @@ def test_webcam_body_follows_the_video(webcam):
     mid = (cam[:, NAMES.index("ShoulderLeft")] + cam[:, NAMES.index("ShoulderRight")]) / 2
     truth = head_motion(len(mid), 30.0, (640, 480)) @ p0  # where the video puts the still's shoulders
     assert np.corrcoef(mid[:, 0], -(truth[:, 0] - 320))[0, 1] > 0.9  # camera X is to the image's left
-    assert np.corrcoef(mid[:, 1], -(truth[:, 1] - 240))[0, 1] > 0.9
+    # the body stands where the video shows it: its shoulders, projected through the assumed lens,
+    # land on the video's shoulders (the depth of one camera is approximate; where it projects is not)
+    f = 320 / np.tan(np.radians(track.meta["fov_deg"]) / 2)
+    seen = np.stack([320 - f * mid[:, 0] / mid[:, 2], 240 - f * mid[:, 1] / mid[:, 2]], axis=-1)
+    for axis in (0, 1):
+        assert np.corrcoef(seen[:, axis], truth[:, axis])[0, 1] > 0.9, axis  # MediaPipe's own, on a 19 px nod
+    assert np.median(np.linalg.norm(seen - truth[:, :2], axis=-1)) < 25  # pixels of a 640 x 480 frame (MediaPipe lags)
 
 
 def test_without_the_pose_extra_the_take_says_which_to_install(rgbd, monkeypatch):

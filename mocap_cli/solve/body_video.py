@@ -190,11 +190,14 @@ def webcam_track(stream, times, skeleton=None, height: float | None = None, work
     good = np.isfinite(depth)
     depth = np.interp(np.arange(len(depth)), np.flatnonzero(good), depth[good]) if good.any() else \
         np.full(len(depth), 2.5)
-    hips = visible[:, 23] & visible[:, 24]
-    anchor = np.where(hips[:, None], (pixels[:, 23] + pixels[:, 24]) / 2, (pixels[:, 11] + pixels[:, 12]) / 2)
+    inside = np.all((poses.image >= 0.0) & (poses.image <= 1.0), axis=-1)  # MediaPipe guesses landmarks off the image too
+    hips = visible[:, 23] & visible[:, 24] & inside[:, 23] & inside[:, 24]
     anchor_world = np.where(hips[:, None], (world[:, 23] + world[:, 24]) / 2, (world[:, 11] + world[:, 12]) / 2)
-    at = np.stack([-(anchor[:, 0] - w / 2) * depth / f, -(anchor[:, 1] - h / 2) * depth / f, depth], axis=-1)
-    points = world - anchor_world[:, None] + at[:, None]
+    # every landmark on its own pixel's ray, at the anchor's depth plus its depth relative to the
+    # anchor in MediaPipe's metric landmarks: the body projects onto what the video shows
+    z = depth[:, None] + world[..., 2] - anchor_world[:, None, 2]
+    z = np.maximum(z, 0.2)  # never behind the lens, whatever the relative depths say
+    points = np.stack([-(pixels[..., 0] - w / 2) * z / f, -(pixels[..., 1] - h / 2) * z / f, z], axis=-1)
     joints, state = to_kinect(points, np.repeat(poses.found[:, None], 33, axis=1), poses.visibility)
     meta = {"landmarker": "MediaPipe Pose 0.10.14 (BlazePose full)", "depth": "monocular (approximate)",
             "height_m": float(height or DEFAULT_HEIGHT), "scale": scale, "fov_deg": FOV_DEG, "floor": "not seen: the camera taken as level",
