@@ -3,10 +3,12 @@ the glTF 2.0 specification (not our reader), then read back."""
 
 import base64
 import json
+import os
 import re
 import shutil
 import struct
 import subprocess
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -24,9 +26,15 @@ def validator(tmp_path_factory):
     """The Khronos glTF-Validator (npm ``gltf-validator``), installed for the session."""
     if shutil.which("node") is None or shutil.which("npm") is None:
         pytest.skip("node and npm are needed for the Khronos glTF-Validator")
-    where = tmp_path_factory.mktemp("gltf-validator")
-    subprocess.run(["npm", "install", "--silent", "--prefix", str(where), "gltf-validator@2.0.0-dev.3.10"], check=True,
-                   capture_output=True, timeout=300)
+    version = "2.0.0-dev.3.10"
+    where = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "mocap" / f"gltf-validator-{version}"
+    if not (where / "node_modules" / "gltf-validator").is_dir():  # installed once, kept for later runs
+        try:
+            where.mkdir(parents=True, exist_ok=True)
+        except OSError:
+            where = tmp_path_factory.mktemp("gltf-validator")
+        subprocess.run(["npm", "install", "--silent", "--prefix", str(where), f"gltf-validator@{version}"], check=True,
+                       capture_output=True, timeout=300)
     script = where / "validate.js"
     script.write_text(
         "const v = require('gltf-validator'); const fs = require('fs'); const path = require('path');\n"
