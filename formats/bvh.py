@@ -436,16 +436,15 @@ def _layout(motion: Motion, rotation_order: str | None):
 
 
 def _angles(q: np.ndarray, order: str) -> tuple[np.ndarray, str]:
-    """Continuous Euler angles in degrees and the order they are in.
+    """Continuous Euler angles in degrees (each frame's the equivalent triple nearest the
+    frame before's) and the order they are in.
 
     An order of one or two axes (a source joint with fewer rotation
     channels) is kept when the rotation needs no other axis; otherwise the
     missing axes are appended.
     """
     full = order + "".join(a for a in "XYZ" if a not in order)
-    ang = rot.to_euler(q, full, degrees=True)
-    if len(ang) > 1:
-        ang = np.degrees(np.unwrap(np.radians(ang), axis=0))
+    ang = rot.continuous_euler(rot.to_euler(q, full, degrees=True), degrees=True)  # each key nearest the last
     if len(order) < 3 and np.all(np.abs(ang[:, len(order):]) <= 1e-6):
         return ang[:, : len(order)], order
     return ang, full

@@ -155,7 +155,8 @@ def document(motion: Motion) -> list[Node]:
         _p("ReferenceStart", "KTime", "Time", "", start), _p("ReferenceStop", "KTime", "Time", "", stop)])]))
     objects.append(_object("AnimationLayer", layer, "BaseLayer", "AnimLayer", "", []))
     links.append(("OO", layer, stack))
-    euler = np.unwrap(_euler_xyz(motion.rotations), period=360.0, axis=0)  # q and -q: the same angles
+    # each key the equivalent angle triple nearest the key before (q and -q give the same angles)
+    euler = rot.continuous_euler(rot.to_euler(motion.rotations, "ZYX", degrees=True), degrees=True)[..., ::-1]
     turns = np.any(np.abs(rot.angle_between(motion.rotations, sk.rest[None])) > 1e-9, axis=0)
     moves = np.any(np.abs(motion.translations - sk.offsets) > 1e-9, axis=(0, 2))
     curves = 0

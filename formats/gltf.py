@@ -151,7 +151,7 @@ def document(motion: Motion, mesh: bool = True) -> tuple[dict, bytes]:
     times = blob.add(motion.times.astype(np.float32), "SCALAR", minmax=True)
     grid = motion.grid() if motion.frames > 1 else ((float(motion.meta["fps"]), 0.0) if motion.meta.get("fps") else None)
     samplers, channels = [], []
-    xyzw = motion.rotations[..., [1, 2, 3, 0]].astype(np.float32)
+    xyzw = rot.continuous(motion.rotations, axis=0)[..., [1, 2, 3, 0]].astype(np.float32)  # no sign flips between keys
     moves = np.any(np.abs(motion.translations - sk.offsets) > 1e-9, axis=(0, 2))
     for j in range(J):
         samplers.append({"input": times, "output": blob.add(xyzw[:, j], "VEC4"), "interpolation": "LINEAR"})

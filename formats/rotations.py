@@ -136,6 +136,35 @@ def to_euler(q: np.ndarray, order: str, degrees: bool = False) -> np.ndarray:
     return e.reshape(q.shape[:-1] + (3,))
 
 
+def continuous_euler(angles: np.ndarray, degrees: bool = False, after: np.ndarray | None = None) -> np.ndarray:
+    """Intrinsic Euler angles (F, ..., 3) of three distinct axes, each frame's triple changed to
+    the equivalent one nearest the frame before: ``(a, b, c)`` or ``(a + pi, pi - b, c + pi)``,
+    each angle moved by whole turns. A curve of them then turns as the rotation does (a
+    10-degree turn is never a 350-degree jump, nor a flip of all three through gimbal
+    alternatives). ``after``: the triple before the first frame (a previous block)."""
+    a = np.array(angles, dtype=np.float64)
+    turn, half = (360.0, 180.0) if degrees else (2 * np.pi, np.pi)
+    prev = None if after is None else np.asarray(after, dtype=np.float64)
+    for f in range(len(a)):
+        base = a[f]
+        other = np.stack([base[..., 0] + half, half - base[..., 1], base[..., 2] + half], axis=-1)
+        if prev is None:
+            prev = base
+            continue
+        best, cost = None, None
+        for cand in (base, other):
+            cand = cand + turn * np.round((prev - cand) / turn)
+            c = np.sum((cand - prev) ** 2, axis=-1)
+            if best is None:
+                best, cost = cand, c
+            else:
+                better = c < cost
+                best = np.where(better[..., None], cand, best)
+                cost = np.where(better, c, cost)
+        a[f] = prev = best
+    return a
+
+
 def log(q: np.ndarray) -> np.ndarray:
     """Rotation vectors (axis * angle, radians) of unit quaternions, angle in [0, pi]."""
     q = np.asarray(q, dtype=np.float64)

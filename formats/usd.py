@@ -234,7 +234,7 @@ def write(path, motion: Motion, precise: bool = False, progress=None, replace: b
         # seconds exactly, where code / timeCodesPerSecond would round in the last bit
         aprim.CreateAttribute("mocap:times", Sdf.ValueTypeNames.DoubleArray, custom=True) \
             .Set(Vt.DoubleArray.FromNumpy(motion.times))
-        xyzw = motion.rotations[..., [1, 2, 3, 0]]
+        xyzw = rot.continuous(motion.rotations, axis=0)[..., [1, 2, 3, 0]]  # no sign flips between samples
         xyzw32, trans32 = xyzw.astype(np.float32), motion.translations.astype(np.float32)
         face = _face_points(stage, motion, UsdGeom, Vt, Sdf)
         for f, code in enumerate(codes):

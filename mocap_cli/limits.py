@@ -161,7 +161,9 @@ def build(skeleton, table: dict) -> dict[int, Limit]:
 
 
 def _signed_twist(twist_q, axis):
-    """Signed angle (radians, in (-pi, pi]) of a twist quaternion about ``axis``."""
+    """Signed angle (radians, in [-pi, pi]) of a twist quaternion about ``axis``, the same for
+    q and -q (the same rotation)."""
+    twist_q = np.where(twist_q[..., :1] < 0, -twist_q, twist_q)
     s = np.sum(twist_q[..., 1:] * axis, axis=-1)
     return 2.0 * np.arctan2(s, twist_q[..., 0])
 

@@ -283,7 +283,7 @@ def test_readme_commands_usd_to_fbx_mixamo_to_bvh_and_view(tmp_path):
     r = mocap("view", tmp_path / "take.fbx", "-o", tmp_path / "take.html")
     assert r.exit_code == 0, r.output
     info = json.loads(mocap("info", tmp_path / "take.fbx", "--json").output)
-    assert info["format"] == "fbx" and info["joints"] == 38 and info["take"] == "Take 001"
+    assert info["format"] == "fbx" and info["joints"] == 38 and info["take"] == "take"  # named after take.usda
     from tests.test_view import embedded
 
     data, positions = embedded(tmp_path / "take.html")
