@@ -73,6 +73,38 @@ def stature(parents, offsets) -> float:
     return longest_chain(parents, offsets) / CHAIN_PER_STATURE
 
 
+STRAIGHT_LEG_DEG = 12.0  # a leg this close to vertical in the rest pose stands straight
+
+
+def standing_height(names, parents, rest_positions) -> float | None:
+    """The height of a rest pose that stands straight (Y up, in its own units): from its
+    lowest point to its highest, when a head is at its top, a foot at its bottom and every
+    leg (from the joint below the pelvis to the highest foot joint) within
+    ``STRAIGHT_LEG_DEG`` of vertical (a T-pose or an A-pose on straight legs); None for a rest
+    that lies down, hangs, splays its legs or has no head and feet."""
+    p = np.asarray(rest_positions, dtype=np.float64)
+    y = p[:, 1]
+    head = [j for j, n in enumerate(names) if HEAD.search(n)]
+    feet = [j for j, n in enumerate(names) if FOOT.search(n)]
+    if not head or not feet or len(y) < 2:
+        return None
+    top, bottom = float(y.max()), float(y.min())
+    extent = top - bottom
+    if extent <= 0 or y[head].max() < top - 0.25 * extent or y[feet].min() > bottom + 0.1 * extent:
+        return None
+    children = np.bincount(np.asarray(parents)[np.asarray(parents) >= 0], minlength=len(names))
+    ankles = [f for f in feet if parents[f] < 0 or not FOOT.search(names[parents[f]])]  # a leg's highest foot joint
+    for f in ankles:
+        hip = f
+        while parents[hip] >= 0 and children[parents[hip]] < 2:
+            hip = parents[hip]
+        leg = p[hip] - p[f]
+        if np.linalg.norm(leg) < 0.2 * extent or \
+                np.degrees(np.arccos(np.clip(leg[1] / np.linalg.norm(leg), -1, 1))) > STRAIGHT_LEG_DEG:
+            return None
+    return extent
+
+
 def looks_human(names) -> bool:
     """Joint names with a head, hands and feet."""
     return len(names) >= HUMAN_MIN_JOINTS and all(any(p.search(n) for n in names) for p in (HEAD, HAND, FOOT))

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from formats.motion import GRID_TOLERANCE, Motion
-from formats.units import stature
+from formats.units import standing_height, stature
 
 TRACKED = 0.999  # confidence at or above this counts as tracked (1 = tracked, 0.5 = inferred)
 
@@ -61,7 +61,7 @@ def describe(motion: Motion) -> dict:
         "scale": meta.get("scale", 1.0),
         "unit_reason": meta.get("unit_reason"),
         "size_m": sk.height(),
-        "stature_m": stature(sk.parents, sk.offsets),
+        "stature_m": standing_height(sk.names, sk.parents, sk.rest_world()[1]) or stature(sk.parents, sk.offsets),
         "groups": groups,
         "takes": list(meta.get("takes", [])),
         "take": meta.get("take"),
@@ -97,8 +97,8 @@ def render(info: dict) -> str:
         ("duration", f"{info['duration']:.4f} s from t={info['start_time']:.4f} s"),
         ("frame rate", rate),
         ("units", units),
-        ("size", f"{info['stature_m']:.3f} m tall, estimated from the bone lengths ({info['size_m']:.3f} m: "
-                 "largest extent of the rest pose)" if info["stature_m"] > 0
+        ("size", f"{info['stature_m']:.3f} m tall ({info['size_m']:.3f} m: largest extent of the rest pose)"
+         if info["stature_m"] > 0
          else f"{info['size_m']:.3f} m: largest extent of the rest pose (no two limbs to measure a stature by)"),
     ]
     if len(info.get("takes", [])) > 1 or info.get("take"):

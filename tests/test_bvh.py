@@ -241,3 +241,24 @@ def test_bvh_output_is_in_centimetres_for_a_human_unless_asked(tmp_path):
     np.testing.assert_allclose(cm * 0.01, ours, atol=1e-6)
     np.testing.assert_allclose(metres, ours, atol=2e-5)  # 6 decimals of a metre, summed down the chain
     assert formats.read(tmp_path / "cm.bvh").meta["units"] == "cm"
+
+
+def _rest(parents, offsets):
+    world = np.zeros_like(offsets)
+    for j, p in enumerate(parents):
+        world[j] = offsets[j] + (world[p] if p >= 0 else 0)
+    return world
+
+
+def test_standing_height_of_a_rest_on_straight_legs():
+    names, parents, offsets = human(1.8)
+    world = _rest(parents, offsets)
+    assert units.standing_height(names, parents, world) == pytest.approx(np.ptp(world[:, 1]))
+    lying = world[:, [1, 0, 2]]  # Y and X swapped: the rig lies along X
+    assert units.standing_height(names, parents, lying) is None
+    bent = offsets.copy()
+    for knee in (names.index("LeftLeg"), names.index("RightLeg")):
+        bent[knee] = [0, -0.6 * np.linalg.norm(offsets[knee]), 0.8 * np.linalg.norm(offsets[knee])]  # 37 degrees
+    assert units.standing_height(names, parents, _rest(parents, bent)) is None
+    no_feet = [n.replace("Foot", "Paw") for n in names]
+    assert units.standing_height(no_feet, parents, world) is None
