@@ -106,21 +106,40 @@ def read(path, recorder: str | None = None) -> Bodies:
     return bodies
 
 
+def frame_rate(times: np.ndarray) -> tuple[float, int]:
+    """(rate in Hz: one over the mean of the intervals within half and 1.5 times the median
+    one, frames missing: the intervals longer than 1.5 median ones, counted in whole
+    intervals); (0, 0) for fewer than two frames."""
+    if len(times) < 2:
+        return 0.0, 0
+    step = np.diff(times)
+    median = float(np.median(step))
+    if median <= 0:
+        return 0.0, 0
+    normal = step[(step >= 0.5 * median) & (step <= 1.5 * median)]
+    long = step[step > 1.5 * median]
+    return 1.0 / float(np.mean(normal)), int(np.sum(np.round(long / median) - 1))
+
+
 def describe(bodies: Bodies) -> dict:
     """What ``mocap info`` says of a recording."""
     t = bodies.times
+    rate, missing = frame_rate(t)
     return {"format": "kinect-bodies", "recorder": bodies.meta.get("recorder"),
             "recorder_name": bodies.meta.get("recorder_name"), "path": bodies.meta.get("source"),
             "frames": bodies.frames, "duration": float(t[-1] - t[0]) if len(t) > 1 else 0.0,
-            "fps": float((len(t) - 1) / (t[-1] - t[0])) if len(t) > 1 and t[-1] > t[0] else 0.0,
-            "clock": bodies.meta.get("clock"), "orientations": bodies.orientations is not None,
+            "fps": rate, "missing_frames": missing, "clock": bodies.meta.get("clock"),
+            "orientations": bodies.orientations is not None, "states": bodies.meta.get("states", "the SDK's"),
             "people": bodies.people(), "warnings": list(bodies.meta.get("warnings", []))}
 
 
 def render(info: dict) -> str:
+    gaps = f", {info['missing_frames']} missing" if info["missing_frames"] else ""
     rows = [("file", info["path"]), ("format", f"{info['recorder_name']} (Kinect v2 bodies)"),
-            ("frames", f"{info['frames']} over {info['duration']:.3f} s ({info['fps']:.4g} fps; {info['clock']})"),
-            ("joints", f"25 (the SDK's), {'with' if info['orientations'] else 'without'} orientations")]
+            ("frames", f"{info['frames']} over {info['duration']:.3f} s ({info['fps']:.4g} fps{gaps}; "
+                       f"{info['clock']})"),
+            ("joints", f"25 (the SDK's), {'with' if info['orientations'] else 'without'} orientations; "
+                       f"tracking states: {info['states']}")]
     for k, p in enumerate(info["people"]):
         rows.append(("person", f"{k}: id {p['id']}, {p['frames']} frames, {100 * p['tracked']:.1f} % of its joints "
                                "tracked" + (" (solved by default)" if k == 0 else "")))

@@ -435,19 +435,27 @@ def _layout(motion: Motion, rotation_order: str | None):
     return layout
 
 
-def _angles(q: np.ndarray, order: str) -> tuple[np.ndarray, str]:
-    """Continuous Euler angles in degrees (each frame's the equivalent triple nearest the
-    frame before's) and the order they are in.
+def _angles(rotations: np.ndarray, layout: list) -> dict[int, tuple[np.ndarray, str]]:
+    """Each rotating joint's continuous Euler angles in degrees (each frame's the equivalent
+    triple nearest the frame before's) and the order they are in, by joint; joints of one
+    order are converted together.
 
     An order of one or two axes (a source joint with fewer rotation
     channels) is kept when the rotation needs no other axis; otherwise the
     missing axes are appended.
     """
-    full = order + "".join(a for a in "XYZ" if a not in order)
-    ang = rot.continuous_euler(rot.to_euler(q, full, degrees=True), degrees=True)  # each key nearest the last
-    if len(order) < 3 and np.all(np.abs(ang[:, len(order):]) <= 1e-6):
-        return ang[:, : len(order)], order
-    return ang, full
+    by_order: dict[str, list[int]] = {}
+    for j, entry in enumerate(layout):
+        if entry is not None and entry[1]:
+            by_order.setdefault(entry[1] + "".join(a for a in "XYZ" if a not in entry[1]), []).append(j)
+    out = {}
+    for full, js in by_order.items():
+        ang = rot.continuous_euler(rot.to_euler(rotations[:, js], full, degrees=True), degrees=True)
+        for k, j in enumerate(js):
+            n = len(layout[j][1])
+            out[j] = (ang[:, k, :n], layout[j][1]) if n < 3 and np.all(np.abs(ang[:, k, n:]) <= 1e-6) else \
+                (ang[:, k], full)
+    return out
 
 
 def _unit_that_reads_back(sk, joints: list[int], preferred: float) -> float:
@@ -506,6 +514,8 @@ def write(path, motion: Motion, rotation_order: str | None = None, fps: float | 
         if p >= 0:
             children[p].append(j)
 
+    angles_of = _angles(motion.rotations, layout)
+
     def emit(j, depth):
         pad = "\t" * depth
         off = sk.offsets[j] / scale
@@ -520,7 +530,7 @@ def write(path, motion: Motion, rotation_order: str | None = None, fps: float | 
         if pos:
             columns.append(motion.translations[:, j, ["XYZ".index(c[0]) for c in pos]] / scale)
         if order:
-            angles, order = _angles(motion.rotations[:, j], order)
+            angles, order = angles_of[j]
             columns.append(angles)
             chans += [f"{a}rotation" for a in order]
         header.append(f"{pad}\tCHANNELS {len(chans)}" + "".join(f" {c}" for c in chans))

@@ -58,4 +58,5 @@ def parse(path):
         raise FormatError(path, f"expected Kinectron body frames with joints and a record_timestamp ({e!r})") from None
     times = sorted(by_time)
     return from_lists(np.array(times) - times[0], [by_time[t] for t in times], path, True,
-                      {"clock": "Kinectron's record_timestamp", "warnings": []})
+                      {"clock": "Kinectron's record_timestamp", "warnings": [],
+                       "states": "none kept (every joint of a tracked body taken as tracked)"})

@@ -9,6 +9,7 @@ increasing, possibly irregular. A joint's parent always comes before it.
 from __future__ import annotations
 
 import dataclasses
+import functools
 from dataclasses import dataclass, field
 from typing import Iterable, Sequence
 
@@ -70,9 +71,10 @@ class Skeleton:
         return depths(self.parents)
 
     def rest_world(self) -> tuple[np.ndarray, np.ndarray]:
-        """World rotations (J, 4) and positions (J, 3) of the rest pose."""
-        wr, wp = forward_kinematics(self.parents, self.rest[None], self.offsets[None])
-        return wr[0], wp[0]
+        """World rotations (J, 4) and positions (J, 3) of the rest pose (copies: computed once
+        per content of the arrays, which callers may change in place)."""
+        wr, wp = _rest_world(self.parents.tobytes(), self.rest.tobytes(), self.offsets.tobytes())
+        return wr.copy(), wp.copy()
 
     def height(self) -> float:
         """Largest extent of the rest pose along any axis, in metres."""
@@ -111,6 +113,13 @@ def levels(depth: np.ndarray) -> list[np.ndarray]:
     order = np.argsort(depth, kind="stable")
     cuts = np.searchsorted(depth[order], np.arange(1, int(depth.max()) + 1))
     return np.split(order, cuts)
+
+
+@functools.lru_cache(maxsize=64)
+def _rest_world(parents: bytes, rest: bytes, offsets: bytes) -> tuple[np.ndarray, np.ndarray]:
+    wr, wp = forward_kinematics(np.frombuffer(parents, dtype=np.int64), np.frombuffer(rest).reshape(1, -1, 4),
+                                np.frombuffer(offsets).reshape(1, -1, 3))
+    return wr[0], wp[0]
 
 
 def forward_kinematics(parents: np.ndarray, local_rot: np.ndarray, local_pos: np.ndarray):

@@ -21,6 +21,8 @@ MAX_BODIES = 6  # the SDK tracks six at most
 
 
 def looks_like(head: bytes) -> bool:
+    """A frame count, a body count, then a body's info line (ten values, a tracking id of 15
+    or more digits first) or, for a frame without bodies, the next count."""
     lines = head.split(b"\n", 5)
     if len(lines) < 3:
         return False
@@ -28,12 +30,12 @@ def looks_like(head: bytes) -> bool:
         frames, bodies = int(lines[0]), int(lines[1])
     except ValueError:
         return False
-    if frames < 1 or not 0 <= bodies <= MAX_BODIES:
+    if frames < 1 or bodies < 0:
         return False
     if bodies == 0:
         return lines[2].strip().isdigit()
     info = lines[2].split()
-    return len(lines) > 3 and len(info) == 10 and info[0].isdigit() and len(info[0]) >= 15 and lines[3].strip() == b"25"
+    return len(info) == 10 and info[0].isdigit() and len(info[0]) >= 15
 
 
 def parse(path):
@@ -64,12 +66,12 @@ def parse(path):
     except ValueError:
         raise FormatError(path, f"expected a body count, found {lines[i][:20]!r}", i + 1) from None
     rows = [k for bodies in layout for _, first in bodies for k in range(first, first + JOINTS)]
-    values = np.array(" ".join(lines[k] for k in rows).split(), dtype=object)
-    if values.size != 12 * len(rows):
+    words = " ".join(lines[k] for k in rows).split()
+    if len(words) != 12 * len(rows):
         bad = next(k for k in rows if len(lines[k].split()) != 12)
         raise FormatError(path, f"expected 12 values on a joint line, found {len(lines[bad].split())}", bad + 1)
     try:
-        values = values.astype(np.float64).reshape(len(rows), 12)
+        values = np.array(words, dtype=np.float64).reshape(len(rows), 12)
     except ValueError:
         bad = next(k for k in rows if not _numbers(lines[k]))
         raise FormatError(path, f"expected numbers on a joint line, found {lines[bad][:40]!r}", bad + 1) from None

@@ -47,8 +47,8 @@ def mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Hamilton product ``a * b`` (apply ``b`` first, then ``a``), broadcasting."""
     a = np.asarray(a, dtype=np.float64)
     b = np.asarray(b, dtype=np.float64)
-    aw, ax, ay, az = np.moveaxis(a, -1, 0)
-    bw, bx, by, bz = np.moveaxis(b, -1, 0)
+    aw, ax, ay, az = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
+    bw, bx, by, bz = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
     return np.stack(
         [
             aw * bw - ax * bx - ay * by - az * bz,
@@ -66,8 +66,16 @@ def apply(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     v = np.asarray(v, dtype=np.float64)
     w = q[..., :1]
     u = q[..., 1:]
-    t = 2.0 * np.cross(u, v)
-    return v + w * t + np.cross(u, t)
+    t = 2.0 * _cross(u, v)
+    return v + w * t + _cross(u, t)
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.cross`` of 3-vectors on the last axis, broadcasting, without its axis handling
+    (which costs more than the product on the small arrays of a joint loop)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
 
 
 def to_matrix(q: np.ndarray) -> np.ndarray:
@@ -141,28 +149,48 @@ def continuous_euler(angles: np.ndarray, degrees: bool = False, after: np.ndarra
     the equivalent one nearest the frame before: ``(a, b, c)`` or ``(a + pi, pi - b, c + pi)``,
     each angle moved by whole turns. A curve of them then turns as the rotation does (a
     10-degree turn is never a 350-degree jump, nor a flip of all three through gimbal
-    alternatives). ``after``: the triple before the first frame (a previous block)."""
-    a = np.array(angles, dtype=np.float64)
+    alternatives). ``after``: the triple before the first frame (a previous block).
+
+    Which of the two triples a frame takes depends only on which the frame before took
+    (distances are taken modulo whole turns), so the choices are a two-state chain
+    (``two_state``), solved for every frame at once; the whole turns are then ``np.unwrap``'s."""
+    a = np.asarray(angles, dtype=np.float64)
+    if not len(a):
+        return a.copy()
     turn, half = (360.0, 180.0) if degrees else (2 * np.pi, np.pi)
-    prev = None if after is None else np.asarray(after, dtype=np.float64)
-    for f in range(len(a)):
-        base = a[f]
-        other = np.stack([base[..., 0] + half, half - base[..., 1], base[..., 2] + half], axis=-1)
-        if prev is None:
-            prev = base
-            continue
-        best, cost = None, None
-        for cand in (base, other):
-            cand = cand + turn * np.round((prev - cand) / turn)
-            c = np.sum((cand - prev) ** 2, axis=-1)
-            if best is None:
-                best, cost = cand, c
-            else:
-                better = c < cost
-                best = np.where(better[..., None], cand, best)
-                cost = np.where(better, c, cost)
-        a[f] = prev = best
-    return a
+    alt = np.stack([a[..., 0] + half, half - a[..., 1], a[..., 2] + half], axis=-1)
+
+    def far(x, y):  # squared distance modulo whole turns, per triple
+        d = x - y
+        return np.sum((d - turn * np.round(d / turn)) ** 2, axis=-1)
+
+    own_before, alt_before = np.concatenate([a[:1], a[:-1]]), np.concatenate([alt[:1], alt[:-1]])
+    when_own = far(alt, own_before) < far(a, own_before)  # the frame before took its own triple
+    when_alt = far(alt, alt_before) < far(a, alt_before)  # ... or the other
+    before = None if after is None else np.asarray(after, dtype=np.float64)
+    first = np.zeros(a.shape[1:-1], dtype=bool) if before is None else far(alt[0], before) < far(a[0], before)
+    when_own[0] = when_alt[0] = first
+    state = two_state(when_own, when_alt)
+    out = np.where(state[..., None], alt, a)
+    if before is None:
+        return np.unwrap(out, period=turn, axis=0)
+    return np.unwrap(np.concatenate([before[None], out], axis=0), period=turn, axis=0)[1:]
+
+
+def two_state(when_first: np.ndarray, when_second: np.ndarray) -> np.ndarray:
+    """The states (bool, along axis 0) of a chain whose state at ``f`` is ``when_second[f]``
+    when the state at ``f - 1`` is True and ``when_first[f]`` when it is False, starting from
+    ``when_first[0]`` (give both the same at 0). Solved without a loop over ``f``: each step
+    is ``s = c XOR (k AND s_before)`` with ``c = when_first``, ``k = c XOR when_second``, so
+    a state is the XOR of ``c`` since the last step whose ``k`` is False."""
+    c = np.asarray(when_first, dtype=bool)
+    k = c ^ np.asarray(when_second, dtype=bool)
+    k[:1] = False
+    index = np.arange(len(c)).reshape((-1,) + (1,) * (c.ndim - 1))
+    reset = np.maximum.accumulate(np.where(~k, index, 0), axis=0)
+    ones = np.cumsum(c, axis=0)
+    before = np.take_along_axis(np.concatenate([np.zeros_like(ones[:1]), ones], axis=0), reset, axis=0)
+    return ((ones - before) % 2).astype(bool)
 
 
 def log(q: np.ndarray) -> np.ndarray:
@@ -257,13 +285,13 @@ def between(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     u = u / np.linalg.norm(u, axis=-1, keepdims=True)
     v = v / np.linalg.norm(v, axis=-1, keepdims=True)
     d = np.sum(u * v, axis=-1, keepdims=True)
-    c = np.cross(u, v)
+    c = _cross(u, v)
     q = np.concatenate([1.0 + d, c], axis=-1)
     # opposite directions: any axis perpendicular to u
     opposite = (1.0 + d)[..., 0] < 1e-12
     if np.any(opposite):
         helper = np.where(np.abs(u[..., :1]) < 0.9, [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
-        perp = np.cross(u, helper)
+        perp = _cross(u, helper)
         perp /= np.linalg.norm(perp, axis=-1, keepdims=True)
         q = np.where(opposite[..., None], np.concatenate([np.zeros_like(d), perp], axis=-1), q)
     return normalize(q)

@@ -222,7 +222,9 @@ def warm_up(options: Options) -> None:
     not pxr, whose threads a forked process must not inherit."""
     import formats.anim  # noqa: F401
     import formats.bvh  # noqa: F401
+    import scipy.ndimage  # noqa: F401
     from mocap_cli import retarget, steps  # noqa: F401
+    from mocap_cli.solve import recording  # noqa: F401
 
     steps_for(options)
     if options.filter in ("butterworth", "savgol"):
@@ -234,6 +236,7 @@ def run_one(job: Job) -> dict:
     import formats
     from formats import skeletons
     from mocap_cli import steps
+    from mocap_cli.solve import recording
 
     start = time.perf_counter()
     record = {"source": job.source, "target": job.target, "status": "ok", "error": None,
@@ -241,7 +244,10 @@ def run_one(job: Job) -> dict:
     try:
         target = Path(job.target)
         opts = job.options
-        motion = formats.read(job.source, units=opts.units, up=opts.up, allow_outside=opts.allow_outside)
+        if recording.is_recording(job.source):  # a Kinect body recording: solved as 'mocap solve' does
+            motion = recording.solved(job.source)
+        else:
+            motion = formats.read(job.source, units=opts.units, up=opts.up, allow_outside=opts.allow_outside)
         motion = steps.run(steps_for(opts), motion)
         if opts.ext == ".anim" and not skeletons.is_performer(motion.skeleton):
             motion = steps.Retarget(skeletons.performer())(motion)  # as convert does: .anim holds the performer

@@ -128,6 +128,7 @@ def build(skeleton, table: dict) -> dict[int, Limit]:
     """Limits per joint index of ``skeleton`` from ``table`` (joints the table does not name are free)."""
     entries = _expand(table["joints"])
     rest_rot, rest_world = skeleton.rest_world()
+    to_locals = np.swapaxes(rot.to_matrix(rest_rot), -1, -2)  # world T-pose directions into each joint's rest frame
     limits = {}
     for j, name in enumerate(skeleton.names):
         e = entries.get(name)
@@ -144,15 +145,15 @@ def build(skeleton, table: dict) -> dict[int, Limit]:
         else:
             raise InputError(f"limit of {name}: needs 'bone' (a child joint) or 'bone_axis'")
         # directions are written in the T-pose world frame; bring them into the joint's rest frame
-        to_local = rot.conjugate(rest_rot[j])
-        bone = rot.apply(to_local, bone)
-        flex = _perpendicular(rot.apply(to_local, _unit(e["flexion_dir"])), bone, name)
+        to_local = to_locals[j]
+        bone = to_local @ bone
+        flex = _perpendicular(to_local @ _unit(e["flexion_dir"]), bone, name)
         twist = tuple(np.radians(e.get("twist", [-180, 180])))
         if kind == "hinge":
             limits[j] = Limit("hinge", bone, flex, hinge=tuple(np.radians(e["range"])), twist=twist,
                               source=e.get("source", ""))
         elif kind == "ball":
-            abd = _perpendicular(_perpendicular(rot.apply(to_local, _unit(e["abduction_dir"])), bone, name), flex, name)
+            abd = _perpendicular(_perpendicular(to_local @ _unit(e["abduction_dir"]), bone, name), flex, name)
             cone = tuple(np.radians([e["flexion"], e["extension"], e["abduction"], e["adduction"]]))
             limits[j] = Limit("ball", bone, flex, abd, cone=cone, twist=twist, source=e.get("source", ""))
         else:
@@ -253,6 +254,7 @@ def render_violations(violations) -> str:
 BENT_DEG = 15.0  # a hinge bent less than this does not show its axis
 PARALLEL_DEG = 10.0  # a joint's bone this close to its parent's bone shares the parent's twist axis
 ALIGNED_DEG = 0.5  # a twist this small is left alone, so limits then alignment is a fixed point
+TIGHT_TWIST_DEG = 10.0  # a joint allowed no more twist than this passes its twist to its parent
 
 
 def _twist_parent(rots, p, k, upper, tau):
@@ -274,8 +276,10 @@ def align_anatomy(motion, table=None):
       is bent by at least ``BENT_DEG``, the parent's twist that turns the
       observed bend axis onto the hinge axis is measured, and interpolated in
       between, so the hinge bends about its anatomical axis;
-    * joints allowed no twist (the wrist) whose bone continues the parent's:
-      their twist goes to the parent (the forearm's pronation).
+    * joints allowed (almost) no twist (the mid-palm, the wrist: within
+      ``TIGHT_TWIST_DEG``) whose bone continues the parent's: their twist goes
+      to the parent, children first, so a hand's roll reaches the forearm's
+      pronation through the wrist.
     """
     if motion.frames == 0:
         return motion
@@ -284,31 +288,36 @@ def align_anatomy(motion, table=None):
     limits = build(sk, table)
     rots = motion.rotations.copy()
     frames = np.arange(motion.frames)
+    tight = np.radians(TIGHT_TWIST_DEG)
+    for k in sorted(limits, reverse=True):  # children first: a twist passed up is passed on from there
+        if np.all(rots[:, k] == sk.rest[k]):  # at rest throughout (a hand no glove drives): nothing to move
+            continue
+        lim, p = limits[k], sk.parents[k]
+        parent = limits.get(p, Limit("free")) if p >= 0 else Limit("free")
+        if lim.kind != "ball" or parent.kind not in ("ball", "hinge") or max(map(abs, lim.twist)) > tight:
+            continue
+        upper = sk.offsets[k] / np.linalg.norm(sk.offsets[k])  # the parent's bone, in the parent's frame
+        bone = rot.apply(sk.rest[k], lim.bone)
+        if np.degrees(np.arccos(np.clip(bone @ upper, -1.0, 1.0))) > PARALLEL_DEG:
+            continue
+        _, tw = rot.swing_twist(rot.mul(rot.conjugate(sk.rest[k]), rots[:, k]), lim.bone)
+        tau = _signed_twist(tw, lim.bone)
+        if np.abs(tau).max() >= np.radians(ALIGNED_DEG):
+            _twist_parent(rots, p, k, upper, tau)
     for k, lim in limits.items():
         p = sk.parents[k]
         parent = limits.get(p, Limit("free")) if p >= 0 else Limit("free")
-        if lim.kind not in ("hinge", "ball") or parent.kind not in ("ball", "hinge"):
+        if lim.kind != "hinge" or parent.kind != "ball" or np.all(rots[:, k] == sk.rest[k]):
             continue
-        upper = sk.offsets[k] / np.linalg.norm(sk.offsets[k])  # the parent's bone, in the parent's frame
-        if lim.kind == "hinge" and parent.kind == "ball":
-            hinge = rot.apply(sk.rest[k], np.cross(lim.bone, lim.flexion_dir))
-            d = rot.apply(rots[:, k], lim.bone)
-            bent = np.arccos(np.clip(d @ upper, -1.0, 1.0)) > np.radians(BENT_DEG)
-            if not bent.any():
-                continue
-            n = np.cross(upper, d)
-            n = n / np.maximum(np.linalg.norm(n, axis=-1, keepdims=True), 1e-12)
-            tau = np.arctan2(np.cross(hinge, n) @ upper, n @ hinge)
-            if np.abs(tau[bent]).max() < np.radians(ALIGNED_DEG):
-                continue
+        upper = sk.offsets[k] / np.linalg.norm(sk.offsets[k])
+        hinge = rot.apply(sk.rest[k], np.cross(lim.bone, lim.flexion_dir))
+        d = rot.apply(rots[:, k], lim.bone)
+        bent = np.arccos(np.clip(d @ upper, -1.0, 1.0)) > np.radians(BENT_DEG)
+        if not bent.any():
+            continue
+        n = np.cross(upper, d)
+        n = n / np.maximum(np.linalg.norm(n, axis=-1, keepdims=True), 1e-12)
+        tau = np.arctan2(np.cross(hinge, n) @ upper, n @ hinge)
+        if np.abs(tau[bent]).max() >= np.radians(ALIGNED_DEG):
             _twist_parent(rots, p, k, upper, np.interp(frames, frames[bent], np.unwrap(tau[bent])))
-        elif lim.kind == "ball" and lim.twist == (0.0, 0.0) and parent.twist != (0.0, 0.0):
-            bone = rot.apply(sk.rest[k], lim.bone)
-            if np.degrees(np.arccos(np.clip(bone @ upper, -1.0, 1.0))) > PARALLEL_DEG:
-                continue
-            _, tw = rot.swing_twist(rot.mul(rot.conjugate(sk.rest[k]), rots[:, k]), lim.bone)
-            tau = _signed_twist(tw, lim.bone)
-            if np.abs(tau).max() < np.radians(ALIGNED_DEG):
-                continue
-            _twist_parent(rots, p, k, upper, tau)
     return motion.replace(rotations=rots)

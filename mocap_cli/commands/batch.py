@@ -15,13 +15,15 @@ from mocap_cli.terminal import printable
 
 
 def _readable(path: Path) -> bool:
-    """A file batch takes: one whose content or extension names a format it reads."""
+    """A file batch takes: one whose content or extension names a format it reads, or a
+    Kinect body recording (solved as 'mocap solve' does)."""
     import formats
+    from formats import bodies
 
     try:
         formats.identify(path)
     except formats.FormatError:
-        return False
+        return bodies.sniff(path) is not None
     return True
 
 
@@ -59,7 +61,9 @@ def command(sources, outdir, ext, retarget_to, retarget_alias, method, limits, f
             tls_key, allow_outside, resume, force, **params):
     """Run every readable file of SOURCES (files, folders searched recursively, or glob
     patterns) through the same steps as convert, retarget, filter and limits, writing
-    OUTDIR/<path relative to its source folder> with the new extension.
+    OUTDIR/<path relative to its source folder> with the new extension. Kinect body
+    recordings (NTU RGB+D .skeleton, KinectReader CSV, Kinectron JSON) are solved as
+    'mocap solve' solves them, then go through the same steps.
 
     Each file's record (source, target, status ok/failed/skipped, error, seconds,
     worker) is appended to OUTDIR/batch.jsonl as it finishes, after a 'started'
@@ -77,6 +81,7 @@ def command(sources, outdir, ext, retarget_to, retarget_alias, method, limits, f
       mocap batch 'cmu/**/*.bvh' -o cleaned/ --format bvh --filter butterworth --cutoff 6 --jobs 2
       mocap batch takes/ -o perf/ --format anim --to performer --limits --resume
       mocap batch dataset/ -o out/ --format usdc --scheduler tcp://10.0.0.5:8786
+      mocap batch nturgbd_skeletons/ -o ntu/ --format bvh
     """
     import formats
     from mocap_cli import batch

@@ -36,14 +36,16 @@ def take_facts(path: Path, allow_outside: bool = False) -> tuple[dict, list[str]
 @input_options
 def command(path, as_json, scale, reading):
     """Describe an animation file: format, joints, frames, duration, frame rate,
-    units, groups with their tracked fraction, and any warnings; or a raw take
-    directory: each stream's samples, measured rate, gaps, drops and errors.
+    units, groups with their tracked fraction, and any warnings; a raw take
+    directory: each stream's samples, measured rate, gaps, drops and errors; or a
+    Kinect body recording (NTU RGB+D, KinectReader, Kinectron): its frames and people.
 
     \b
     Examples:
       mocap info take.bvh
       mocap info take.usda --json
       mocap info take01/
+      mocap info S001C001P001R001A001.skeleton
     """
     from mocap_cli.describe import describe, render
 
@@ -52,6 +54,12 @@ def command(path, as_json, scale, reading):
 
         facts, lines = take_facts(path, bool(reading["allow_outside"]))
         click.echo(json.dumps(facts, indent=2) if as_json else printable("\n".join([rawtake.render_take(facts), *lines])))
+        return
+    from formats import bodies
+
+    if bodies.sniff(path):  # a Kinect body recording of another recorder: its people, not a skeleton
+        facts = bodies.describe(bodies.read(path))
+        click.echo(json.dumps(facts, indent=2) if as_json else printable(bodies.render(facts)))
         return
     facts = describe(read(path, scale=scale, **reading))
     click.echo(json.dumps(facts, indent=2) if as_json else printable(render(facts)))

@@ -56,22 +56,37 @@ def load_hand_model(path: Path | None):
 
 
 def solve(take_dir: Path, fps=None, offsets=None, calibration=None, hand_model=None, face_model=None,
-          origin: bool = True, body: str = "auto", height: float | None = None, allow_outside: bool = False):
-    """The solved take (moved to the origin unless ``origin`` is False), with a progress bar
-    on long face work and its warnings shown."""
-    from mocap_cli.solve.glove import Calibration
-    from mocap_cli.solve.take import solve_take, to_origin
+          origin: bool = True, body: str = "auto", height: float | None = None, allow_outside: bool = False,
+          person: int = 0):
+    """The solved take or Kinect body recording (moved to the origin unless ``origin`` is
+    False), engine-ready (``solve.engine.ready``), with a progress bar on long face work,
+    its tracking per group and its warnings shown."""
+    from mocap_cli.solve.engine import ready
+    from mocap_cli.solve.take import to_origin
 
-    cal = Calibration.load(calibration) if calibration else None
-    bars = functools.partial(progress, min_items=VIDEO_BAR_FRAMES)  # a bar per long video step, on a terminal
-    motion = solve_take(take_dir, fps, offsets, cal, hand_model, face=True, face_model=face_model,
-                        progress=bars, body=body, height=height, allow_outside=allow_outside)
+    if take_dir.is_dir():
+        from mocap_cli.solve.glove import Calibration
+        from mocap_cli.solve.take import solve_take
+
+        cal = Calibration.load(calibration) if calibration else None
+        bars = functools.partial(progress, min_items=VIDEO_BAR_FRAMES)  # a bar per long video step, on a terminal
+        motion = solve_take(take_dir, fps, offsets, cal, hand_model, face=True, face_model=face_model,
+                            progress=bars, body=body, height=height, allow_outside=allow_outside)
+    else:
+        from mocap_cli.solve.recording import solve_recording
+
+        motion = solve_recording(take_dir, person, fps)
+    motion = ready(to_origin(motion) if origin else motion)
+    for group, share in motion.meta["tracking"].items():
+        if (motion.confidence[:, motion.groups[group]] > 0).any():
+            click.echo(f"{group}: {100 * share['tracked']:.1f} % tracked, {100 * share['inferred']:.1f} % inferred",
+                       err=True)
     warn(motion)
-    return to_origin(motion) if origin else motion
+    return motion
 
 
-@click.command(short_help="Solve a raw take into animation of the thesis performer.")
-@click.argument("take_dir", type=click.Path(exists=True, file_okay=False, path_type=Path))
+@click.command(short_help="Solve a raw take or a Kinect body recording into animation of the thesis performer.")
+@click.argument("take_dir", metavar="SOURCE", type=click.Path(exists=True, path_type=Path))
 @output_option
 @click.option("--fps", type=click.FloatRange(min=0, min_open=True), help="Output rate (default: the body stream's).")
 @click.option("--filter", "filter_method", type=click.Choice(["one-euro", "holt", "butterworth", "savgol"]),
@@ -98,14 +113,25 @@ def solve(take_dir: Path, fps=None, offsets=None, calibration=None, hand_model=N
                    "what the sensor saw.")
 @click.option("--allow-outside", is_flag=True,
               help="Let take.json name stream files outside the take directory: only for a take you trust.")
+@click.option("--person", type=click.IntRange(min=0), default=0, show_default=True,
+              help="Of a recording with several people, the one to solve: 0 is the one in most frames "
+                   "('mocap info REC' lists them).")
 @force_option
 def command(take_dir, target, fps, filter_method, limits, calibration, save_calibration, hand_model, offsets,
-            face_model, body, height, origin, allow_outside, force):
-    """Turn TAKE_DIR's raw streams into joints of the thesis performer on one timeline:
-    Kinect body frames (or Kinect colour + depth, or webcam video, through MediaPipe
-    Pose: the 'pose' extra) to the body, glove reports to the fingers, webcam frames
-    to the 66 face landmarks (the 'face' extra). Device clocks are aligned to the host clock by
-    a linear fit, so USB scheduling jitter does not become motion jitter.
+            face_model, body, height, origin, allow_outside, person, force):
+    """Turn SOURCE into joints of the thesis performer on one timeline. SOURCE is a
+    take folder of 'mocap record' or a Kinect v2 body recording of another recorder
+    (NTU RGB+D .skeleton, Microsoft KinectReader CSV, Kinectron JSON; known by content).
+
+    A take's Kinect body frames (or Kinect colour + depth, or webcam video, through
+    MediaPipe Pose: the 'pose' extra) drive the body, glove reports the fingers, webcam
+    frames the 66 face landmarks (the 'face' extra). Device clocks are aligned to the
+    host clock by a linear fit, so USB scheduling jitter does not become motion jitter.
+
+    The output is engine-ready: the Root joint on the floor under the hips carrying
+    the root motion, untracked joints held from their last tracked pose towards rest,
+    continuous rotation curves. The tracking of each group is printed, with a warning
+    under 50 %.
 
     \b
     Examples:
@@ -115,6 +141,7 @@ def command(take_dir, target, fps, filter_method, limits, calibration, save_cali
       mocap solve take01 -o take01.bvh --calibration gloves.json --offset glove=-0.012
       mocap solve rgbd01 -o rgbd01.fbx
       mocap solve webcam01 -o webcam01.bvh --body webcam --height 1.68
+      mocap solve S001C001P001R001A001.skeleton -o a001.fbx --person 1
     """
     from formats import rawtake
     from formats.atomic import atomic_open
@@ -123,6 +150,23 @@ def command(take_dir, target, fps, filter_method, limits, calibration, save_cali
 
     steps = ([Filter(filter_method)] if filter_method else []) + ([Limits()] if limits else [])
     check_output(take_dir, target, force)
+    if not take_dir.is_dir():
+        from mocap_cli.solve.recording import is_recording
+
+        if not is_recording(take_dir):
+            raise UserError(f"{take_dir}: neither a take folder nor a Kinect body recording this version reads "
+                            "(NTU RGB+D .skeleton, KinectReader CSV, Kinectron JSON); 'mocap convert' reads "
+                            "animation files")
+        take_only = {"--calibration": calibration, "--save-calibration": save_calibration,
+                     "--hand-model": hand_model, "--offset": offsets, "--face-model": face_model, "--height": height,
+                     "--allow-outside": allow_outside, "--body": body != "auto"}
+        used = [flag for flag, value in take_only.items() if value]
+        if used:
+            raise UserError(f"{take_dir}: {', '.join(used)}: for take folders; a body recording holds one "
+                            "Kinect body")
+    elif person:
+        raise UserError(f"{take_dir}: --person is for body recordings of several people; a take's body is "
+                        "its own performer")
     if save_calibration and save_calibration.exists() and not force:
         raise UserError(f"{save_calibration}: exists; pass --force to replace it")
     offsets = parse_offsets(offsets, take_dir)
@@ -132,7 +176,7 @@ def command(take_dir, target, fps, filter_method, limits, calibration, save_cali
 
         LBFLandmarker(face_model)  # a file that is not a model fails here, before any work
     motion = run(steps, solve(take_dir, fps, offsets, calibration, model, face_model, origin, body, height,
-                              allow_outside))
+                              allow_outside, person))
     if save_calibration:
         text = calibration_json(take_calibrations(rawtake.read_take(take_dir, allow_outside)))
         with atomic_open(save_calibration, replace=force) as fh:

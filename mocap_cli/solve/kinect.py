@@ -20,6 +20,7 @@ from devices import kinect2
 from formats import rotations as rot
 from formats import skeletons
 from mocap_cli.limits import align_anatomy
+from mocap_cli.solve.engine import hold_untracked
 from formats.motion import Motion, Skeleton
 from mocap_cli.solve.track import Track
 
@@ -40,6 +41,8 @@ for _side in ("Left", "Right"):
         f"Ankle{_side}": (f"Foot{_side}", None),
     })
 SWAP_MARGIN = 0.6  # swap when the mirrored assignment is this much closer to the last frame
+GLITCH_WINDOW = 7  # frames of the running median a rotation is compared with
+GLITCH_DEG = 40.0  # a rotation this far from its running median (and 4 deviations) is a glitch
 
 
 def pick_bodies(recs: np.ndarray) -> np.ndarray:
@@ -87,22 +90,64 @@ def camera_to_world(planes: np.ndarray) -> np.ndarray:
     return m
 
 
+def body_floor(pos: np.ndarray, state: np.ndarray) -> np.ndarray:
+    """A floor plane (nx, ny, nz, d; camera space) from the body alone, for recordings that
+    kept none: up along the median of the line from the ankles' midpoint to the spine's
+    top (a person stands upright on average), the floor through the lowest 5 % of the feet."""
+    names = list(kinect2.JOINT_TYPES)
+    top, ankles = names.index("SpineShoulder"), [names.index("AnkleLeft"), names.index("AnkleRight")]
+    feet = [names.index(n) for n in ("AnkleLeft", "AnkleRight", "FootLeft", "FootRight")]
+    seen = np.all(state[:, [top, *ankles]] == kinect2.TRACKED, axis=1)
+    if seen.sum() < 3:
+        return np.zeros(4)
+    up = pos[seen, top] - pos[seen][:, ankles].mean(axis=1)
+    up = np.median(up / np.linalg.norm(up, axis=-1, keepdims=True), axis=0)
+    up /= np.linalg.norm(up)
+    heights = pos[:, feet][state[:, feet] == kinect2.TRACKED] @ up
+    return np.array([*up, -float(np.percentile(heights, 5))])
+
+
+SHORT_BONES = [(f"{a}{side}", f"{b}{side}") for side in ("Left", "Right")
+               for a, b in (("Wrist", "Hand"), ("Hand", "HandTip"), ("Hand", "Thumb"), ("Ankle", "Foot"))]
+SHORT_BONE_S = 0.07  # the sensor's short bones smoothed by a Gaussian of this sigma (seconds)
+
+
+def steady_short_bones(pos: np.ndarray, times: np.ndarray) -> np.ndarray:
+    """Positions (F, 25, 3) with each short bone's vector (wrist to hand, hand to tip and thumb,
+    ankle to foot: 4 to 10 cm, against the sensor's 1 to 3 cm of noise, which would swing
+    their rotations by tens of degrees a frame) smoothed over time by a Gaussian of
+    ``SHORT_BONE_S``, and hung from its (smoothed) parent joint; every other joint as measured."""
+    from scipy.ndimage import gaussian_filter1d
+
+    if len(times) < 3:
+        return pos
+    sigma = SHORT_BONE_S / float(np.median(np.diff(times)))
+    names = list(kinect2.JOINT_TYPES)
+    out = pos.copy()
+    for a, b in SHORT_BONES:
+        i, j = names.index(a), names.index(b)
+        out[:, j] = out[:, i] + gaussian_filter1d(pos[:, j] - pos[:, i], sigma, axis=0, mode="nearest")
+    return out
+
+
 def unswap(pos: np.ndarray, ok: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
     """Undo left/right confusions by continuity: a frame whose mirrored assignment sits much
-    closer to the previous frame is swapped back. Returns positions, states mask, swaps."""
+    closer to the previous (repaired) frame is swapped back. Returns positions, states and
+    the number of frames swapped. Mirroring both frames keeps their distance, so whether a frame is swapped
+    depends only on whether the one before was: a two-state chain (``rot.two_state``)."""
     names = list(kinect2.JOINT_TYPES)
     mirror = np.array([names.index(n.replace("Left", "#").replace("Right", "Left").replace("#", "Right"))
                        for n in names])
     sided = np.array([("Left" in n or "Right" in n) for n in names])
-    pos, ok = pos.copy(), ok.copy()
-    swaps = 0
-    for f in range(1, len(pos)):
-        keep = np.linalg.norm(pos[f, sided] - pos[f - 1, sided], axis=-1).sum()
-        swap = np.linalg.norm(pos[f, mirror][sided] - pos[f - 1, sided], axis=-1).sum()
-        if swap < SWAP_MARGIN * keep:
-            pos[f], ok[f] = pos[f, mirror], ok[f, mirror]
-            swaps += 1
-    return pos, ok, swaps
+    if len(pos) < 2:
+        return pos.copy(), ok.copy(), 0
+    keep = np.linalg.norm(pos[1:, sided] - pos[:-1, sided], axis=-1).sum(axis=-1)
+    cross = np.linalg.norm(pos[1:, mirror][:, sided] - pos[:-1, sided], axis=-1).sum(axis=-1)
+    # kept before: swap when the mirror is much closer; swapped before: stay so when that is much closer
+    swapped = rot.two_state(np.concatenate([[False], cross < SWAP_MARGIN * keep]),
+                            np.concatenate([[False], keep < SWAP_MARGIN * cross]))
+    pos, ok = np.where(swapped[:, None, None], pos[:, mirror], pos), np.where(swapped[:, None], ok[:, mirror], ok)
+    return pos, ok, int(swapped.sum())
 
 
 def measured_skeleton(pos: np.ndarray, state: np.ndarray, base: Skeleton | None = None) -> tuple[Skeleton, dict]:
@@ -150,9 +195,33 @@ def _frame_rotation(a0, b0, a, b):
     return rot.from_matrix(m)
 
 
-def body_rotations(sk: Skeleton, world: np.ndarray) -> np.ndarray:
+ROLL_MIN_DEG = 20.0  # a second axis this close to the bone does not show its roll
+
+
+def _rolled(a0, b0, a, b, seen):
+    """Rotations taking rest axes (a0, b0) onto (a, b) (F, 3): ``a`` exactly, and the roll
+    about it from ``b`` where ``b`` shows it (``seen``, and at least ``ROLL_MIN_DEG`` off the
+    bone), interpolated (unwrapped) in the frames where it does not: a thumb along the hand
+    or lost does not spin the hand."""
+    swing = rot.between(np.broadcast_to(a0, a.shape), a)
+    full = _frame_rotation(a0, b0, a, b)
+    axis = a / np.linalg.norm(a, axis=-1, keepdims=True)
+    d = rot.mul(full, rot.conjugate(swing))  # a turn about ``axis``
+    roll = 2.0 * np.arctan2(np.sum(d[:, 1:] * axis, axis=-1), d[:, 0])
+    along = np.abs(np.sum(axis * b, axis=-1)) / np.maximum(np.linalg.norm(b, axis=-1), 1e-12)
+    shows = np.asarray(seen, dtype=bool) & (along <= np.cos(np.radians(ROLL_MIN_DEG)))
+    if shows.all():
+        return full
+    frames = np.arange(len(a))
+    roll = np.interp(frames, frames[shows], np.unwrap(roll[shows])) if shows.any() else np.zeros(len(a))
+    return rot.mul(rot.exp(axis * roll[:, None]), swing)
+
+
+def body_rotations(sk: Skeleton, world: np.ndarray, state: np.ndarray | None = None) -> np.ndarray:
     """Local rotations (F, J, 4) pointing ``sk``'s body bones at the world positions
-    ``world`` (F, 25, 3, SDK order), with SpineBase placed at its measured position."""
+    ``world`` (F, 25, 3, SDK order), with SpineBase placed at its measured position; a
+    second axis sets a bone's roll where both its joints are seen (``state`` (F, 25),
+    not ``NOT_TRACKED``; default all)."""
     names = list(kinect2.JOINT_TYPES)
     F, J = len(world), len(sk)
     target = {n: world[:, i] for i, n in enumerate(names)}
@@ -161,7 +230,13 @@ def body_rotations(sk: Skeleton, world: np.ndarray) -> np.ndarray:
     wp = np.empty((F, J, 3))
     _, rest_pos = sk.rest_world()
     base = sk.index("SpineBase")
-    for j in range(J):
+    needed = set()
+    for name in AIM:  # the aimed joints and their ancestors; the others stay at rest
+        j = sk.index(name)
+        while j >= 0 and j not in needed:
+            needed.add(j)
+            j = sk.parents[j]
+    for j in sorted(needed):
         p = sk.parents[j]
         pw = wr[:, p] if p >= 0 else np.broadcast_to(rot.IDENTITY, (F, 4))
         pp = wp[:, p] if p >= 0 else np.zeros((F, 3))
@@ -178,9 +253,28 @@ def body_rotations(sk: Skeleton, world: np.ndarray) -> np.ndarray:
             else:
                 b = rot.apply(inv, target[second[1]] - target[second[0]])
                 b0 = rest_pos[sk.index(second[1])] - rest_pos[sk.index(second[0])]
-                rots[:, j] = _frame_rotation(a0, b0, a, b)
+                seen = np.ones(F, dtype=bool) if state is None else \
+                    np.all(state[:, [names.index(n) for n in second]] != kinect2.NOT_TRACKED, axis=1)
+                rots[:, j] = _rolled(a0, b0, a, b, seen)
         wr[:, j] = rot.mul(pw, rots[:, j])
     return rots
+
+
+def glitches(rotations: np.ndarray) -> np.ndarray:
+    """(F, n) True where a joint's rotation (F, n, 4) is a glitch of the sensor: farther from
+    the running median of ``GLITCH_WINDOW`` frames (per component, signs made continuous)
+    than ``GLITCH_DEG`` and than 4 of its median deviations from it. A Kinect's short bones
+    (wrist to hand, hand to thumb, ankle to foot) flip for a frame or two; nothing in a
+    body turns that far and back within a quarter of a second."""
+    from scipy.ndimage import median_filter
+
+    q = rot.continuous(rotations)
+    if len(q) < GLITCH_WINDOW:
+        return np.zeros(q.shape[:2], dtype=bool)
+    med = rot.normalize(median_filter(q, size=(GLITCH_WINDOW, 1, 1), mode="nearest"))
+    off = np.degrees(rot.angle_between(q, med))
+    spread = np.median(off, axis=0, keepdims=True)
+    return off > np.maximum(GLITCH_DEG, 4 * spread)
 
 
 def solve(stream, times: np.ndarray, skeleton: Skeleton | None = None) -> Track:
@@ -197,28 +291,38 @@ def solve_positions(camera: np.ndarray, state: np.ndarray, planes: np.ndarray, t
                     skeleton: Skeleton | None = None, name: str = "kinect-body", meta: dict | None = None) -> Track:
     """The body track of Kinect joints in camera space: positions (F, 25, 3) in metres and
     tracking states (F, 25) in the SDK's joint order, floor planes (F, 4) (zeros: none)."""
+    state = np.asarray(state).astype(np.int64)
+    planes = np.asarray(planes, dtype=np.float64).reshape(-1, 4)
+    floor = "the sensor's floor plane"
+    if not (np.linalg.norm(planes[:, :3], axis=1) > 0.5).any():
+        planes, floor = body_floor(np.asarray(camera, dtype=np.float64), state)[None], "from the body (no floor plane kept)"
     m = camera_to_world(planes)
     pos = np.asarray(camera, dtype=np.float64) @ m[:3, :3].T + m[:3, 3]
-    state = np.asarray(state).astype(np.int64)
     pos, state, swaps = unswap(pos, state)
     sk, lengths = measured_skeleton(pos, state, skeleton)
-    rots = body_rotations(sk, pos)
+    rots = body_rotations(sk, steady_short_bones(pos, np.asarray(times, dtype=np.float64)), state)
     body = np.array(sk.indices(skeletons.anim_body_order()))
     base = sk.index("SpineBase")
     F = len(pos)
     trans = np.broadcast_to(sk.offsets, (F, len(sk), 3)).copy()
     trans[:, base] = pos[:, list(kinect2.JOINT_TYPES).index("SpineBase")] - sk.offsets[sk.parents[base]]
-    motion = align_anatomy(Motion(sk, times, rots, trans))
     conf_joint = np.vectorize(CONFIDENCE.get)(state).astype(np.float32) if state.size else np.zeros(state.shape)
-    conf = np.ones((F, len(body)), dtype=np.float32)
+    conf = np.ones((F, len(sk)), dtype=np.float32)
     names = list(kinect2.JOINT_TYPES)
-    for k, j in enumerate(body):
+    for j in body:  # a joint is as sure as the joints its rotation is solved from
         name_j = sk.names[j]
         aim = AIM.get(name_j)
-        own = conf_joint[:, names.index(name_j)] if name_j in names else None
-        child = conf_joint[:, names.index(aim[0])] if aim else None
-        parts = [c for c in (own, child) if c is not None]
-        conf[:, k] = np.min(parts, axis=0) if parts else conf_joint[:, names.index("SpineBase")]
-    return Track(name, times, body, motion.rotations[:, body], conf, motion.translations[:, body],
+        used = [name_j] if name_j in names else []
+        if aim:
+            used += [aim[0], *(aim[1] or ())]
+        conf[:, j] = conf_joint[:, [names.index(n) for n in used]].min(axis=1) if used else \
+            conf_joint[:, names.index("SpineBase")]
+    glitch = glitches(rots[:, body])
+    conf[:, body] = np.where(glitch, 0.0, conf[:, body])
+    # untracked and glitching rotations held before the twist moves to the anatomy's joints, so
+    # a wrist's flip is never handed on to the forearm
+    motion = align_anatomy(hold_untracked(Motion(sk, times, rots, trans, conf)))
+    return Track(name, times, body, motion.rotations[:, body], conf[:, body], motion.translations[:, body],
                  {"skeleton": sk, "bone_lengths_m": lengths, "swaps_fixed": swaps, "frames": int(F),
-                  "camera_to_world": m.tolist(), **(meta or {})})
+                  "glitches_held": int(glitch.sum()),
+                  "camera_to_world": m.tolist(), "floor": floor, **(meta or {})})

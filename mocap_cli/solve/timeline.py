@@ -64,9 +64,14 @@ def stream_times(stream, offset: float = 0.0) -> tuple[np.ndarray, dict]:
                         "arrival_jitter_ms": 1000 * jitter, "offset_s": offset}
 
 
+GAP_INTERVALS = 2.5  # a track's samples this many median intervals apart leave a gap between them
+
+
 def merge(tracks, times: np.ndarray, skeleton) -> Motion:
     """The performer at ``times``: each track's joints slerped from its own times; joints no
-    track covers stay at rest with confidence 0. Outside a track's span, confidence 0."""
+    track covers stay at rest with confidence 0. Outside a track's span, and inside a gap
+    of its samples (``GAP_INTERVALS`` of its median interval: a body lost, a stream that
+    stalled), confidence 0."""
     F, J = len(times), len(skeleton)
     rots = np.broadcast_to(skeleton.rest, (F, J, 4)).copy()
     trans = np.broadcast_to(skeleton.offsets, (F, J, 3)).copy()
@@ -76,6 +81,11 @@ def merge(tracks, times: np.ndarray, skeleton) -> Motion:
             continue
         r, t, c = interpolate(tr.times, times, tr.rotations, tr.translations, tr.confidence)
         outside = (times < tr.times[0] - 1e-9) | (times > tr.times[-1] + 1e-9)
+        if len(tr.times) > 2:
+            step = np.diff(tr.times)
+            k = np.clip(np.searchsorted(tr.times, times, side="right"), 1, len(tr.times) - 1)
+            on_sample = np.abs(times - tr.times[k - 1]) <= 1e-9
+            outside |= (step[k - 1] > GAP_INTERVALS * np.median(step)) & ~on_sample
         c = np.where(outside[:, None], 0.0, c)
         rots[:, tr.joints] = rot.normalize(r)
         if t is not None:

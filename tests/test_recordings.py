@@ -1,0 +1,326 @@
+"""Kinect v2 body recordings of other recorders (NTU RGB+D, KinectReader, Kinectron) in,
+engine-ready animation out. Every truth here comes from the recordings' own text,
+read by the few lines of parsing below, or from geometry computed in the test."""
+
+from __future__ import annotations
+
+import json
+import re
+import shutil
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+import formats
+from devices import kinect2
+from formats import bodies
+from mocap_cli.cli import cli
+from mocap_cli.solve.recording import solve_recording, solved
+from tests.conftest import DATA, reference_bvh_positions
+
+KINECT = DATA / "kinect"
+NTU = KINECT / "ntu_S001C001P001R001A001.skeleton"
+READER = sorted(KINECT.glob("kinectreader_*.csv"))
+KINECTRON = KINECT / "kinectron_recorded_skeleton.json"
+RECORDINGS = [NTU, *READER, KINECTRON]
+NAMES = list(kinect2.JOINT_TYPES)
+
+
+def ntu_text_frames(path):
+    """[(body id, (25, 12) values)] per frame, straight from the text."""
+    lines = path.read_text().split("\n")
+    i, frames = 1, []
+    for _ in range(int(lines[0])):
+        n = int(lines[i])
+        i += 1
+        frame = []
+        for _ in range(n):
+            body = lines[i].split()[0]
+            frame.append((body, np.array([[float(x) for x in lines[i + 2 + k].split()] for k in range(25)])))
+            i += 27
+        frames.append(frame)
+    return frames
+
+
+def kabsch(a, b):
+    """Rotation and shift taking points ``a`` (N, 3) onto ``b`` by least squares."""
+    ca, cb = a.mean(axis=0), b.mean(axis=0)
+    u, _, vt = np.linalg.svd((a - ca).T @ (b - cb))
+    d = np.sign(np.linalg.det(vt.T @ u.T))
+    r = vt.T @ np.diag([1, 1, d]) @ u.T
+    return r, cb - r @ ca
+
+
+def test_ntu_reads_as_its_text_says():
+    text = ntu_text_frames(NTU)
+    rec = bodies.read(NTU)
+    assert rec.meta["recorder"] == "ntu" and rec.frames == len(text) == 103
+    assert rec.ids == ["72057594037931101"]  # the 17-digit id kept exactly (beyond a float's 53 bits)
+    np.testing.assert_array_equal(rec.times, np.arange(103) / 30.0)
+    values = np.stack([f[0][1] for f in text])
+    np.testing.assert_array_equal(rec.positions[:, 0], values[:, :, 0:3])
+    np.testing.assert_array_equal(rec.states[:, 0], values[:, :, 11])
+    np.testing.assert_array_equal(rec.orientations[:, 0], values[:, :, 7:11])  # w, x, y, z as written
+
+
+def test_kinectreader_and_kinectron_read_as_their_text_says():
+    for path in READER:
+        rows = [ln.rstrip(",").split(",") for ln in path.read_text().splitlines() if ln.strip()]
+        rec = bodies.read(path)
+        ticks = np.array([int(r[0]) for r in rows])
+        np.testing.assert_allclose(rec.times, (ticks - ticks[0]) / 1e7, atol=1e-12)
+        v = np.array([[float(x) for x in r[1:]] for r in rows]).reshape(len(rows), 25, 4)
+        np.testing.assert_array_equal(rec.positions[:, 0], v[..., :3])
+        np.testing.assert_array_equal(rec.states[:, 0], v[..., 3])
+    doc = json.loads(KINECTRON.read_text())
+    rec = bodies.read(KINECTRON)
+    stamps = sorted({d["record_timestamp"] for d in doc if d["tracked"]})
+    np.testing.assert_allclose(rec.times, (np.array(stamps) - stamps[0]) / 1000.0)
+    first = next(d for d in doc if d["record_timestamp"] == stamps[0])
+    np.testing.assert_array_equal(rec.positions[0, 0], [[j["cameraX"], j["cameraY"], j["cameraZ"]] for j in first["joints"]])
+    np.testing.assert_array_equal(rec.orientations[0, 0, 3], [first["joints"][3][k] for k in
+                                                              ("orientationW", "orientationX", "orientationY", "orientationZ")])
+    assert rec.ids == [first["trackingId"]]
+
+
+def test_recordings_known_by_content_not_name(tmp_path):
+    for src, recorder in ((NTU, "ntu"), (READER[0], "kinectreader"), (KINECTRON, "kinectron")):
+        renamed = tmp_path / f"{recorder}.txt"
+        shutil.copy(src, renamed)
+        assert bodies.sniff(renamed) == recorder
+    assert bodies.sniff(DATA / "bvh" / "assimp_01_01.bvh") is None
+    assert bodies.sniff(DATA / "SOURCES.md") is None
+
+
+def test_the_sdk_joint_orientation_is_the_bone_into_the_joint():
+    """The convention the twist solve relies on, confirmed on the recordings: each joint's
+    orientation has its Y axis along the bone from its parent to it; the leaves have none."""
+    from formats import rotations as rot
+    from formats import skeletons
+
+    parent = skeletons.kinect_v2_parents()
+    for path in (NTU, KINECTRON):
+        rec = bodies.read(path)
+        _, pos, _, orient, _ = rec.person(0)
+        for j, name in enumerate(NAMES):
+            q = orient[:, j]
+            if name in ("Head", "HandTipLeft", "HandTipRight", "ThumbLeft", "ThumbRight", "FootLeft", "FootRight"):
+                assert np.all(q == 0), name
+                continue
+            if parent[name] is None:
+                continue
+            y = rot.apply(rot.normalize(q), np.array([0.0, 1.0, 0.0]))
+            bone = pos[:, j] - pos[:, NAMES.index(parent[name])]
+            cos = np.sum(y * bone, axis=-1) / np.linalg.norm(bone, axis=-1)
+            assert np.median(cos) > 0.999, (path.name, name, np.median(cos))
+
+
+def two_people(tmp_path):
+    """The NTU clip with a second person (the first moved 1 m along X, another id) in frames
+    20-59 and no body at all in frames 60-62: an NTU file as the dataset writes mutual actions."""
+    lines = NTU.read_text().split("\n")
+    out, i = [lines[0]], 1
+    for f in range(int(lines[0])):
+        n = int(lines[i])
+        body = lines[i + 1:i + 1 + 27 * n]
+        i += 1 + 27 * n
+        if 60 <= f <= 62:
+            out.append("0")
+            continue
+        second = []
+        if 20 <= f < 60:
+            second = ["72057594037931999" + body[0][17:], body[1]]
+            for row in body[2:27]:
+                v = row.split()
+                second.append(" ".join([f"{float(v[0]) + 1.0:.7g}", *v[1:]]))
+        out += [str(n + (1 if second else 0)), *body, *second]
+    path = tmp_path / "S001C001P001R001A050.skeleton"
+    path.write_text("\n".join(out + lines[i:]))
+    return path
+
+
+def test_several_people_the_longest_by_default_and_person_n(tmp_path):
+    path = two_people(tmp_path)
+    runner = CliRunner()
+    info = runner.invoke(cli, ["info", str(path)])
+    assert info.exit_code == 0, info.output
+    people = [ln for ln in info.output.splitlines() if ln.startswith("person:")]
+    assert len(people) == 2
+    assert "72057594037931101, 100 frames" in people[0] and "(solved by default)" in people[0]
+    assert "72057594037931999, 40 frames" in people[1]
+    facts = json.loads(runner.invoke(cli, ["info", str(path), "--json"]).output)
+    assert [p["frames"] for p in facts["people"]] == [100, 40] and facts["missing_frames"] == 0
+    first = solve_recording(path)
+    second = solve_recording(path, person=1)
+    assert "2 people" in " ".join(first.meta["warnings"])
+    assert first.frames == 103 and abs(second.duration - 39 / 30) < 1e-9
+    conf = first.confidence[:, first.skeleton.index("SpineBase")]
+    assert np.all(conf[60:63] == 0) and np.all(conf[:60] > 0) and np.all(conf[63:] > 0)  # the frames nobody was seen
+    base = first.skeleton.index("SpineBase")
+    _, w1 = first.world()
+    _, w2 = second.world()
+    np.testing.assert_allclose(np.linalg.norm(w1[20:60, base] - w1[20, base], axis=-1),
+                               np.linalg.norm(w2[:, base] - w2[0, base], axis=-1), atol=2e-3)  # the same motion
+    bad = runner.invoke(cli, ["solve", str(path), "-o", str(tmp_path / "x.bvh"), "--person", "2"])
+    assert bad.exit_code != 0 and "holds 2 people (0 to 1)" in bad.output and "Traceback" not in bad.output
+
+
+def channel_jumps(path, limit=90.0) -> int:
+    """Rotation channel steps over ``limit`` degrees between keys of a BVH file, from its text."""
+    text = path.read_text()
+    head, motion = text.split("MOTION", 1)
+    channels = [c for m in re.finditer(r"CHANNELS\s+\d+((?:\s+[XYZ](?:position|rotation))+)", head)
+                for c in m.group(1).split()]
+    rows = np.array([[float(x) for x in ln.split()] for ln in motion.strip().splitlines()[2:]])
+    rot_cols = [k for k, c in enumerate(channels) if c.endswith("rotation")]
+    return int(np.sum(np.abs(np.diff(rows[:, rot_cols], axis=0)) > limit))
+
+
+@pytest.mark.parametrize("path", RECORDINGS, ids=lambda p: p.name)
+def test_real_recordings_solve_engine_ready(path, tmp_path):
+    out = tmp_path / "out.bvh"
+    r = CliRunner().invoke(cli, ["solve", str(path), "-o", str(out)])
+    assert r.exit_code == 0, r.output
+    assert re.search(r"body: \d+\.\d % tracked", r.output)
+    assert channel_jumps(out) == 0  # no rotation channel jumps 90 degrees between keys
+    names, world, _ = reference_bvh_positions(out)  # our own BVH read by the independent reader, in cm
+    world = world / 100.0
+    root, hips = world[:, names.index("Root")], world[:, names.index("SpineBase")]
+    assert np.all(np.abs(root[:, 1]) < 1e-6)  # on the floor
+    assert np.all(np.linalg.norm((root - hips)[:, [0, 2]], axis=-1) < 0.01)  # under the hips
+    body = [names.index(n) for n in NAMES]
+    assert np.linalg.norm(world[:, body] - hips[:, None], axis=-1).max() < 1.3
+    info = CliRunner().invoke(cli, ["info", str(out), "--json"])
+    assert 1.4 < json.loads(info.output)["stature_m"] < 2.0
+
+    # the solved joints against the recording's tracked joints, after one rigid fit
+    rec = bodies.read(path)
+    times, cam, states, _, _ = rec.person(0)
+    motion = formats.read(out)
+    frames = np.clip(np.round((times - times[0]) * motion.fps).astype(int), 0, motion.frames - 1)
+    exact = np.abs(motion.times[frames] - (times - times[0])) < 1e-3  # frames on the output grid
+    tracked = (states == bodies.TRACKED) & exact[:, None]
+    f, j = np.nonzero(tracked)
+    solved_at = world[frames[f], np.array(body)[j]]
+    r_, t_ = kabsch(cam[f, j], solved_at)
+    err = np.linalg.norm(cam[f, j] @ r_.T + t_ - solved_at, axis=-1)
+    assert np.median(err) < 0.03 and np.percentile(err, 95) < 0.08, (np.median(err), np.percentile(err, 95))
+
+
+def test_untracked_joints_are_held_not_left_where_the_sensor_guessed(tmp_path):
+    """The left arm lost for a second with the guesses a sensor makes (here 2 m away): held
+    from its last tracked pose, easing towards rest, then into its next tracked pose."""
+    lines = NTU.read_text().split("\n")
+    lost = [NAMES.index(n) for n in ("ElbowLeft", "WristLeft", "HandLeft", "HandTipLeft", "ThumbLeft")]
+    i = 1
+    for f in range(int(lines[0])):
+        if 40 <= f < 70:
+            for j in lost:
+                v = lines[i + 3 + j].split()
+                v[0], v[11] = f"{float(v[0]) + 2.0:.7g}", "0"
+                lines[i + 3 + j] = " ".join(v)
+        i += 1 + 27 * int(lines[i])
+    path = tmp_path / "lost_arm.skeleton"
+    path.write_text("\n".join(lines))
+    motion = solved(path)
+    clean = solved(NTU)
+    sk = motion.skeleton
+    _, wp = motion.world()
+    base = sk.index("SpineBase")
+    assert np.linalg.norm(wp[:, sk.indices(NAMES)] - wp[:, base:base + 1], axis=-1).max() < 1.3
+    from formats import rotations as rot
+
+    shoulder = sk.index("ShoulderLeft")
+    last = clean.rotations[39, shoulder]
+    off_last = np.degrees(rot.angle_between(motion.rotations[40:70, shoulder], last))
+    off_rest = np.degrees(rot.angle_between(motion.rotations[40:70, shoulder], sk.rest[shoulder]))
+    assert off_last[0] < 5  # starts where it was last seen
+    assert np.all(np.diff(off_last[:12]) >= -1e-6)  # then eases away from it, towards rest ...
+    assert off_rest[14] < 1  # ... which it reaches in half a second
+    assert np.degrees(rot.angle_between(motion.rotations[70, shoulder], clean.rotations[70, shoulder])) < 1
+    steps = np.degrees(rot.angle_between(motion.rotations[1:, shoulder], motion.rotations[:-1, shoulder]))
+    assert steps[38:72].max() < 15  # no jump in or out of the hold (the arm's own motion there: under 8 a frame)
+    assert np.all(motion.confidence[40:70, shoulder] == 0)  # still said to be untracked
+
+
+def test_a_poorly_tracked_recording_warns(tmp_path):
+    lines = NTU.read_text().split("\n")
+    i = 1
+    for f in range(int(lines[0])):
+        for j in range(25):
+            if j % 5 and j != NAMES.index("SpineBase"):  # four joints in five untracked
+                v = lines[i + 3 + j].split()
+                v[11] = "0"
+                lines[i + 3 + j] = " ".join(v)
+        i += 1 + 27 * int(lines[i])
+    path = tmp_path / "poor.skeleton"
+    path.write_text("\n".join(lines))
+    r = CliRunner().invoke(cli, ["solve", str(path), "-o", str(tmp_path / "poor.bvh")])
+    assert r.exit_code == 0, r.output
+    assert re.search(r"warning: the body is tracked in \d+\.\d % of its samples", r.output)
+    good = CliRunner().invoke(cli, ["solve", str(NTU), "-o", str(tmp_path / "good.bvh")])
+    assert "warning: the body" not in good.output
+
+
+def test_left_right_labels_swapped_by_a_turn_are_repaired(tmp_path):
+    """When a performer turns their back the SDK swaps every left and right label; the
+    solve puts them back, so the take is the one recorded without the swap."""
+    lines = NTU.read_text().split("\n")
+    mirror = [NAMES.index(n.replace("Left", "#").replace("Right", "Left").replace("#", "Right")) for n in NAMES]
+    i = 1
+    for f in range(int(lines[0])):
+        if f >= 50:
+            rows = lines[i + 3:i + 28]
+            lines[i + 3:i + 28] = [rows[m] for m in mirror]
+        i += 1 + 27 * int(lines[i])
+    path = tmp_path / "swapped.skeleton"
+    path.write_text("\n".join(lines))
+    _, a = solved(path).world()
+    _, b = solved(NTU).world()
+    np.testing.assert_allclose(a, b, atol=1e-9)
+
+
+def test_limits_and_solve_limits_agree(tmp_path):
+    runner = CliRunner()
+    assert runner.invoke(cli, ["solve", str(NTU), "-o", str(tmp_path / "a.anim")]).exit_code == 0
+    assert runner.invoke(cli, ["limits", str(tmp_path / "a.anim"), "-o", str(tmp_path / "b.anim")]).exit_code == 0
+    assert runner.invoke(cli, ["solve", str(NTU), "--limits", "-o", str(tmp_path / "c.anim")]).exit_code == 0
+    _, b = formats.read(tmp_path / "b.anim").world()
+    _, c = formats.read(tmp_path / "c.anim").world()
+    assert np.abs(b - c).max() < 2e-3  # the .anim text's rounding, nothing more
+
+
+def test_batch_solves_a_folder_of_recordings(tmp_path):
+    src = tmp_path / "src"
+    src.mkdir()
+    for p in RECORDINGS:
+        shutil.copy(p, src / p.name)
+    (src / "notes.txt").write_text("not a recording\n")
+    r = CliRunner().invoke(cli, ["batch", str(src), "-o", str(tmp_path / "out"), "--format", "bvh", "--jobs", "1"])
+    assert r.exit_code == 0, r.output
+    outs = sorted(p.name for p in (tmp_path / "out").glob("*.bvh"))
+    assert outs == sorted(p.with_suffix(".bvh").name for p in RECORDINGS)
+    _, direct = solved(NTU).world()
+    _, batched = formats.read(tmp_path / "out" / NTU.with_suffix(".bvh").name).world()
+    assert np.abs(direct - batched).max() < 1e-4  # the same solve as 'mocap solve'
+
+
+def test_take_options_on_a_recording_are_refused(tmp_path):
+    r = CliRunner().invoke(cli, ["solve", str(NTU), "-o", str(tmp_path / "x.bvh"), "--height", "1.7"])
+    assert r.exit_code == 2 and "--height: for take folders" in r.output
+    assert not (tmp_path / "x.bvh").exists()
+
+
+@pytest.mark.parametrize("damage,expected", [
+    (lambda t: t.replace("\n1\n72057594037931101", "\n7\n72057594037931101", 1), "expected a body count from 0 to 6"),
+    (lambda t: "\n".join(t.split("\n")[:500]), "ends inside frame"),
+    (lambda t: t.replace("\n25\n", "\n24\n", 1), "expected 25 joints"),
+    (lambda t: t.replace(" -0.1239193 2\n", " -0.1239193 x\n", 1), "expected numbers on a joint line"),
+])
+def test_damaged_ntu_files_get_one_clear_line(tmp_path, damage, expected):
+    path = tmp_path / "bad.skeleton"
+    path.write_text(damage(NTU.read_text()))
+    r = CliRunner().invoke(cli, ["solve", str(path), "-o", str(tmp_path / "bad.bvh")])
+    assert r.exit_code != 0 and expected in r.output and "Traceback" not in r.output, r.output
+    assert not (tmp_path / "bad.bvh").exists()
