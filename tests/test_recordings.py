@@ -191,6 +191,11 @@ def test_real_recordings_solve_engine_ready(path, tmp_path):
     assert np.all(np.linalg.norm((root - hips)[:, [0, 2]], axis=-1) < 0.01)  # under the hips
     body = [names.index(n) for n in NAMES]
     assert np.linalg.norm(world[:, body] - hips[:, None], axis=-1).max() < 1.3
+    spine = world[:, names.index("SpineShoulder")] - hips  # levelled (by the floor the body stands on): upright
+    spine = np.median(spine / np.linalg.norm(spine, axis=-1, keepdims=True), axis=0)
+    assert np.degrees(np.arccos(spine[1] / np.linalg.norm(spine))) < 8  # the cameras look down by 5-18 degrees
+    feet = world[:, [names.index(n) for n in ("AnkleLeft", "AnkleRight", "FootLeft", "FootRight")], 1]
+    assert abs(np.percentile(feet, 5)) < 0.03  # standing on the floor, y = 0
     info = CliRunner().invoke(cli, ["info", str(out), "--json"])
     assert 1.4 < json.loads(info.output)["stature_m"] < 2.0
 
@@ -249,7 +254,7 @@ def test_a_poorly_tracked_recording_warns(tmp_path):
     i = 1
     for f in range(int(lines[0])):
         for j in range(25):
-            if j % 5 and j != NAMES.index("SpineBase"):  # four joints in five untracked
+            if f % 5 < 3 and j != NAMES.index("SpineBase"):  # three frames in five untracked: 30 % tracked
                 v = lines[i + 3 + j].split()
                 v[11] = "0"
                 lines[i + 3 + j] = " ".join(v)
@@ -324,3 +329,68 @@ def test_damaged_ntu_files_get_one_clear_line(tmp_path, damage, expected):
     r = CliRunner().invoke(cli, ["solve", str(path), "-o", str(tmp_path / "bad.bvh")])
     assert r.exit_code != 0 and expected in r.output and "Traceback" not in r.output, r.output
     assert not (tmp_path / "bad.bvh").exists()
+
+
+def test_upper_arm_twist_agrees_with_the_sdk_orientations():
+    """The SDK's own bone frames (the orientation of the elbow: Y along the upper arm, X its
+    roll; mirrored on the right) against the upper arm's roll the solve finds from the elbow's
+    hinge, where the elbow is bent: the same, but for a constant of the two conventions."""
+    from formats import rotations as rot
+
+    for path in (NTU, KINECTRON):
+        rec = bodies.read(path)
+        times, _, states, orient, _ = rec.person(0)
+        motion = solve_recording(path)
+        frames = np.round((times - times[0]) * motion.fps).astype(int)
+        keep = np.abs(motion.times[np.clip(frames, 0, motion.frames - 1)] - (times - times[0])) < 1e-3
+        sk = motion.skeleton
+        wr, wp = motion.world()
+        wr, wp = wr[frames[keep]], wp[frames[keep]]
+        turn = rot.from_matrix(np.array(motion.meta["solve"]["body"]["camera_to_world"])[:3, :3])
+        rest_rot, _ = sk.rest_world()
+        for side, sign in (("Left", 1.0), ("Right", -1.0)):
+            s, e, w = (sk.index(f"{n}{side}") for n in ("Shoulder", "Elbow", "Wrist"))
+            upper = wp[:, e] - wp[:, s]
+            upper /= np.linalg.norm(upper, axis=-1, keepdims=True)
+            fore = wp[:, w] - wp[:, e]
+            bent = np.degrees(np.arccos(np.sum(upper * fore, -1) / np.linalg.norm(fore, axis=-1))) > 30
+            sdk = rot.mul(turn, rot.normalize(orient[keep][:, NAMES.index(f"Elbow{side}")]))
+            ours = rot.apply(wr[:, s], rot.apply(rot.conjugate(rest_rot[s]), np.array([0.0, 0.0, 1.0])))
+            theirs = sign * rot.apply(sdk, np.array([1.0, 0.0, 0.0]))
+            ok = bent & (states[keep][:, NAMES.index(f"Elbow{side}")] == bodies.TRACKED)
+            assert ok.sum() > 20
+            ours, theirs = (v - np.sum(v * upper, -1, keepdims=True) * upper for v in (ours, theirs))
+            roll = np.degrees(np.arctan2(np.sum(np.cross(ours, theirs) * upper, -1), np.sum(ours * theirs, -1)))[ok]
+            assert np.median(np.abs(roll)) < 5, (path.name, side, np.median(np.abs(roll)))
+
+
+def test_the_root_turns_with_the_hips(tmp_path):
+    """The recording turned about the sensor's vertical through the performer, half a turn
+    over the clip: the Root's heading follows the hips' (the root motion an engine plays)."""
+    lines = NTU.read_text().split("\n")
+    frames = int(lines[0])
+    i, centre = 1, None
+    for f in range(frames):
+        rows = [lines[i + 3 + j].split() for j in range(25)]
+        xyz = np.array([[float(v) for v in r[:3]] for r in rows])
+        centre = xyz[0] if centre is None else centre
+        a = np.pi * f / (frames - 1)
+        turn = np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])
+        xyz = (xyz - centre) @ turn.T + centre
+        for j, r in enumerate(rows):
+            lines[i + 3 + j] = " ".join([*(f"{x:.7g}" for x in xyz[j]), *r[3:]])
+        i += 1 + 27 * int(lines[i])
+    path = tmp_path / "turning.skeleton"
+    path.write_text("\n".join(lines))
+    motion = solved(path)
+    sk = motion.skeleton
+    wr, wp = motion.world()
+    hips = wp[:, sk.index("HipLeft")] - wp[:, sk.index("HipRight")]
+    facing = np.cross(hips, [0.0, 1.0, 0.0])
+    from formats import rotations as rot
+
+    root = rot.apply(wr[:, sk.index("Root")], np.array([0.0, 0.0, 1.0]))
+    off = np.degrees(np.abs(np.angle(np.exp(1j * (np.arctan2(facing[:, 0], facing[:, 2]) -
+                                                   np.arctan2(root[:, 0], root[:, 2]))))))
+    assert np.abs(rot.apply(wr[:, sk.index("Root")], np.array([0.0, 1.0, 0.0]))[:, 1] - 1).max() < 1e-9  # yaw only
+    assert np.median(off) < 10 and off.max() < 30, (np.median(off), off.max())

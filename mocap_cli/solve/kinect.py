@@ -195,33 +195,9 @@ def _frame_rotation(a0, b0, a, b):
     return rot.from_matrix(m)
 
 
-ROLL_MIN_DEG = 20.0  # a second axis this close to the bone does not show its roll
-
-
-def _rolled(a0, b0, a, b, seen):
-    """Rotations taking rest axes (a0, b0) onto (a, b) (F, 3): ``a`` exactly, and the roll
-    about it from ``b`` where ``b`` shows it (``seen``, and at least ``ROLL_MIN_DEG`` off the
-    bone), interpolated (unwrapped) in the frames where it does not: a thumb along the hand
-    or lost does not spin the hand."""
-    swing = rot.between(np.broadcast_to(a0, a.shape), a)
-    full = _frame_rotation(a0, b0, a, b)
-    axis = a / np.linalg.norm(a, axis=-1, keepdims=True)
-    d = rot.mul(full, rot.conjugate(swing))  # a turn about ``axis``
-    roll = 2.0 * np.arctan2(np.sum(d[:, 1:] * axis, axis=-1), d[:, 0])
-    along = np.abs(np.sum(axis * b, axis=-1)) / np.maximum(np.linalg.norm(b, axis=-1), 1e-12)
-    shows = np.asarray(seen, dtype=bool) & (along <= np.cos(np.radians(ROLL_MIN_DEG)))
-    if shows.all():
-        return full
-    frames = np.arange(len(a))
-    roll = np.interp(frames, frames[shows], np.unwrap(roll[shows])) if shows.any() else np.zeros(len(a))
-    return rot.mul(rot.exp(axis * roll[:, None]), swing)
-
-
-def body_rotations(sk: Skeleton, world: np.ndarray, state: np.ndarray | None = None) -> np.ndarray:
+def body_rotations(sk: Skeleton, world: np.ndarray) -> np.ndarray:
     """Local rotations (F, J, 4) pointing ``sk``'s body bones at the world positions
-    ``world`` (F, 25, 3, SDK order), with SpineBase placed at its measured position; a
-    second axis sets a bone's roll where both its joints are seen (``state`` (F, 25),
-    not ``NOT_TRACKED``; default all)."""
+    ``world`` (F, 25, 3, SDK order), with SpineBase placed at its measured position."""
     names = list(kinect2.JOINT_TYPES)
     F, J = len(world), len(sk)
     target = {n: world[:, i] for i, n in enumerate(names)}
@@ -253,9 +229,7 @@ def body_rotations(sk: Skeleton, world: np.ndarray, state: np.ndarray | None = N
             else:
                 b = rot.apply(inv, target[second[1]] - target[second[0]])
                 b0 = rest_pos[sk.index(second[1])] - rest_pos[sk.index(second[0])]
-                seen = np.ones(F, dtype=bool) if state is None else \
-                    np.all(state[:, [names.index(n) for n in second]] != kinect2.NOT_TRACKED, axis=1)
-                rots[:, j] = _rolled(a0, b0, a, b, seen)
+                rots[:, j] = _frame_rotation(a0, b0, a, b)
         wr[:, j] = rot.mul(pw, rots[:, j])
     return rots
 
@@ -300,7 +274,7 @@ def solve_positions(camera: np.ndarray, state: np.ndarray, planes: np.ndarray, t
     pos = np.asarray(camera, dtype=np.float64) @ m[:3, :3].T + m[:3, 3]
     pos, state, swaps = unswap(pos, state)
     sk, lengths = measured_skeleton(pos, state, skeleton)
-    rots = body_rotations(sk, steady_short_bones(pos, np.asarray(times, dtype=np.float64)), state)
+    rots = body_rotations(sk, steady_short_bones(pos, np.asarray(times, dtype=np.float64)))
     body = np.array(sk.indices(skeletons.anim_body_order()))
     base = sk.index("SpineBase")
     F = len(pos)
