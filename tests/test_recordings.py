@@ -334,9 +334,11 @@ def test_damaged_ntu_files_get_one_clear_line(tmp_path, damage, expected):
 def test_upper_arm_twist_agrees_with_the_sdk_orientations():
     """The SDK's own bone frames (the orientation of the elbow: Y along the upper arm, X its
     roll; mirrored on the right) against the upper arm's roll the solve finds from the elbow's
-    hinge, where the elbow is bent: the same, but for a constant of the two conventions."""
+    hinge where the elbow is bent (the same within a few degrees: the convention confirmed),
+    and the roll the solve takes from them where the arm is too straight to show a hinge."""
     from formats import rotations as rot
 
+    checked = []
     for path in (NTU, KINECTRON):
         rec = bodies.read(path)
         times, _, states, orient, _ = rec.person(0)
@@ -353,15 +355,19 @@ def test_upper_arm_twist_agrees_with_the_sdk_orientations():
             upper = wp[:, e] - wp[:, s]
             upper /= np.linalg.norm(upper, axis=-1, keepdims=True)
             fore = wp[:, w] - wp[:, e]
-            bent = np.degrees(np.arccos(np.sum(upper * fore, -1) / np.linalg.norm(fore, axis=-1))) > 30
+            bend = np.degrees(np.arccos(np.clip(np.sum(upper * fore, -1) / np.linalg.norm(fore, axis=-1), -1, 1)))
             sdk = rot.mul(turn, rot.normalize(orient[keep][:, NAMES.index(f"Elbow{side}")]))
             ours = rot.apply(wr[:, s], rot.apply(rot.conjugate(rest_rot[s]), np.array([0.0, 0.0, 1.0])))
             theirs = sign * rot.apply(sdk, np.array([1.0, 0.0, 0.0]))
-            ok = bent & (states[keep][:, NAMES.index(f"Elbow{side}")] == bodies.TRACKED)
-            assert ok.sum() > 20
+            seen = states[keep][:, NAMES.index(f"Elbow{side}")] == bodies.TRACKED
             ours, theirs = (v - np.sum(v * upper, -1, keepdims=True) * upper for v in (ours, theirs))
-            roll = np.degrees(np.arctan2(np.sum(np.cross(ours, theirs) * upper, -1), np.sum(ours * theirs, -1)))[ok]
-            assert np.median(np.abs(roll)) < 5, (path.name, side, np.median(np.abs(roll)))
+            roll = np.degrees(np.arctan2(np.sum(np.cross(ours, theirs) * upper, -1), np.sum(ours * theirs, -1)))
+            bent, straight = seen & (bend > 30), seen & (bend < 15)  # the hinge's roll; the SDK's, taken
+            assert bent.sum() > 20
+            assert np.median(np.abs(roll[bent])) < 5, (path.name, side, np.median(np.abs(roll[bent])))
+            assert np.all(np.abs(roll[straight]) < 1), (path.name, side)  # (Kinectron: resampled onto the grid)
+            checked.append(int(straight.sum()))
+    assert sum(checked) > 10  # straight arms seen in the recordings
 
 
 def test_the_root_turns_with_the_hips(tmp_path):

@@ -2,14 +2,17 @@
 
 Steps: pick the performer (the tracking id tracked longest, handed over to
 the nearest body when it is lost); camera space to the world (levelled by
-the median floor clip plane, turned to face +Z, floor at y = 0; this also
-undoes the sensor's mirrored view); left/right swaps undone by continuity;
-bone lengths measured (median over tracked frames) into the skeleton's rest
-offsets; local rotations from positions: each bone points exactly at its
-measured child, the pelvis, chest and hands take their second axis from the
-hip line, the shoulder line and the thumb, and ``limits.align_anatomy``
-gives elbows and knees their hinge twist. Tracking states become
-confidence (tracked 1, inferred 0.5, not tracked 0).
+the median floor clip plane, or by the body when none was kept, turned to
+face +Z, floor at y = 0; this also undoes the sensor's mirrored view);
+left/right swaps undone by continuity; bone lengths measured (median over
+tracked frames) into the skeleton's rest offsets; the short bones steadied;
+local rotations from positions: each bone points exactly at its measured
+child, the pelvis, chest and hands take their second axis from the hip line,
+the shoulder line and the thumb. Tracking states become confidence (tracked
+1, inferred 0.5, not tracked 0; a rotation glitch 0), untracked rotations are
+held (``engine.hold_untracked``), then ``limits.align_anatomy`` gives elbows
+and knees their hinge twist and the hand's roll to the forearm, and where a
+recording kept the SDK's orientations a straight arm's roll is the SDK's.
 """
 
 from __future__ import annotations
@@ -130,24 +133,24 @@ def steady_short_bones(pos: np.ndarray, times: np.ndarray) -> np.ndarray:
     return out
 
 
-def unswap(pos: np.ndarray, ok: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+def unswap(pos: np.ndarray, ok: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Undo left/right confusions by continuity: a frame whose mirrored assignment sits much
     closer to the previous (repaired) frame is swapped back. Returns positions, states and
-    the number of frames swapped. Mirroring both frames keeps their distance, so whether a frame is swapped
+    which frames were swapped (F,). Mirroring both frames keeps their distance, so whether a frame is swapped
     depends only on whether the one before was: a two-state chain (``rot.two_state``)."""
     names = list(kinect2.JOINT_TYPES)
     mirror = np.array([names.index(n.replace("Left", "#").replace("Right", "Left").replace("#", "Right"))
                        for n in names])
     sided = np.array([("Left" in n or "Right" in n) for n in names])
     if len(pos) < 2:
-        return pos.copy(), ok.copy(), 0
+        return pos.copy(), ok.copy(), np.zeros(len(pos), dtype=bool)
     keep = np.linalg.norm(pos[1:, sided] - pos[:-1, sided], axis=-1).sum(axis=-1)
     cross = np.linalg.norm(pos[1:, mirror][:, sided] - pos[:-1, sided], axis=-1).sum(axis=-1)
     # kept before: swap when the mirror is much closer; swapped before: stay so when that is much closer
     swapped = rot.two_state(np.concatenate([[False], cross < SWAP_MARGIN * keep]),
                             np.concatenate([[False], keep < SWAP_MARGIN * cross]))
     pos, ok = np.where(swapped[:, None, None], pos[:, mirror], pos), np.where(swapped[:, None], ok[:, mirror], ok)
-    return pos, ok, int(swapped.sum())
+    return pos, ok, swapped
 
 
 def measured_skeleton(pos: np.ndarray, state: np.ndarray, base: Skeleton | None = None) -> tuple[Skeleton, dict]:
@@ -251,6 +254,42 @@ def glitches(rotations: np.ndarray) -> np.ndarray:
     return off > np.maximum(GLITCH_DEG, 4 * spread)
 
 
+def sdk_upper_arm_roll(motion: Motion, orientations: np.ndarray, state: np.ndarray, to_world: np.ndarray) -> Motion:
+    """``motion`` with each upper arm's roll taken from the SDK's bone frame where the elbow
+    is too straight to show its hinge (under ``limits.BENT_DEG``) and the SDK tracked it;
+    elsewhere the hinge's roll stays (the two agree within a degree where both exist).
+    ``orientations`` (F, 25, 4): the SDK's, w first, camera space (zeros: none); the bone
+    frame of the elbow's orientation has Y along the upper arm and X its roll (negated on
+    the right); ``to_world``: the camera-to-world rotation (3, 3). World poses keep their
+    positions: the twist is the shoulder's and undone in the elbow."""
+    from mocap_cli.limits import BENT_DEG, _twist_parent
+
+    sk = motion.skeleton
+    names = list(kinect2.JOINT_TYPES)
+    rots = motion.rotations.copy()
+    wr, wp = motion.world()
+    rest_rot, _ = sk.rest_world()
+    turn = rot.from_matrix(np.asarray(to_world, dtype=np.float64))
+    for side, sign in (("Left", 1.0), ("Right", -1.0)):
+        s, e, w = (sk.index(f"{n}{side}") for n in ("Shoulder", "Elbow", "Wrist"))
+        q = orientations[:, names.index(f"Elbow{side}")]
+        upper = wp[:, e] - wp[:, s]
+        upper /= np.linalg.norm(upper, axis=-1, keepdims=True)
+        fore = wp[:, w] - wp[:, e]
+        bend = np.degrees(np.arccos(np.clip(np.sum(upper * fore, -1) / np.linalg.norm(fore, axis=-1), -1, 1)))
+        use = (bend < BENT_DEG) & (state[:, names.index(f"Elbow{side}")] == kinect2.TRACKED) & \
+            (np.linalg.norm(q, axis=-1) > 0.5)
+        if not use.any():
+            continue
+        sdk = rot.mul(turn, rot.normalize(np.where(use[:, None], q, rot.IDENTITY)))
+        ours = rot.apply(wr[:, s], rot.apply(rot.conjugate(rest_rot[s]), np.array([0.0, 0.0, 1.0])))
+        theirs = sign * rot.apply(sdk, np.array([1.0, 0.0, 0.0]))
+        ours, theirs = (v - np.sum(v * upper, -1, keepdims=True) * upper for v in (ours, theirs))
+        roll = np.arctan2(np.sum(np.cross(ours, theirs) * upper, -1), np.sum(ours * theirs, -1))
+        _twist_parent(rots, s, e, sk.offsets[e] / np.linalg.norm(sk.offsets[e]), np.where(use, roll, 0.0))
+    return motion.replace(rotations=rots)
+
+
 def solve(stream, times: np.ndarray, skeleton: Skeleton | None = None) -> Track:
     """The body track of a ``kinect2`` stream (``times``: its samples on the host clock)."""
     recs = kinect2.decode(stream.payloads)
@@ -262,9 +301,11 @@ def solve(stream, times: np.ndarray, skeleton: Skeleton | None = None) -> Track:
 
 
 def solve_positions(camera: np.ndarray, state: np.ndarray, planes: np.ndarray, times: np.ndarray,
-                    skeleton: Skeleton | None = None, name: str = "kinect-body", meta: dict | None = None) -> Track:
+                    skeleton: Skeleton | None = None, name: str = "kinect-body", meta: dict | None = None,
+                    orientations: np.ndarray | None = None) -> Track:
     """The body track of Kinect joints in camera space: positions (F, 25, 3) in metres and
-    tracking states (F, 25) in the SDK's joint order, floor planes (F, 4) (zeros: none)."""
+    tracking states (F, 25) in the SDK's joint order, floor planes (F, 4) (zeros: none),
+    the SDK's joint orientations (F, 25, 4) w first where the recording kept them."""
     state = np.asarray(state).astype(np.int64)
     planes = np.asarray(planes, dtype=np.float64).reshape(-1, 4)
     floor = "the sensor's floor plane"
@@ -272,7 +313,7 @@ def solve_positions(camera: np.ndarray, state: np.ndarray, planes: np.ndarray, t
         planes, floor = body_floor(np.asarray(camera, dtype=np.float64), state)[None], "from the body (no floor plane kept)"
     m = camera_to_world(planes)
     pos = np.asarray(camera, dtype=np.float64) @ m[:3, :3].T + m[:3, 3]
-    pos, state, swaps = unswap(pos, state)
+    pos, state, swapped = unswap(pos, state)
     sk, lengths = measured_skeleton(pos, state, skeleton)
     rots = body_rotations(sk, steady_short_bones(pos, np.asarray(times, dtype=np.float64)))
     body = np.array(sk.indices(skeletons.anim_body_order()))
@@ -296,7 +337,10 @@ def solve_positions(camera: np.ndarray, state: np.ndarray, planes: np.ndarray, t
     # untracked and glitching rotations held before the twist moves to the anatomy's joints, so
     # a wrist's flip is never handed on to the forearm
     motion = align_anatomy(hold_untracked(Motion(sk, times, rots, trans, conf)))
+    if orientations is not None:  # the SDK's bone frames, where its labels were not swapped
+        sdk = np.where(swapped[:, None, None], 0.0, np.asarray(orientations, dtype=np.float64))
+        motion = sdk_upper_arm_roll(motion, sdk, state, m[:3, :3])
     return Track(name, times, body, motion.rotations[:, body], conf[:, body], motion.translations[:, body],
-                 {"skeleton": sk, "bone_lengths_m": lengths, "swaps_fixed": swaps, "frames": int(F),
+                 {"skeleton": sk, "bone_lengths_m": lengths, "swaps_fixed": int(swapped.sum()), "frames": int(F),
                   "glitches_held": int(glitch.sum()),
                   "camera_to_world": m.tolist(), "floor": floor, **(meta or {})})

@@ -20,7 +20,8 @@ def solve_recording(path, person: int = 0, fps: float | None = None):
         raise FormatError(path, f"person {person} is in {len(times)} frame; a solve needs two or more")
     who = rec.people()[person]
     track = kinect_solver.solve_positions(camera, states, floor, times, skeletons.performer(),
-                                          meta={"recorder": rec.meta["recorder"], "person": person, "id": who["id"]})
+                                          meta={"recorder": rec.meta["recorder"], "person": person, "id": who["id"]},
+                                          orientations=orientations)
     rate = float(fps or nominal_rate(recordings.frame_rate(rec.times)[0]))
     out = uniform(times[0], times[-1], rate)
     motion = merge([track], out, track.meta["skeleton"])
