@@ -262,9 +262,25 @@ class Motion:
         return dataclasses.replace(self, **changes)
 
     # -- kinematics ------------------------------------------------------------
-    def world(self) -> tuple[np.ndarray, np.ndarray]:
-        """World rotations (F, J, 4) and positions (F, J, 3) by forward kinematics."""
-        return forward_kinematics(self.skeleton.parents, self.rotations, self.translations)
+    def world(self, joints: Sequence[str | int] | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """World rotations (F, J, 4) and positions (F, J, 3) by forward kinematics; of
+        ``joints`` only (F, len(joints), ...), in that order, when given (only their
+        ancestors are composed)."""
+        if joints is None:
+            return forward_kinematics(self.skeleton.parents, self.rotations, self.translations)
+        wanted = self.skeleton.indices(joints)
+        chain = set()
+        for j in wanted.tolist():
+            while j >= 0 and j not in chain:
+                chain.add(j)
+                j = int(self.skeleton.parents[j])
+        chain = np.array(sorted(chain))
+        index = np.full(len(self.skeleton), -1)
+        index[chain] = np.arange(len(chain))
+        parents = self.skeleton.parents[chain]
+        wr, wp = forward_kinematics(np.where(parents >= 0, index[parents], -1), self.rotations[:, chain],
+                                    self.translations[:, chain])
+        return wr[:, index[wanted]], wp[:, index[wanted]]
 
     # -- selections --------------------------------------------------------------
     def subset(self, joints: Sequence[str | int]) -> "Motion":

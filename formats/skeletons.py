@@ -109,11 +109,15 @@ def _build(rows, height: float) -> Skeleton:
     return Skeleton(tuple(names), np.array(parents), offsets, rot.identity(len(names)))
 
 
-def performer(height: float | None = None) -> Skeleton:
+def performer(height: float | None = None, face: bool = True) -> Skeleton:
     """The thesis performer: 28 body joints, 14 finger joints per hand, a face
-    root under the head with 66 translation-only landmark joints."""
+    root under the head with 66 translation-only landmark joints (``face=False``:
+    without them, for sources that can hold no face)."""
     height = float(height or _table()["height"])
-    rows, _ = _performer_rows(height)
+    rows, groups = _performer_rows(height)
+    if not face:
+        landmarks = set(groups["face"])
+        rows = [r for r in rows if r[0] not in landmarks]
     return _build(rows, height)
 
 

@@ -36,6 +36,15 @@ def test_world_matches_scipy(take):
     assert np.allclose(np.abs(np.sum(wr * ref_r, -1)), 1.0)
 
 
+def test_world_of_some_joints_is_the_full_world_at_them(take):
+    wr, wp = take.world()
+    joints = ["HandLeft", "Root", "FootRight", "Face10"]  # out of order, a leaf, the root
+    some_r, some_p = take.world(joints)
+    idx = take.skeleton.indices(joints)
+    np.testing.assert_allclose(some_p, wp[:, idx], atol=1e-12)
+    np.testing.assert_allclose(some_r, wr[:, idx], atol=1e-12)
+
+
 def test_skeleton_validation():
     with pytest.raises(ValueError, match="unique"):
         Skeleton(("a", "a"), [-1, 0], np.zeros((2, 3)), rot.identity(2))

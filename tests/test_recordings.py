@@ -183,6 +183,8 @@ def test_real_recordings_solve_engine_ready(path, tmp_path):
     r = CliRunner().invoke(cli, ["solve", str(path), "-o", str(out)])
     assert r.exit_code == 0, r.output
     assert re.search(r"body: \d+\.\d % tracked", r.output)
+    names = formats.read(out).skeleton.names  # a body recording holds no face: no landmark joints written
+    assert "Head" in names and "HandTipLeft" in names and not any(n.startswith("Face") for n in names)
     assert channel_jumps(out) == 0  # no rotation channel jumps 90 degrees between keys
     names, world, _ = reference_bvh_positions(out)  # our own BVH read by the independent reader, in cm
     world = world / 100.0

@@ -99,15 +99,16 @@ def limit_speed(motion: Motion, max_deg_s: float = MAX_TURN_DEG_S) -> Motion:
     return motion.replace(rotations=out)
 
 
-def _heading(world_rot: np.ndarray, world_pos: np.ndarray, sk, rate: float) -> np.ndarray:
-    """The hips' yaw (radians about +Y, 0 facing +Z) per frame, unwrapped and smoothed."""
+def _heading(base_rot: np.ndarray, hips: np.ndarray | None, rate: float) -> np.ndarray:
+    """The hips' yaw (radians about +Y, 0 facing +Z) per frame, unwrapped and smoothed: from
+    the hip line (``hips`` (F, 2, 3), world positions of HipLeft and HipRight) or, without
+    hips, from SpineBase's world rotation ``base_rot`` (F, 4)."""
     from scipy.ndimage import gaussian_filter1d
 
-    if {"HipLeft", "HipRight"} <= set(sk.names):
-        hips = world_pos[:, sk.index("HipLeft")] - world_pos[:, sk.index("HipRight")]
-        facing = np.cross(hips, [0.0, 1.0, 0.0])
+    if hips is not None:
+        facing = np.cross(hips[:, 0] - hips[:, 1], [0.0, 1.0, 0.0])
     else:
-        facing = rot.apply(world_rot[:, sk.index("SpineBase")], np.array([0.0, 0.0, 1.0]))
+        facing = rot.apply(base_rot, np.array([0.0, 0.0, 1.0]))
     yaw = np.unwrap(np.arctan2(facing[:, 0], facing[:, 2]))
     sigma = HEADING_S * rate
     return gaussian_filter1d(yaw, sigma, mode="nearest") if sigma > 0.5 and len(yaw) > 1 else yaw
@@ -122,16 +123,17 @@ def root_under_hips(motion: Motion) -> Motion:
     root, base = sk.index("Root"), sk.index("SpineBase")
     if sk.parents[root] >= 0 or sk.parents[base] != root:
         return motion
-    wr, wp = motion.world()
+    hips = ["HipLeft", "HipRight"] if {"HipLeft", "HipRight"} <= set(sk.names) else []
+    wr, wp = motion.world(["SpineBase", *hips])
     rate = 1.0 / float(np.median(np.diff(motion.times))) if motion.frames > 1 else 30.0
-    yaw = _heading(wr, wp, sk, rate)
+    yaw = _heading(wr[:, 0], wp[:, 1:] if hips else None, rate)
     turn = np.stack([np.cos(yaw / 2), np.zeros_like(yaw), np.sin(yaw / 2), np.zeros_like(yaw)], axis=-1)
-    place = wp[:, base] * np.array([1.0, 0.0, 1.0])
+    place = wp[:, 0] * np.array([1.0, 0.0, 1.0])
     rots, trans = motion.rotations.copy(), motion.translations.copy()
     rots[:, root], trans[:, root] = turn, place
     inv = rot.conjugate(turn)
-    rots[:, base] = rot.continuous(rot.mul(inv, wr[:, base]))
-    trans[:, base] = rot.apply(inv, wp[:, base] - place)
+    rots[:, base] = rot.continuous(rot.mul(inv, wr[:, 0]))
+    trans[:, base] = rot.apply(inv, wp[:, 0] - place)
     offsets = sk.offsets.copy()
     offsets[root], offsets[base] = place[0], trans[0, base]
     return motion.replace(skeleton=sk.replace(offsets=offsets), rotations=rots, translations=trans)

@@ -267,22 +267,22 @@ def sdk_upper_arm_roll(motion: Motion, orientations: np.ndarray, state: np.ndarr
     sk = motion.skeleton
     names = list(kinect2.JOINT_TYPES)
     rots = motion.rotations.copy()
-    wr, wp = motion.world()
     rest_rot, _ = sk.rest_world()
     turn = rot.from_matrix(np.asarray(to_world, dtype=np.float64))
     for side, sign in (("Left", 1.0), ("Right", -1.0)):
         s, e, w = (sk.index(f"{n}{side}") for n in ("Shoulder", "Elbow", "Wrist"))
+        wr, wp = motion.world([s, e, w])
         q = orientations[:, names.index(f"Elbow{side}")]
-        upper = wp[:, e] - wp[:, s]
+        upper = wp[:, 1] - wp[:, 0]
         upper /= np.linalg.norm(upper, axis=-1, keepdims=True)
-        fore = wp[:, w] - wp[:, e]
+        fore = wp[:, 2] - wp[:, 1]
         bend = np.degrees(np.arccos(np.clip(np.sum(upper * fore, -1) / np.linalg.norm(fore, axis=-1), -1, 1)))
         use = (bend < BENT_DEG) & (state[:, names.index(f"Elbow{side}")] == kinect2.TRACKED) & \
             (np.linalg.norm(q, axis=-1) > 0.5)
         if not use.any():
             continue
         sdk = rot.mul(turn, rot.normalize(np.where(use[:, None], q, rot.IDENTITY)))
-        ours = rot.apply(wr[:, s], rot.apply(rot.conjugate(rest_rot[s]), np.array([0.0, 0.0, 1.0])))
+        ours = rot.apply(wr[:, 0], rot.apply(rot.conjugate(rest_rot[s]), np.array([0.0, 0.0, 1.0])))
         theirs = sign * rot.apply(sdk, np.array([1.0, 0.0, 0.0]))
         ours, theirs = (v - np.sum(v * upper, -1, keepdims=True) * upper for v in (ours, theirs))
         roll = np.arctan2(np.sum(np.cross(ours, theirs) * upper, -1), np.sum(ours * theirs, -1))

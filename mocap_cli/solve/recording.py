@@ -13,13 +13,14 @@ from mocap_cli.solve.timeline import merge, uniform
 
 def solve_recording(path, person: int = 0, fps: float | None = None):
     """Person ``person`` of the recording at ``path`` (0: the one in most frames; ``Bodies.people``
-    order) as the performer at ``fps`` (default: the recording's rate), times from its first frame."""
+    order) as the performer at ``fps`` (default: the recording's rate), times from its first frame.
+    Body recordings hold no face, so the performer comes without its face landmarks."""
     rec = recordings.read(path)
     times, camera, states, orientations, floor = rec.person(person)
     if len(times) < 2:
         raise FormatError(path, f"person {person} is in {len(times)} frame; a solve needs two or more")
     who = rec.people()[person]
-    track = kinect_solver.solve_positions(camera, states, floor, times, skeletons.performer(),
+    track = kinect_solver.solve_positions(camera, states, floor, times, skeletons.performer(face=False),
                                           meta={"recorder": rec.meta["recorder"], "person": person, "id": who["id"]},
                                           orientations=orientations)
     rate = float(fps or nominal_rate(recordings.frame_rate(rec.times)[0]))

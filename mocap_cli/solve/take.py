@@ -8,6 +8,7 @@ import numpy as np
 
 from formats import rawtake, skeletons
 from formats import rotations as rot
+from formats.motion import forward_kinematics
 from mocap_cli.solve import glove as glove_solver
 from mocap_cli.solve import kinect as kinect_solver
 from mocap_cli.errors import InputError
@@ -33,7 +34,7 @@ def to_origin(motion):
     sk = motion.skeleton
     if not motion.frames or not {"SpineBase", "HipLeft", "HipRight"} <= set(sk.names):
         return motion
-    _, wp = motion.world()
+    _, wp = forward_kinematics(sk.parents, motion.rotations[:1], motion.translations[:1])  # the first frame
     hips = wp[0, sk.index("HipLeft")] - wp[0, sk.index("HipRight")]
     facing = np.cross(hips, [0.0, 1.0, 0.0])  # the performer's left is +X when it faces +Z
     turn = rot.between(np.array([facing[0], 0.0, facing[2]]), np.array([0.0, 0.0, 1.0]))
