@@ -111,13 +111,20 @@ def _build(rows, height: float) -> Skeleton:
 
 def performer(height: float | None = None, face: bool = True) -> Skeleton:
     """The thesis performer: 28 body joints, 14 finger joints per hand, a face
-    root under the head with 66 translation-only landmark joints (``face=False``:
-    without them, for sources that can hold no face)."""
+    root under the head with 66 translation-only landmark joints. ``face=False``, for
+    sources that can hold no face: without them, and with ``HeadTop`` above the head at
+    the performer's height (the end of the head's bone, which engines draw)."""
     height = float(height or _table()["height"])
     rows, groups = _performer_rows(height)
     if not face:
         landmarks = set(groups["face"])
         rows = [r for r in rows if r[0] not in landmarks]
+        parent = {r[0]: (r[1], r[2]) for r in rows}
+        head_y, j = 0.0, "Head"
+        while j is not None:
+            j, offset = parent[j]
+            head_y += float(offset[1])
+        rows.append(("HeadTop", "Head", np.array([0.0, 1.0 - head_y, 0.0])))
     return _build(rows, height)
 
 

@@ -40,11 +40,13 @@ class Options:
     units: str | None = None
     up: str | None = None
     allow_outside: bool = False  # the sources may read files outside their folders
+    feet: bool | None = None  # the feet step: None on for recordings (solved as 'mocap solve' does) only
 
     def digest(self) -> str:
         options = asdict(self)
-        if not options["allow_outside"]:  # the digests of batches made before the option stay as they were
-            del options["allow_outside"]
+        for name, unset in (("allow_outside", False), ("feet", None)):
+            if options[name] == unset:  # the digests of batches made before the option stay as they were
+                del options[name]
         return hashlib.sha1(json.dumps(options, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 
@@ -174,8 +176,9 @@ def target_skeleton(spec: str):
     return load_target(spec)
 
 
-def steps_for(options: Options) -> list:
-    """The pipeline steps of ``options``, the same the single-file commands use."""
+def steps_for(options: Options, solving: bool = False) -> list:
+    """The pipeline steps of ``options``, the same the single-file commands use
+    (``solving``: for a recording solved first, whose feet are locked by default)."""
     from mocap_cli import steps
 
     out = []
@@ -186,6 +189,8 @@ def steps_for(options: Options) -> list:
         out.append(steps.Filter(options.filter, None, dict(options.filter_params)))
     if options.limits:
         out.append(steps.Limits())
+    if options.feet or (options.feet is None and solving):
+        out.append(steps.Feet())
     if options.fps:
         out.append(steps.Resample(options.fps))
     return out
@@ -244,11 +249,12 @@ def run_one(job: Job) -> dict:
     try:
         target = Path(job.target)
         opts = job.options
-        if recording.is_recording(job.source):  # a Kinect body recording: solved as 'mocap solve' does
+        solving = recording.is_recording(job.source)
+        if solving:  # a Kinect body recording: solved as 'mocap solve' does
             motion = recording.solved(job.source)
         else:
             motion = formats.read(job.source, units=opts.units, up=opts.up, allow_outside=opts.allow_outside)
-        motion = steps.run(steps_for(opts), motion)
+        motion = steps.run(steps_for(opts, solving), motion)
         if opts.ext == ".anim" and not skeletons.is_performer(motion.skeleton):
             motion = steps.Retarget(skeletons.performer())(motion)  # as convert does: .anim holds the performer
         target.parent.mkdir(parents=True, exist_ok=True)

@@ -32,6 +32,7 @@ COMMANDS = {
     "batch": ("mocap_cli.commands.batch", "Convert and clean many files, on every core or a Dask cluster."),
     "filter": ("mocap_cli.commands.filter", "Smooth jitter out of a take."),
     "limits": ("mocap_cli.commands.limits", "Enforce anatomical joint limits."),
+    "feet": ("mocap_cli.commands.feet", "Put a take on its floor and lock its standing feet."),
     "retarget": ("mocap_cli.commands.retarget", "Transfer a take onto another skeleton."),
     "devices": ("mocap_cli.commands.devices", "List the capture devices connected."),
     "record": ("mocap_cli.commands.record", "Record the devices' raw streams to a take directory."),

@@ -1,8 +1,8 @@
 """Processing steps: each holds its parameters (checked when it is made, before any
 work) and maps a ``Motion`` to a new one.
 
-``convert``, ``filter``, ``limits``, ``retarget``, ``solve``, ``demo`` and the
-benchmarks compose these same steps, so a default lives in one place:
+``convert``, ``filter``, ``limits``, ``feet``, ``retarget``, ``solve``, ``batch``, ``demo``
+and the benchmarks compose these same steps, so a default lives in one place:
 
 >>> pipeline = [Filter("butterworth"), Limits()]
 >>> motion = run(pipeline, motion)
@@ -78,6 +78,21 @@ class Limits:
             if not violations:
                 break
         return motion.replace(meta={**motion.meta, "limits_report": report})
+
+
+@dataclass(frozen=True)
+class Feet:
+    """The take put on its floor (``floor``: its height in metres; None: found from the
+    standing toes) and each foot locked where it landed while it stands (``mocap_cli.feet``).
+    The floor, the contacts and the slide before and after are in ``meta["feet"]``."""
+
+    floor: float | None = None
+
+    def __call__(self, motion: Motion) -> Motion:
+        from mocap_cli.feet import feet
+        from mocap_cli.solve.engine import root_under_hips
+
+        return root_under_hips(feet(motion, self.floor))  # the performer's Root back on the new floor
 
 
 @dataclass(frozen=True)

@@ -260,3 +260,31 @@ def test_resume_redoes_nothing_made_with_other_options(tmp_path):
     assert (out / "bvhtoolbox_walk01.bvh").read_bytes() == before
     same = run([src, "-o", out, "--format", "bvh", "--resume", "--jobs", "1"])
     assert same.exit_code == 0 and "0 ok, 0 failed, 1 skipped" in same.output
+
+
+def test_batch_takes_the_filter_parameters_and_allow_outside_as_the_single_commands_do(tmp_path):
+    from formats import read
+
+    src = tmp_path / "src"
+    src.mkdir()
+    shutil.copy(BVH / "bvhtoolbox_walk01.bvh", src / "walk.bvh")
+    runner = CliRunner()
+    for name, args in (("b3", ["--cutoff", "3"]), ("b8", [])):
+        r = runner.invoke(cli, ["batch", str(src), "-o", str(tmp_path / name), "--format", "bvh", "--jobs", "1",
+                                "--filter", "butterworth", *args])
+        assert r.exit_code == 0, r.output
+    r = runner.invoke(cli, ["filter", str(src / "walk.bvh"), "-o", str(tmp_path / "f3.bvh"), "--method", "butterworth",
+                            "--cutoff", "3"])
+    assert r.exit_code == 0, r.output
+    three, default, single = (read(p).rotations for p in (tmp_path / "b3" / "walk.bvh", tmp_path / "b8" / "walk.bvh",
+                                                           tmp_path / "f3.bvh"))
+    assert abs(three - single).max() < 1e-6 and abs(three - default).max() > 1e-3  # --cutoff reached the filter
+
+    from tests import hostile
+
+    (tmp_path / "g").mkdir()
+    gltf = hostile.build("gltf-traversal", tmp_path / "g")
+    for flag, ok in (([], False), (["--allow-outside"], True)):
+        out = tmp_path / ("trusted" if ok else "refused")
+        r = runner.invoke(cli, ["batch", str(gltf), "-o", str(out), "--format", "bvh", "--jobs", "1", *flag])
+        assert (r.exit_code == 0) == ok and (out / (gltf.stem + ".bvh")).exists() == ok, r.output

@@ -184,7 +184,7 @@ def test_real_recordings_solve_engine_ready(path, tmp_path):
     assert r.exit_code == 0, r.output
     assert re.search(r"body: \d+\.\d % tracked", r.output)
     names = formats.read(out).skeleton.names  # a body recording holds no face: no landmark joints written
-    assert "Head" in names and "HandTipLeft" in names and not any(n.startswith("Face") for n in names)
+    assert {"Head", "HeadTop", "HandTipLeft"} <= set(names) and not any(n.startswith("Face") for n in names)
     assert channel_jumps(out) == 0  # no rotation channel jumps 90 degrees between keys
     names, world, _ = reference_bvh_positions(out)  # our own BVH read by the independent reader, in cm
     world = world / 100.0
@@ -290,9 +290,11 @@ def test_left_right_labels_swapped_by_a_turn_are_repaired(tmp_path):
 
 def test_limits_and_solve_limits_agree(tmp_path):
     runner = CliRunner()
-    assert runner.invoke(cli, ["solve", str(NTU), "-o", str(tmp_path / "a.anim")]).exit_code == 0
+    # without the feet step, which comes after --limits in a solve (and would after 'mocap limits')
+    assert runner.invoke(cli, ["solve", str(NTU), "--no-feet", "-o", str(tmp_path / "a.anim")]).exit_code == 0
     assert runner.invoke(cli, ["limits", str(tmp_path / "a.anim"), "-o", str(tmp_path / "b.anim")]).exit_code == 0
-    assert runner.invoke(cli, ["solve", str(NTU), "--limits", "-o", str(tmp_path / "c.anim")]).exit_code == 0
+    r = runner.invoke(cli, ["solve", str(NTU), "--no-feet", "--limits", "-o", str(tmp_path / "c.anim")])
+    assert r.exit_code == 0, r.output
     _, b = formats.read(tmp_path / "b.anim").world()
     _, c = formats.read(tmp_path / "c.anim").world()
     assert np.abs(b - c).max() < 2e-3  # the .anim text's rounding, nothing more
@@ -308,9 +310,13 @@ def test_batch_solves_a_folder_of_recordings(tmp_path):
     assert r.exit_code == 0, r.output
     outs = sorted(p.name for p in (tmp_path / "out").glob("*.bvh"))
     assert outs == sorted(p.with_suffix(".bvh").name for p in RECORDINGS)
-    _, direct = solved(NTU).world()
-    _, batched = formats.read(tmp_path / "out" / NTU.with_suffix(".bvh").name).world()
-    assert np.abs(direct - batched).max() < 1e-4  # the same solve as 'mocap solve'
+    assert CliRunner().invoke(cli, ["solve", str(NTU), "-o", str(tmp_path / "direct.bvh")]).exit_code == 0
+    direct, batched = (formats.read(p) for p in (tmp_path / "direct.bvh",
+                                                 tmp_path / "out" / NTU.with_suffix(".bvh").name))
+    assert direct.skeleton.names == batched.skeleton.names
+    assert np.abs(direct.world()[1] - batched.world()[1]).max() < 1e-6  # the same solve as 'mocap solve', feet too
+    assert CliRunner().invoke(cli, ["solve", str(NTU), "--no-feet", "-o", str(tmp_path / "as.bvh")]).exit_code == 0
+    assert np.abs(formats.read(tmp_path / "as.bvh").world()[1] - batched.world()[1]).max() > 1e-3  # feet locked
 
 
 def test_take_options_on_a_recording_are_refused(tmp_path):

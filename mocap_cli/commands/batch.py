@@ -39,6 +39,9 @@ def _readable(path: Path) -> bool:
 @click.option("--filter", "method", type=click.Choice(METHODS), help="Filter every file with this method.")
 @parameter_options
 @click.option("--limits", is_flag=True, help="Enforce the performer's joint limits (after --retarget performer).")
+@click.option("--feet/--no-feet", default=None,
+              help="Put each take on its floor and lock its standing feet, as 'mocap feet' does [default: on for "
+                   "Kinect recordings, which are solved as 'mocap solve' solves them; off for animation files].")
 @click.option("--fps", type=click.FloatRange(min=0, min_open=True), help="Resample every file to this rate.")
 @click.option("--units", metavar="UNIT", help="The inputs' unit (default: detected per file).")
 @click.option("--up", type=click.Choice(["y", "z"], case_sensitive=False), help="The inputs' up axis.")
@@ -57,10 +60,10 @@ def _readable(path: Path) -> bool:
                    "for files you trust.")
 @click.option("--resume", is_flag=True, help="Skip files whose output exists and was made ok with the same options.")
 @click.option("--force", is_flag=True, help="Redo every file, replacing existing outputs.")
-def command(sources, outdir, ext, retarget_to, retarget_alias, method, limits, fps, units, up, jobs, scheduler, tls_ca_file, tls_cert,
-            tls_key, allow_outside, resume, force, **params):
+def command(sources, outdir, ext, retarget_to, retarget_alias, method, limits, feet, fps, units, up, jobs, scheduler,
+            tls_ca_file, tls_cert, tls_key, allow_outside, resume, force, **params):
     """Run every readable file of SOURCES (files, folders searched recursively, or glob
-    patterns) through the same steps as convert, retarget, filter and limits, writing
+    patterns) through the same steps as convert, retarget, filter, limits and feet, writing
     OUTDIR/<path relative to its source folder> with the new extension. Kinect body
     recordings (NTU RGB+D .skeleton, KinectReader CSV, Kinectron JSON) are solved as
     'mocap solve' solves them, then go through the same steps.
@@ -116,7 +119,7 @@ def command(sources, outdir, ext, retarget_to, retarget_alias, method, limits, f
     if retarget_to:
         batch.target_skeleton(retarget_to)  # a bad target is one error now, not one per file
     options = batch.Options(ext, retarget_to, method, tuple(sorted(chosen.items())), limits, fps, units,
-                            up.lower() if up else None, allow_outside)
+                            up.lower() if up else None, allow_outside, feet)
     outside: list = []
     found = batch.find_sources(sources, _readable, outside, allow_outside)
     if outside:

@@ -92,6 +92,10 @@ def solve(take_dir: Path, fps=None, offsets=None, calibration=None, hand_model=N
 @click.option("--filter", "filter_method", type=click.Choice(["one-euro", "holt", "butterworth", "savgol"]),
               help="Filter the solved take (default parameters; use 'mocap filter' for others).")
 @click.option("--limits", is_flag=True, help="Enforce the anatomical joint limits (as 'mocap limits' does).")
+@click.option("--feet/--no-feet", default=None,
+              help="Put the take on the floor its feet stand on and lock each standing foot where it landed "
+                   "(as 'mocap feet' does), after --filter and --limits [default: on; off with "
+                   "--keep-camera-space].")
 @click.option("--calibration", type=click.Path(exists=True, dir_okay=False, path_type=Path),
               help="Glove calibration JSON (default: each glove's own range in the take).")
 @click.option("--save-calibration", type=click.Path(dir_okay=False, path_type=Path),
@@ -117,7 +121,7 @@ def solve(take_dir: Path, fps=None, offsets=None, calibration=None, hand_model=N
               help="Of a recording with several people, the one to solve: 0 is the one in most frames "
                    "('mocap info REC' lists them).")
 @force_option
-def command(take_dir, target, fps, filter_method, limits, calibration, save_calibration, hand_model, offsets,
+def command(take_dir, target, fps, filter_method, limits, feet, calibration, save_calibration, hand_model, offsets,
             face_model, body, height, origin, allow_outside, person, force):
     """Turn SOURCE into joints of the thesis performer on one timeline. SOURCE is a
     take folder of 'mocap record' or a Kinect v2 body recording of another recorder
@@ -130,7 +134,8 @@ def command(take_dir, target, fps, filter_method, limits, calibration, save_cali
 
     The output is engine-ready: the Root joint on the floor under the hips carrying
     the root motion, untracked joints held from their last tracked pose towards rest,
-    continuous rotation curves. The tracking of each group is printed, with a warning
+    continuous rotation curves, the feet on the floor and locked while they stand
+    (--no-feet: as solved). The tracking of each group is printed, with a warning
     under 50 %.
 
     \b
@@ -146,9 +151,11 @@ def command(take_dir, target, fps, filter_method, limits, calibration, save_cali
     from formats import rawtake
     from formats.atomic import atomic_open
     from mocap_cli.solve.glove import calibration_json, take_calibrations
-    from mocap_cli.steps import Filter, Limits, run
+    from mocap_cli.steps import Feet, Filter, Limits, run
 
-    steps = ([Filter(filter_method)] if filter_method else []) + ([Limits()] if limits else [])
+    feet = origin if feet is None else feet
+    steps = ([Filter(filter_method)] if filter_method else []) + ([Limits()] if limits else []) + \
+        ([Feet()] if feet else [])
     check_output(take_dir, target, force)
     if not take_dir.is_dir():
         from mocap_cli.solve.recording import is_recording

@@ -155,7 +155,7 @@ def unswap(pos: np.ndarray, ok: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.
 
 def measured_skeleton(pos: np.ndarray, state: np.ndarray, base: Skeleton | None = None) -> tuple[Skeleton, dict]:
     """The performer with its body bones set to the median measured Kinect bone lengths
-    (fingers scaled with the hand, the face with the head)."""
+    (fingers scaled with the hand, the face and the head's top with the head)."""
     sk = base or skeletons.performer()
     names = list(kinect2.JOINT_TYPES)
     parent = skeletons.kinect_v2_parents()
@@ -181,7 +181,7 @@ def measured_skeleton(pos: np.ndarray, state: np.ndarray, base: Skeleton | None 
         if name.startswith(("Thumb", "Index", "Middle", "Ring", "Little")) and name not in names:
             side = "Left" if name.endswith("Left") else "Right"
             offsets[j] = sk.offsets[j] * ratios.get(f"Hand{side}", 1.0)
-        elif name.startswith("Face"):
+        elif name.startswith("Face") or name == "HeadTop":
             offsets[j] = sk.offsets[j] * ratios.get("Head", 1.0)
     return sk.replace(offsets=offsets), lengths
 

@@ -1,0 +1,203 @@
+"""Feet on the floor: real walks with damage we add and know, held to the undamaged take.
+Every measure here comes from the written BVH files through the test's own reader
+(``reference_bvh_positions``), with the test's own idea of a standing foot."""
+
+import json
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+import formats
+from formats import rotations as rot
+from mocap_cli.cli import cli
+from tests.conftest import DATA, reference_bvh_positions
+
+WALK = DATA / "bvh" / "pymo_AV_8Walk.bvh"  # 120 fps, 8.9 s of walking
+JUMPS = DATA / "bvh" / "assimp_01_01.bvh"  # CMU 01_01: forward jumps and turns, 23 s
+NTU = DATA / "kinect" / "ntu_S001C001P001R001A001.skeleton"
+LEGS = {"Left": ("LeftUpLeg", "LeftLeg", "LeftFoot", "LeftToeBase"),
+        "Right": ("RightUpLeg", "RightLeg", "RightFoot", "RightToeBase")}
+
+
+def world_m(path):
+    """Joint names, world positions in metres and the rate of a BVH file."""
+    names, world, _ = reference_bvh_positions(path)
+    text = path.read_text()
+    step = float(text.split("Frame Time:")[1].split()[0])
+    unit = float(formats.read(path).meta["scale"])  # metres per file unit (CMU's, inches, centimetres)
+    return names, world * unit, 1.0 / step
+
+
+def standing(height: np.ndarray) -> np.ndarray:
+    """The test's low frames of one foot joint: within 2 cm of its own low height."""
+    return height < np.percentile(height, 10) + 0.02
+
+
+def slide_cm_s(names, world, rate, legs=LEGS) -> float:
+    """Mean horizontal speed (cm/s) of the heels and toes where they stand: low, and slower
+    than 0.5 m/s (a foot landing or leaving moves faster)."""
+    speeds = []
+    for joints in legs.values():
+        for name in joints[2:]:
+            p = world[:, names.index(name)]
+            v = np.linalg.norm(np.diff(p[:, [0, 2]], axis=0), axis=-1) * rate
+            speeds.append(v[standing(p[:-1, 1]) & standing(p[1:, 1]) & (v < 0.5)])
+    return 100 * float(np.concatenate(speeds).mean())
+
+
+def knee_acceleration(names, world, rate, legs=LEGS) -> float:
+    """The 99th percentile of |d2 knee angle / dt2| (rad/s2) over both knees, the take
+    sampled at 30 fps as an engine plays it (at 120 fps the second difference of a locked
+    foot's knee is the hips' sub-millimetre jitter times 14,400)."""
+    step = max(1, int(round(rate / 30)))
+    out = []
+    for hip, knee, ankle, _ in legs.values():
+        a = world[::step, names.index(knee)] - world[::step, names.index(hip)]
+        b = world[::step, names.index(ankle)] - world[::step, names.index(knee)]
+        angle = np.arccos(np.clip(np.sum(a * b, -1) / np.linalg.norm(a, axis=-1) / np.linalg.norm(b, axis=-1), -1, 1))
+        out.append(np.abs(np.diff(angle, 2)) * (rate / step) ** 2)
+    return float(np.percentile(np.concatenate(out), 99))
+
+
+def upper_body_distances(names, world):
+    """Distances (F, n) from each hand to the hips, both hip joints and the head: the upper
+    body's pose relative to the hips, whatever turns the take as a whole."""
+    hands = [names.index(n) for n in ("LeftHand", "RightHand")]
+    refs = [names.index(n) for n in ("Hips", "LeftUpLeg", "RightUpLeg", "Head")]
+    return np.linalg.norm(world[:, hands][:, :, None] - world[:, refs][:, None], axis=-1).reshape(len(world), -1)
+
+
+def damaged(source, kind, path):
+    """``source`` with known damage written to ``path``: the root drifting 5 cm/s, floating
+    5 cm, a tilted and raised floor, or the take copied onto legs 15 % longer or shorter
+    (the same rotations, the hips' height scaled with the legs as a retargeter scales it, the
+    path across the floor not: the feet skate)."""
+    m = formats.read(source)
+    sk = m.skeleton
+    root = int(np.flatnonzero(sk.parents < 0)[0])
+    trans, rots = m.translations.copy(), m.rotations.copy()
+    if kind == "drift":
+        trans[:, root, 0] += 0.05 * (m.times - m.times[0])
+    elif kind == "float":
+        trans[:, root, 1] += 0.05
+    elif kind == "tilt":
+        tilt = rot.exp(np.array([np.radians(3.0), 0.0, 0.0]))
+        rots[:, root] = rot.mul(tilt, rots[:, root])
+        trans[:, root] = rot.apply(tilt, trans[:, root]) + np.array([0.0, 0.1, 0.0])
+    elif kind.startswith("legs"):
+        scale = float(kind[4:])
+        offsets = sk.offsets.copy()
+        for joints in LEGS.values():
+            for name in joints[1:3]:
+                offsets[sk.index(name)] *= scale
+        sk = sk.replace(offsets=offsets)
+        trans = np.broadcast_to(offsets, trans.shape).copy()
+        trans[:, root] = m.translations[:, root] * np.array([1.0, scale, 1.0])  # the hips' height follows the legs
+
+    formats.write(path, m.replace(skeleton=sk, rotations=rots, translations=trans))
+
+
+def run(*args):
+    r = CliRunner().invoke(cli, [str(a) for a in args])
+    assert r.exit_code == 0, r.output
+    return r.output
+
+
+@pytest.mark.parametrize("source", [WALK, JUMPS], ids=lambda p: p.stem)
+@pytest.mark.parametrize("kind", ["none", "drift", "float", "legs1.15", "legs0.87"])
+def test_standing_feet_stay_planted_on_real_takes_with_known_damage(source, kind, tmp_path):
+    clean = world_m(source)
+    hurt, out = tmp_path / "hurt.bvh", tmp_path / "out.bvh"
+    if kind == "none":
+        hurt = source
+    else:
+        damaged(source, kind, hurt)
+    before = world_m(hurt)
+    run("feet", hurt, "-o", out)
+    names, world, rate = after = world_m(out)
+    assert names == before[0]
+    assert slide_cm_s(*after) <= slide_cm_s(*clean) + 2.0, (slide_cm_s(*after), slide_cm_s(*clean))
+    if kind != "none":  # the damage made the feet slide; the step took that away
+        assert slide_cm_s(*before) > slide_cm_s(*after) + 1.0
+    toes = world[:, [names.index(LEGS[s][3]) for s in LEGS], 1]
+    assert 0.0 <= np.median(toes[standing(toes[:, 0]), 0]) <= 0.03  # standing toes on the floor
+    assert 0.0 <= np.median(toes[standing(toes[:, 1]), 1]) <= 0.03
+    assert toes.min() >= -0.01  # no toe under the floor
+    moved = np.abs(upper_body_distances(names, world) - upper_body_distances(*before[:2]))
+    assert moved.max() <= 0.01  # the upper body relative to the hips: as it was
+    assert knee_acceleration(*after) <= 2.0 * knee_acceleration(*before)
+
+
+def test_a_tilted_raised_floor_is_found_and_levelled(tmp_path):
+    hurt, out = tmp_path / "tilted.bvh", tmp_path / "level.bvh"
+    damaged(WALK, "tilt", hurt)
+    report = run("feet", hurt, "-o", out, "--report")
+    tilt = float(report.split(" deg levelled")[0].rsplit("tilt ", 1)[1])
+    assert 2.5 < tilt < 3.6, report  # 3 degrees added to the walk's own (0.4)
+    names, world, _ = world_m(out)
+    _, tilted, _ = world_m(hurt)
+    for joint in ("LeftToeBase", "RightToeBase"):
+        toe, t = world[:, names.index(joint)], tilted[:, names.index(joint)]
+        down = standing(toe[:, 1])
+        assert np.ptp(toe[down][:, [0, 2]], axis=0).max() > 2.0  # the walk covers metres...
+        spread = lambda h: np.percentile(h, 95) - np.percentile(h, 5)  # noqa: E731
+        assert spread(toe[down, 1]) < 0.015  # ...on a level floor
+        assert spread(t[down, 1]) > 0.08  # which the damaged take did not stand on (3 deg: 10 cm in 2 m)
+
+
+def test_the_report_and_a_given_floor(tmp_path):
+    out = tmp_path / "out.bvh"
+    report = run("feet", WALK, "-o", out, "--report")
+    for line in ("floor: from the standing toes", "contacts left heel:", "contacts right toe:",
+                 "standing feet slide:", "lowest toe:"):
+        assert line in report
+    contacts = int(report.split("contacts left toe: ")[1].split()[0])
+    assert 7 <= contacts <= 11  # 8.9 s of walking: a step about every second per foot
+    _, auto, _ = world_m(out)
+    run("feet", WALK, "-o", tmp_path / "given.bvh", "--floor", "0.1")
+    names, given, _ = world_m(tmp_path / "given.bvh")
+    source_names, source, _ = world_m(WALK)
+    lowered = given[:, names.index("Hips"), 1] - source[:, source_names.index("Hips"), 1]
+    assert abs(np.median(lowered) + 0.1) < 5e-3  # the floor given moved to y = 0 (the hips lower where a leg
+    # cannot reach), no tilt found:
+    assert np.abs(given[:, names.index("Head"), 1] - source[:, source_names.index("Head"), 1] - lowered).max() < 1e-3
+
+
+def test_bad_input_to_feet_is_one_line(tmp_path):
+    for args, expected in ((["--floor", "low"], "--floor low: expected auto or the floor's height"),
+                           ([], "no left leg found")):
+        source = DATA / "bvh" / ("fairmotion_sinusoidal.bvh" if not args else "pymo_AV_8Walk.bvh")
+        r = CliRunner().invoke(cli, ["feet", str(source), "-o", str(tmp_path / "x.bvh"), *args])
+        assert r.exit_code == 2 and expected in r.output and len(r.output.strip().splitlines()) == 1, r.output
+        assert not (tmp_path / "x.bvh").exists()
+
+
+def test_solve_locks_a_kinect_recordings_feet_by_default(tmp_path):
+    run("solve", NTU, "-o", tmp_path / "feet.bvh")
+    run("solve", NTU, "--no-feet", "-o", tmp_path / "as.bvh")
+    legs = {s: (f"Hip{s}", f"Knee{s}", f"Ankle{s}", f"Foot{s}") for s in ("Left", "Right")}
+    names, world, rate = feet = world_m(tmp_path / "feet.bvh")
+    assert slide_cm_s(*feet, legs) < slide_cm_s(*world_m(tmp_path / "as.bvh"), legs)
+    root = world[:, names.index("Root")]
+    assert np.abs(root[:, 1]).max() < 1e-6  # the Root on the floor the feet found
+    toes = world[:, [names.index("FootLeft"), names.index("FootRight")], 1]
+    assert toes.min() >= -0.01 and 0.0 <= np.median(toes[standing(toes[:, 0]), 0]) <= 0.03
+
+
+def test_batch_feet_for_files_and_recordings(tmp_path):
+    src = tmp_path / "src"
+    src.mkdir()
+    (src / "walk.bvh").write_bytes(WALK.read_bytes())
+    (src / NTU.name).write_bytes(NTU.read_bytes())
+    run("batch", src, "-o", tmp_path / "plain", "--format", "bvh", "--jobs", "1")
+    run("batch", src, "-o", tmp_path / "feet", "--format", "bvh", "--jobs", "1", "--feet")
+    run("feet", WALK, "-o", tmp_path / "walk.bvh")
+    plain, fed, direct = (world_m(tmp_path / d / "walk.bvh")[1] for d in ("plain", "feet", "."))
+    np.testing.assert_allclose(fed, direct, atol=1e-4)  # batch --feet is 'mocap feet'
+    assert np.abs(plain - fed).max() > 0.01  # a file is converted as it is without --feet
+    run("solve", NTU, "-o", tmp_path / "solved.bvh")  # a recording is solved as 'mocap solve' does: feet on
+    np.testing.assert_allclose(world_m(tmp_path / "plain" / "ntu_S001C001P001R001A001.bvh")[1],
+                               world_m(tmp_path / "solved.bvh")[1], atol=1e-4)
+    records = [json.loads(x) for x in (tmp_path / "feet" / "batch.jsonl").read_text().splitlines()]
+    assert {r["status"] for r in records if r.get("status") != "started"} == {"ok"}
