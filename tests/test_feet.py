@@ -15,9 +15,16 @@ from tests.conftest import DATA, reference_bvh_positions
 
 WALK = DATA / "bvh" / "pymo_AV_8Walk.bvh"  # 120 fps, 8.9 s of walking
 JUMPS = DATA / "bvh" / "assimp_01_01.bvh"  # CMU 01_01: forward jumps and turns, 23 s
+BANDAI_WALK = DATA / "bvh" / "bandai_dataset-1_walk_normal_001.bvh"  # Bandai-Namco: a walk, 30 fps
+BANDAI_DANCE = DATA / "bvh" / "bandai_dataset-1_dance-short_normal_001.bvh"  # a dance, 1,901 frames at 30 fps
 NTU = DATA / "kinect" / "ntu_S001C001P001R001A001.skeleton"
 LEGS = {"Left": ("LeftUpLeg", "LeftLeg", "LeftFoot", "LeftToeBase"),
         "Right": ("RightUpLeg", "RightLeg", "RightFoot", "RightToeBase")}
+BANDAI_LEGS = {"Left": ("UpperLeg_L", "LowerLeg_L", "Foot_L", "Toes_L"),
+               "Right": ("UpperLeg_R", "LowerLeg_R", "Foot_R", "Toes_R")}
+UPPER = {"cmu": (("LeftHand", "RightHand"), ("Hips", "LeftUpLeg", "RightUpLeg", "Head")),
+         "bandai": (("Hand_L", "Hand_R"), ("Hips", "UpperLeg_L", "UpperLeg_R", "Head"))}
+TAKES = {WALK: "cmu", JUMPS: "cmu", BANDAI_WALK: "bandai", BANDAI_DANCE: "bandai"}  # the rig's names
 
 
 def world_m(path):
@@ -60,15 +67,15 @@ def knee_acceleration(names, world, rate, legs=LEGS) -> float:
     return float(np.percentile(np.concatenate(out), 99))
 
 
-def upper_body_distances(names, world):
+def upper_body_distances(names, world, rig="cmu"):
     """Distances (F, n) from each hand to the hips, both hip joints and the head: the upper
     body's pose relative to the hips, whatever turns the take as a whole."""
-    hands = [names.index(n) for n in ("LeftHand", "RightHand")]
-    refs = [names.index(n) for n in ("Hips", "LeftUpLeg", "RightUpLeg", "Head")]
+    hands = [names.index(n) for n in UPPER[rig][0]]
+    refs = [names.index(n) for n in UPPER[rig][1]]
     return np.linalg.norm(world[:, hands][:, :, None] - world[:, refs][:, None], axis=-1).reshape(len(world), -1)
 
 
-def damaged(source, kind, path):
+def damaged(source, kind, path, legs=LEGS):
     """``source`` with known damage written to ``path``: the root drifting 5 cm/s, floating
     5 cm, a tilted and raised floor, or the take copied onto legs 15 % longer or shorter
     (the same rotations, the hips' height scaled with the legs as a retargeter scales it, the
@@ -88,13 +95,12 @@ def damaged(source, kind, path):
     elif kind.startswith("legs"):
         scale = float(kind[4:])
         offsets = sk.offsets.copy()
-        for joints in LEGS.values():
+        for joints in legs.values():
             for name in joints[1:3]:
                 offsets[sk.index(name)] *= scale
+                trans[:, sk.index(name)] *= scale
         sk = sk.replace(offsets=offsets)
-        trans = np.broadcast_to(offsets, trans.shape).copy()
-        trans[:, root] = m.translations[:, root] * np.array([1.0, scale, 1.0])  # the hips' height follows the legs
-
+        trans[:, sk.index("Hips")] *= np.array([1.0, scale, 1.0])  # the hips' height follows the legs
     formats.write(path, m.replace(skeleton=sk, rotations=rots, translations=trans))
 
 
@@ -104,29 +110,32 @@ def run(*args):
     return r.output
 
 
-@pytest.mark.parametrize("source", [WALK, JUMPS], ids=lambda p: p.stem)
+@pytest.mark.parametrize("source", list(TAKES), ids=lambda p: p.stem)
 @pytest.mark.parametrize("kind", ["none", "drift", "float", "legs1.15", "legs0.87"])
 def test_standing_feet_stay_planted_on_real_takes_with_known_damage(source, kind, tmp_path):
+    rig = TAKES[source]
+    legs = BANDAI_LEGS if rig == "bandai" else LEGS
     clean = world_m(source)
     hurt, out = tmp_path / "hurt.bvh", tmp_path / "out.bvh"
     if kind == "none":
         hurt = source
     else:
-        damaged(source, kind, hurt)
+        damaged(source, kind, hurt, legs)
     before = world_m(hurt)
     run("feet", hurt, "-o", out)
     names, world, rate = after = world_m(out)
     assert names == before[0]
-    assert slide_cm_s(*after) <= slide_cm_s(*clean) + 2.0, (slide_cm_s(*after), slide_cm_s(*clean))
+    assert slide_cm_s(*after, legs) <= slide_cm_s(*clean, legs) + 2.0, (slide_cm_s(*after, legs),
+                                                                        slide_cm_s(*clean, legs))
     if kind != "none":  # the damage made the feet slide; the step took that away
-        assert slide_cm_s(*before) > slide_cm_s(*after) + 1.0
-    toes = world[:, [names.index(LEGS[s][3]) for s in LEGS], 1]
+        assert slide_cm_s(*before, legs) > slide_cm_s(*after, legs) + 1.0
+    toes = world[:, [names.index(legs[s][3]) for s in legs], 1]
     assert 0.0 <= np.median(toes[standing(toes[:, 0]), 0]) <= 0.03  # standing toes on the floor
     assert 0.0 <= np.median(toes[standing(toes[:, 1]), 1]) <= 0.03
     assert toes.min() >= -0.01  # no toe under the floor
-    moved = np.abs(upper_body_distances(names, world) - upper_body_distances(*before[:2]))
+    moved = np.abs(upper_body_distances(names, world, rig) - upper_body_distances(*before[:2], rig))
     assert moved.max() <= 0.01  # the upper body relative to the hips: as it was
-    assert knee_acceleration(*after) <= 2.0 * knee_acceleration(*before)
+    assert knee_acceleration(*after, legs) <= 2.0 * knee_acceleration(*before, legs)
 
 
 def test_a_tilted_raised_floor_is_found_and_levelled(tmp_path):
