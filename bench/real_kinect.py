@@ -36,6 +36,7 @@ from tests.conftest import reference_bvh_positions  # noqa: E402
 from tests.test_recordings import NAMES, NTU, RECORDINGS, channel_jumps, kabsch  # noqa: E402
 
 MOCAP = [sys.executable, "-m", "mocap_cli.cli"]
+EXTRA: list = []  # more batch options (--no-feet)
 
 
 def mocap(*args) -> float:
@@ -106,7 +107,7 @@ def corpus(folder: Path, clips: int, seed: int = 0) -> None:
 
 
 def batch_rate(src: Path, out: Path) -> float:
-    r = subprocess.run([*MOCAP, "batch", src, "-o", out, "--format", "bvh", "--jobs", "2"], capture_output=True,
+    r = subprocess.run([*MOCAP, "batch", src, "-o", out, "--format", "bvh", "--jobs", "2", *EXTRA], capture_output=True,
                        text=True)
     line = [ln for ln in r.stderr.splitlines() if "files/s" in ln][-1]
     return float(line.split(" files/s")[0].rsplit(" ", 1)[1])

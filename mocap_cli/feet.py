@@ -99,17 +99,20 @@ def _speeds(pos: np.ndarray, times: np.ndarray) -> np.ndarray:
     return np.linalg.norm(np.gradient(smooth, times, axis=0), axis=-1)
 
 
-def _joint_world(motion: Motion, joints) -> np.ndarray:
-    return motion.world(list(joints))[1]
+def feet_positions(motion: Motion, feet: list[Leg]) -> np.ndarray:
+    """World positions (F, 4, 3) of each leg's ankle and toe: left ankle, left toe, right..."""
+    return motion.world([j for leg in feet for j in (leg.ankle, leg.toe)])[1]
 
 
-def find_floor(motion: Motion, feet: list[Leg], height: float | None = None) -> tuple[np.ndarray, float, dict]:
-    """(rotation (4,) that levels the floor, the height to subtract after it, what was found).
-    ``height``: the floor's height given (no fit, no tilt)."""
+def find_floor(feet_pos: np.ndarray, times: np.ndarray,
+               height: float | None = None) -> tuple[np.ndarray, float, dict]:
+    """(rotation (4,) that levels the floor, the height to subtract after it, what was found)
+    from ``feet_pos`` (F, 4, 3: ``feet_positions``). ``height``: the floor's height given (no
+    fit, no tilt)."""
     if height is not None:
         return rot.IDENTITY.copy(), float(height), {"floor": "given", "height_m": float(height), "tilt_deg": 0.0}
-    toes = _joint_world(motion, [leg.toe for leg in feet])  # (F, 2, 3)
-    speed = _speeds(toes, motion.times)
+    toes = feet_pos[:, 1::2]
+    speed = _speeds(toes, times)
     low = toes[..., 1] <= np.percentile(toes[..., 1], 50) + ON_HEIGHT
     points = toes[(speed < STAND_SPEED) & low]
     if len(points) < 3:
@@ -358,19 +361,18 @@ def _chain(sk, leg: Leg) -> list[int]:
     return out[::-1]
 
 
-def find_contacts(motion: Motion, feet: list[Leg]) -> dict:
-    """Per side: {"heel": (runs, standing height), "toe": (runs, standing height)}."""
-    wp = _joint_world(motion, [j for leg in feet for j in (leg.ankle, leg.toe)])
-    return {leg.side: {"heel": contacts(wp[:, 2 * i], motion.times), "toe": contacts(wp[:, 2 * i + 1], motion.times)}
+def find_contacts(feet_pos: np.ndarray, times: np.ndarray, feet: list[Leg]) -> dict:
+    """Per side: {"heel": (runs, standing height), "toe": (runs, standing height)}, from
+    ``feet_positions`` on a level floor at y = 0."""
+    return {leg.side: {"heel": contacts(feet_pos[:, 2 * i], times), "toe": contacts(feet_pos[:, 2 * i + 1], times)}
             for i, leg in enumerate(feet)}
 
 
-def measure(motion: Motion, feet: list[Leg], found: dict) -> dict:
-    """How the contacts' joints behave in ``motion``: mean horizontal speed while standing
-    (cm/s), share of contact frames more than 2.5 cm from where the contact landed,
+def measure(wp: np.ndarray, times: np.ndarray, feet: list[Leg], found: dict) -> dict:
+    """How the contacts' joints behave (``feet_positions`` ``wp``): mean horizontal speed while
+    standing (cm/s), share of contact frames more than 2.5 cm from where the contact landed,
     the lowest toe (cm) and the standing toes' median height (cm)."""
-    wp = _joint_world(motion, [j for leg in feet for j in (leg.ankle, leg.toe)])
-    rate = 1.0 / float(np.median(np.diff(motion.times))) if motion.frames > 1 else 30.0
+    rate = 1.0 / float(np.median(np.diff(times))) if len(times) > 1 else 30.0
     speeds, far, frames = [], 0, 0
     standing_toes = []
     for i, leg in enumerate(feet):
@@ -399,12 +401,15 @@ def feet(motion: Motion, floor: float | None = None, lock_feet: bool = True) -> 
     if motion.frames < 2:
         return motion
     found_legs = legs(motion)
-    level, height, floor_info = find_floor(motion, found_legs, floor)
+    t = motion.times
+    feet_pos = feet_positions(motion, found_legs)
+    level, height, floor_info = find_floor(feet_pos, t, floor)
     placed = put_on_floor(motion, level, height)
-    found = find_contacts(placed, found_legs)
-    before = measure(placed, found_legs, found)
+    feet_pos = rot.apply(level, feet_pos) - np.array([0.0, height, 0.0])  # as put_on_floor puts them
+    found = find_contacts(feet_pos, t, found_legs)
+    before = measure(feet_pos, t, found_legs, found)
     out = lock(placed, found_legs, found) if lock_feet else placed
-    after = measure(out, found_legs, found)
+    after = measure(feet_positions(out, found_legs), t, found_legs, found)
     report = {**floor_info, "contacts": {side: {part: [(float(motion.times[s]), float(motion.times[e - 1]))
                                                       for s, e in runs]
                                                for part, (runs, _) in parts.items()}
