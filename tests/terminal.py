@@ -12,6 +12,13 @@ import sys
 import time
 
 
+def interruptible() -> None:
+    """Ctrl-C reaches the process again: a suite started in the background by a shell
+    without job control inherits SIGINT ignored, and Python keeps an ignored SIGINT
+    ignored (no KeyboardInterrupt ever)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def run_on_terminal(args, interrupt=None, timeout: float = 120.0, cwd=None, columns: int = 120):
     """Run ``mocap ARGS`` on a new pseudo-terminal; returns (exit code, what it drew).
 
@@ -20,6 +27,7 @@ def run_on_terminal(args, interrupt=None, timeout: float = 120.0, cwd=None, colu
     process's, or 128 + N when signal N ended it."""
     pid, fd = pty.fork()
     if pid == 0:  # the child: mocap on the terminal's slave side
+        interruptible()
         if cwd:
             os.chdir(cwd)
         os.environ.update(COLUMNS=str(columns), LINES="40", TERM="xterm")

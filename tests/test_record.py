@@ -16,6 +16,7 @@ from formats import rawtake
 from mocap_cli import rig
 from mocap_cli.cli import cli
 from mocap_cli.record import record
+from tests.terminal import interruptible
 
 
 def glove_devices(faults_left=None):
@@ -107,7 +108,8 @@ def test_kill_9_loses_at_most_half_a_second(tmp_path):
 def test_ctrl_c_ends_the_take_cleanly(tmp_path):
     take = tmp_path / "take"
     proc = subprocess.Popen([sys.executable, "-m", "mocap_cli.cli", "record", "-o", str(take), "--simulate",
-                             "--glove", "left=usb"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                             "--glove", "left=usb"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=interruptible)
     deadline = time.time() + 60
     while time.time() < deadline and not (take / "glove-left.stream").exists():
         time.sleep(0.05)
