@@ -10,16 +10,17 @@ toe (the ankle's child: a toe joint or the foot's End Site).
   percentile ``FLOOR_PERCENTILE`` on it.
 * Contacts, for the heel and the toe of each foot apart: on when the joint is within
   ``ON_HEIGHT`` of its standing height and slower than ``ON_SPEED``, off when higher than
-  ``OFF_HEIGHT`` or faster than ``OFF_SPEED`` (hysteresis), kept when they last
-  ``MIN_CONTACT_S`` or more.
+  ``OFF_HEIGHT`` or faster than ``OFF_SPEED`` (hysteresis), two joined when the joint
+  left the floor for less than ``MIN_LIFT_S``, kept when they last ``MIN_CONTACT_S`` or
+  more.
 * Lock: while a contact lasts the joint stays where it landed (not higher than
   ``GROUND_TOLERANCE`` above its standing height), eased out over ``EASE_S`` after it (no
-  jump in speed); the ankle reaches its target by analytic IK in the knee's own plane (the
-  original knee is the pole), the reach softened within ``SOFT_REACH`` of a straight leg
-  so a knee never pops, the hips lowered only where a leg cannot reach; the foot turned
-  so its toe reaches the toe's target; no toe or heel under the floor. Joints above the
-  hips and the arms keep their local rotations, so the upper body's pose relative to the
-  hips does not change.
+  jump in speed); the ankle reaches its target by analytic IK in the knee's own plane
+  (``_knee_pole``), the reach softened within ``SOFT_REACH`` of a straight leg so a knee
+  never pops, the hips lowered only where a leg cannot reach its target without
+  straightening past that; the foot turned so its toe reaches the toe's target; no toe
+  or heel under the floor. Joints above the hips and the arms keep their local
+  rotations, so the upper body's pose relative to the hips does not change.
 """
 
 from __future__ import annotations
@@ -39,11 +40,16 @@ ON_HEIGHT, OFF_HEIGHT = 0.02, 0.04  # m above the joint's standing height
 ON_SPEED, OFF_SPEED = 0.3, 0.6  # m/s, horizontal and vertical
 SPEED_SMOOTH_S = 0.03  # speeds from positions smoothed over this (a Gaussian's sigma)
 MIN_CONTACT_S = 0.08
+MIN_LIFT_S = 0.1  # a joint off the floor for less than this between two contacts never left it
 EASE_S = 0.2
+MAX_DROP = 0.03  # m: the hips go down no further for a foot out of reach (it slides instead)
 SOFT_REACH = 0.02  # share of the leg's length over which the reach is softened
 TOE_HEIGHT = 0.01  # m: a standing toe joint's height above the floor, at most
 GROUND_TOLERANCE = 0.01  # m: a contact landing higher above the joint's standing height is brought down
-POLE_BENT_DEG = 5.0  # a knee bent less than this shows no plane of its own
+REACH_SMOOTH_S = 0.1  # s: a straight leg's own reach smoothed over a Gaussian of this sigma
+POLE_SMOOTH_S = 0.1  # s: the knee's plane averaged over a Gaussian of this sigma
+POLE_BENT_DEG = 5.0  # a knee bent less than this shows no plane of its own...
+POLE_SURE_DEG = 20.0  # ...and one bent this much or more shows its own
 SIDES = ("Left", "Right")
 
 
@@ -170,7 +176,12 @@ def contacts(pos: np.ndarray, times: np.ndarray) -> tuple[list[tuple[int, int]],
         inside = (not off[f]) if inside else bool(on[f])
         state[f] = inside
     rate = 1.0 / float(np.median(np.diff(times))) if len(times) > 1 else 30.0
-    return [(s, e) for s, e in _runs(state) if (e - s) / rate >= MIN_CONTACT_S], stand
+    runs: list[tuple[int, int]] = []
+    for s, e in _runs(state):  # a lift shorter than MIN_LIFT_S is the sensor's noise: one contact
+        if runs and (s - runs[-1][1]) / rate < MIN_LIFT_S:
+            s = runs.pop()[0]
+        runs.append((s, e))
+    return [(s, e) for s, e in runs if (e - s) / rate >= MIN_CONTACT_S], stand
 
 
 def _lock_offsets(pos: np.ndarray, runs, ground: float, rate: float) -> tuple[np.ndarray, np.ndarray]:
@@ -182,6 +193,7 @@ def _lock_offsets(pos: np.ndarray, runs, ground: float, rate: float) -> tuple[np
     speed) and ends on the original path with the original's speed."""
     disp, weight = np.zeros_like(pos), np.zeros(len(pos))
     ease = max(2, int(round(EASE_S * rate)))
+    path = _smooth(pos, SPEED_SMOOTH_S * rate)
     for s, e in runs:
         landed = pos[s] + disp[s]  # where it is, an earlier ease included...
         lo = max(0, s - ease)
@@ -194,7 +206,7 @@ def _lock_offsets(pos: np.ndarray, runs, ground: float, rate: float) -> tuple[np
         hi = min(len(pos), e + ease)
         if hi <= e:
             continue
-        speed = (pos[e] - pos[e - 1]) * rate  # the original's, as it leaves
+        speed = (path[e] - path[e - 1]) * rate  # the original's, as it leaves (its noise smoothed)
         t = (np.arange(e, hi) - (e - 1)) / ease
         h00, h10 = 2 * t ** 3 - 3 * t ** 2 + 1, t ** 3 - 2 * t ** 2 + t
         disp[e:hi] = h00[:, None] * disp[e - 1] - (h10 * ease / rate)[:, None] * speed
@@ -202,39 +214,49 @@ def _lock_offsets(pos: np.ndarray, runs, ground: float, rate: float) -> tuple[np
     return disp, weight
 
 
-def _knee_pole(hip, knee, ankle, thigh_rot, facing):
-    """Unit world directions (F, 3) the knee bends towards, off the hip-ankle line: the
-    original knee's where the leg is bent by ``POLE_BENT_DEG`` or more; elsewhere (a
-    straight leg shows none) the nearest bent frame's, carried in the thigh's frame
-    ``thigh_rot`` (F, 4); ``facing`` (F, 3) where the leg is never bent."""
+def _knee_pole(hip, knee, ankle, thigh_rot, facing, rate: float):
+    """Unit world directions (F, 3) the knee bends towards, off the hip-ankle line, carried
+    in the thigh's frame ``thigh_rot`` (F, 4): a knee is a hinge, so its direction in the
+    thigh's frame hardly moves. A frame's own direction counts in full where the knee is
+    bent ``POLE_SURE_DEG`` or more, not at all under ``POLE_BENT_DEG`` (a nearly straight
+    leg's plane is the sensor's noise), the take's median direction (weighted by the bend)
+    in between; smoothed over ``POLE_SMOOTH_S``. ``facing`` (F, 3) where the leg is never
+    bent."""
     line = ankle - hip
     line = line / np.maximum(np.linalg.norm(line, axis=-1, keepdims=True), 1e-12)
-    off = (knee - hip) - np.sum((knee - hip) * line, -1, keepdims=True) * line
-    size = np.linalg.norm(off, axis=-1)
-    bent = size > np.sin(np.radians(POLE_BENT_DEG)) * np.linalg.norm(knee - hip, axis=-1)
-    if not bent.any():
+    thigh = knee - hip
+    off = thigh - np.sum(thigh * line, -1, keepdims=True) * line
+    sine = np.linalg.norm(off, axis=-1) / np.maximum(np.linalg.norm(thigh, axis=-1), 1e-12)
+    low, high = np.sin(np.radians(POLE_BENT_DEG)), np.sin(np.radians(POLE_SURE_DEG))
+    if not (sine > low).any():
         return facing / np.maximum(np.linalg.norm(facing, axis=-1, keepdims=True), 1e-12)
-    local = rot.apply(rot.conjugate(thigh_rot), off / np.maximum(size, 1e-12)[:, None])
-    frames = np.arange(len(hip))
-    good = frames[bent]
-    nearest = good[np.clip(np.searchsorted(good, frames), 0, len(good) - 1)]
-    before = good[np.clip(np.searchsorted(good, frames) - 1, 0, len(good) - 1)]
-    nearest = np.where(np.abs(before - frames) < np.abs(nearest - frames), before, nearest)
-    return np.where(bent[:, None], off / np.maximum(size, 1e-12)[:, None], rot.apply(thigh_rot, local[nearest]))
+    local = rot.apply(rot.conjugate(thigh_rot), off / np.maximum(np.linalg.norm(off, axis=-1), 1e-12)[:, None])
+    weight = np.clip((sine - low) / (high - low), 0.0, 1.0)
+    usual = np.sum(local * weight[:, None], axis=0)
+    usual /= max(float(np.linalg.norm(usual)), 1e-12)
+    mixed = _smooth(weight[:, None] * local + (1 - weight[:, None]) * usual, POLE_SMOOTH_S * rate)
+    mixed /= np.maximum(np.linalg.norm(mixed, axis=-1, keepdims=True), 1e-12)
+    return rot.apply(thigh_rot, mixed)
 
 
-def _two_bone(hip, knee, ankle, target, natural, pole):
+def _soft_start(full, natural, rate: float):
+    """Per frame, the hip-ankle distance (F,) past which the reach is softened: ``SOFT_REACH``
+    of the leg's length ``full`` below a straight leg, or the original's own reach
+    ``natural`` where that is longer (smoothed over ``REACH_SMOOTH_S``: the sensor's noise
+    in a straight leg must not move the knee)."""
+    natural = _smooth(natural, REACH_SMOOTH_S * rate)
+    return np.maximum(full * (1 - SOFT_REACH), np.minimum(natural, full * (1 - 1e-6)))
+
+
+def _two_bone(hip, knee, ankle, target, start, pole):
     """New knee and ankle world positions (F, 3) reaching ``target`` from ``hip`` with the
-    knee towards ``pole`` (the knee's own plane); the reach softened over ``SOFT_REACH``
-    of the leg's length below a straight leg (never past ``natural``, the original's own
-    reach)."""
+    knee towards ``pole`` (the knee's own plane); the reach softened past ``start`` (F,)."""
     a = np.linalg.norm(knee - hip, axis=-1)
     b = np.linalg.norm(ankle - knee, axis=-1)
     full = a + b
     to = target - hip
     d = np.linalg.norm(to, axis=-1)
     u = to / np.maximum(d, 1e-9)[:, None]
-    start = np.maximum(full * (1 - SOFT_REACH), np.minimum(natural, full * (1 - 1e-6)))
     room = np.maximum(full - start, 1e-9)
     d = np.where(d > start, start + room * (1 - np.exp(-np.maximum(d - start, 0.0) / room)), d)
     d = np.maximum(d, np.abs(a - b) + 1e-6)
@@ -307,9 +329,10 @@ def lock(motion: Motion, feet: list[Leg], found: dict) -> Motion:
         toe_goal[:, 1] += lift
         full = np.linalg.norm(wp[:, col[leg.knee]] - wp[:, col[leg.hip]], axis=-1) + \
             np.linalg.norm(wp[:, col[leg.ankle]] - wp[:, col[leg.knee]], axis=-1)
+        start = _soft_start(full, np.linalg.norm(wp[:, col[leg.ankle]] - wp[:, col[leg.hip]], axis=-1), rate)
         drop_needed = np.maximum(drop_needed, _needed_drop(wp[:, col[leg.hip]], ankle_goal, full * (1 - 1e-3)))
-        plan.append((leg, ankle_goal, toe_goal))
-    drop = _lower_hips(drop_needed, rate)
+        plan.append((leg, ankle_goal, toe_goal, start))
+    drop = _lower_hips(np.minimum(drop_needed, MAX_DROP), rate)  # beyond it the foot slides rather
     rots, trans = motion.rotations.copy(), motion.translations.copy()
     hips = feet[0].hips
     down = np.stack([np.zeros_like(drop), -drop, np.zeros_like(drop)], axis=-1)
@@ -320,11 +343,10 @@ def lock(motion: Motion, feet: list[Leg], found: dict) -> Motion:
         trans[:, hips] += down
     across = wp[:, col[feet[0].hip]] - wp[:, col[feet[1].hip]]  # left hip minus right: facing is across x up
     facing = np.cross(across, np.array([0.0, 1.0, 0.0]))
-    for leg, ankle_goal, toe_goal in plan:
+    for leg, ankle_goal, toe_goal, start in plan:
         hip, knee, ankle, toe = (wp[:, col[j]] + down for j in (leg.hip, leg.knee, leg.ankle, leg.toe))
-        natural = np.linalg.norm(ankle - hip, axis=-1)
-        pole = _knee_pole(hip, knee, ankle, wr[:, col[leg.hip]], facing)
-        new_knee, new_ankle = _two_bone(hip, knee, ankle, ankle_goal, natural, pole)
+        pole = _knee_pole(hip, knee, ankle, wr[:, col[leg.hip]], facing, rate)
+        new_knee, new_ankle = _two_bone(hip, knee, ankle, ankle_goal, start, pole)
         r1 = rot.between(knee - hip, new_knee - hip)  # the thigh turned, then the shin
         r2 = rot.between(rot.apply(r1, ankle - knee), new_ankle - new_knee)
         r21 = rot.mul(r2, r1)

@@ -210,3 +210,13 @@ def test_batch_feet_for_files_and_recordings(tmp_path):
                                world_m(tmp_path / "solved.bvh")[1], atol=1e-4)
     records = [json.loads(x) for x in (tmp_path / "feet" / "batch.jsonl").read_text().splitlines()]
     assert {r["status"] for r in records if r.get("status") != "started"} == {"ok"}
+
+
+def test_contacts_do_not_flicker():
+    """A foot lifted for less than 0.1 s between two contacts is the threshold flickering
+    (hysteresis missing), not a step: CMU 01_01's jumps land and stand without one."""
+    from mocap_cli.feet import feet
+
+    found = feet(formats.read(JUMPS)).meta["feet"]["contacts"]
+    gaps = [b[0] - a[1] for parts in found.values() for runs in parts.values() for a, b in zip(runs, runs[1:])]
+    assert len(gaps) > 40 and min(gaps) >= 0.1, sorted(gaps)[:5]
