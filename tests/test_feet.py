@@ -67,6 +67,19 @@ def knee_acceleration(names, world, rate, legs=LEGS) -> float:
     return float(np.percentile(np.concatenate(out), 99))
 
 
+def knee_planes(names, world, legs=LEGS):
+    """Per knee: the unit normal (F, 3) of the plane of thigh and shin, and the bend (F,) in degrees."""
+    out = []
+    for hip, knee, ankle, _ in legs.values():
+        thigh = world[:, names.index(knee)] - world[:, names.index(hip)]
+        shin = world[:, names.index(ankle)] - world[:, names.index(knee)]
+        normal = np.cross(thigh, shin)
+        cos = np.sum(thigh * shin, -1) / np.linalg.norm(thigh, axis=-1) / np.linalg.norm(shin, axis=-1)
+        bend = np.degrees(np.arccos(np.clip(cos, -1, 1)))
+        out.append((normal / np.linalg.norm(normal, axis=-1, keepdims=True), bend))
+    return out
+
+
 def upper_body_distances(names, world, rig="cmu"):
     """Distances (F, n) from each hand to the hips, both hip joints and the head: the upper
     body's pose relative to the hips, whatever turns the take as a whole."""
@@ -136,6 +149,10 @@ def test_standing_feet_stay_planted_on_real_takes_with_known_damage(source, kind
     moved = np.abs(upper_body_distances(names, world, rig) - upper_body_distances(*before[:2], rig))
     assert moved.max() <= 0.01  # the upper body relative to the hips: as it was
     assert knee_acceleration(*after, legs) <= 2.0 * knee_acceleration(*before, legs)
+    for (n0, bend0), (n1, bend1) in zip(knee_planes(*before[:2], legs), knee_planes(names, world, legs)):
+        bent = (bend0 > 20) & (bend1 > 20)  # each knee in its own plane (turned as a moved foot needs)
+        turned = np.degrees(np.arccos(np.clip(np.sum(n0 * n1, -1)[bent], -1, 1)))
+        assert bent.sum() > 20 and np.percentile(turned, 95) < 10 and turned.max() < 45, np.percentile(turned, 95)
 
 
 def test_a_tilted_raised_floor_is_found_and_levelled(tmp_path):
@@ -214,9 +231,16 @@ def test_batch_feet_for_files_and_recordings(tmp_path):
 
 def test_contacts_do_not_flicker():
     """A foot lifted for less than 0.1 s between two contacts is the threshold flickering
-    (hysteresis missing), not a step: CMU 01_01's jumps land and stand without one."""
+    (hysteresis missing) or the sensor's noise, not a step: CMU 01_01's jumps land and
+    stand without one, and so does a Kinectron recording's standing performer."""
     from mocap_cli.feet import feet
+
+    from mocap_cli.solve.recording import solved
 
     found = feet(formats.read(JUMPS)).meta["feet"]["contacts"]
     gaps = [b[0] - a[1] for parts in found.values() for runs in parts.values() for a, b in zip(runs, runs[1:])]
     assert len(gaps) > 40 and min(gaps) >= 0.1, sorted(gaps)[:5]
+    # a Kinect toe jumps 5 cm for a frame or two while it stands: one contact, not eight
+    found = feet(solved(DATA / "kinect" / "kinectron_recorded_skeleton.json")).meta["feet"]["contacts"]
+    gaps = [b[0] - a[1] for parts in found.values() for runs in parts.values() for a, b in zip(runs, runs[1:])]
+    assert gaps and min(gaps) >= 0.1, sorted(gaps)[:5]
