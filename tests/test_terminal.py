@@ -29,6 +29,15 @@ def test_batch_draws_its_bar_and_rate_on_a_terminal(tmp_path):
     assert "4 ok, 0 failed, 0 skipped" in text
 
 
+def test_batch_with_the_older_to_format_spelling_runs_on_a_terminal(tmp_path):
+    src = tmp_path / "src"
+    src.mkdir()
+    shutil.copy(DATA / "bvh" / "bvhio_example.bvh", src / "a.bvh")
+    code, text = run_on_terminal(["batch", src, "-o", tmp_path / "out", "--to", "usdc", "--jobs", "2"])
+    assert code == 0 and "taken as --format usdc" in text and "1 ok, 0 failed" in text, text
+    assert formats.read(tmp_path / "out" / "a.usdc").frames == formats.read(src / "a.bvh").frames
+
+
 def test_ctrl_c_mid_batch_keeps_a_record_of_every_output_and_resume_finishes_it(tmp_path):
     src = tmp_path / "src"
     src.mkdir()

@@ -99,10 +99,12 @@ def command(sources, outdir, ext, retarget_to, retarget_alias, method, limits, f
         raise UserError("--tls-* options are for a tls:// --scheduler")
     known = [e for f in formats.FORMATS.values() for e in f.extensions]
     retarget_to = retarget_to or retarget_alias
+    if ext is None and retarget_to and "." + retarget_to.lower().lstrip(".") in known and \
+            not Path(retarget_to).exists():  # the older spelling of the output format: still taken as that
+        click.echo(f"warning: --to {retarget_to}: --to names a skeleton to retarget onto, as in 'mocap retarget'; "
+                   f"taken as --format {retarget_to.lstrip('.')}, the output format", err=True)
+        ext, retarget_to = retarget_to, None
     if ext is None:
-        if retarget_to and "." + retarget_to.lower().lstrip(".") in known and not Path(retarget_to).exists():
-            raise UserError(f"--to {retarget_to}: --to names the skeleton to retarget onto, as in 'mocap retarget'; "
-                            f"give the output format as --format {retarget_to.lstrip('.')}")
         raise UserError("give the output format: --format bvh, usdc, fbx, glb, ...")
     ext = "." + ext.lower().lstrip(".")
     if ext not in known:
