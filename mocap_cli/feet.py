@@ -32,6 +32,7 @@ import numpy as np
 from formats import rotations as rot
 from formats.motion import Motion
 from mocap_cli.errors import InputError
+from mocap_cli.solve.engine import runs_of
 
 STAND_SPEED = 0.3  # m/s: a toe slower than this may be standing (the floor's samples)
 MAX_TILT_DEG = 5.0  # a floor tilted more than this is taken as level (slopes are not floors)
@@ -155,12 +156,6 @@ def put_on_floor(motion: Motion, level: np.ndarray, floor: float) -> Motion:
     return motion.replace(rotations=rots, translations=trans)
 
 
-def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
-    """[start, end) of each run of True."""
-    edges = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
-    return list(zip(np.flatnonzero(edges == 1).tolist(), np.flatnonzero(edges == -1).tolist()))
-
-
 def contacts(pos: np.ndarray, times: np.ndarray) -> tuple[list[tuple[int, int]], float]:
     """Contacts [start, end) of one joint from its world positions (F, 3) on a level floor at
     y = 0, with the joint's standing height (m)."""
@@ -170,14 +165,12 @@ def contacts(pos: np.ndarray, times: np.ndarray) -> tuple[list[tuple[int, int]],
     stand = float(np.percentile(h[slow], 10)) if slow.any() else float(h.min())
     on = (h < stand + ON_HEIGHT) & slow
     off = (h > stand + OFF_HEIGHT) | (speed > OFF_SPEED)
-    state = np.zeros(len(h), dtype=bool)
-    inside = False
-    for f in range(len(h)):  # hysteresis: on below the low marks, off above the high ones
-        inside = (not off[f]) if inside else bool(on[f])
-        state[f] = inside
+    stay = ~off  # hysteresis: on below the low marks, off above the high ones
+    stay[:1] = on[:1]
+    state = rot.two_state(on, stay)
     rate = 1.0 / float(np.median(np.diff(times))) if len(times) > 1 else 30.0
     runs: list[tuple[int, int]] = []
-    for s, e in _runs(state):  # a lift shorter than MIN_LIFT_S is the sensor's noise: one contact
+    for s, e in runs_of(state):  # a lift shorter than MIN_LIFT_S is the sensor's noise: one contact
         if runs and (s - runs[-1][1]) / rate < MIN_LIFT_S:
             s = runs.pop()[0]
         runs.append((s, e))

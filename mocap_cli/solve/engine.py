@@ -34,10 +34,10 @@ def _smoothstep(x: np.ndarray) -> np.ndarray:
     return x * x * (3.0 - 2.0 * x)
 
 
-def _runs(bad: np.ndarray) -> list[tuple[int, int]]:
-    """[start, end) of each run of True in ``bad`` (F,)."""
-    edges = np.diff(np.concatenate([[0], bad.astype(np.int8), [0]]))
-    return list(zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)))
+def runs_of(mask: np.ndarray) -> list[tuple[int, int]]:
+    """[start, end) of each run of True in ``mask`` (F,)."""
+    edges = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
+    return list(zip(np.flatnonzero(edges == 1).tolist(), np.flatnonzero(edges == -1).tolist()))
 
 
 def hold_untracked(motion: Motion) -> Motion:
@@ -51,7 +51,7 @@ def hold_untracked(motion: Motion) -> Motion:
     lost = conf <= 0
     base = sk.index("SpineBase") if "SpineBase" in sk.names else None
     for j in np.flatnonzero(lost.any(axis=0) & ~lost.all(axis=0)):
-        for a, b in _runs(lost[:, j]):
+        for a, b in runs_of(lost[:, j]):
             span = t[a:b]
             if a > 0:
                 held = rot.slerp(np.broadcast_to(rots[a - 1, j], (b - a, 4)), np.broadcast_to(sk.rest[j], (b - a, 4)),
