@@ -2,8 +2,8 @@
 where they landed by two-joint leg IK.
 
 Units are metres and seconds, Y up. A leg is found the way ``retarget`` finds joints
-(``canonical_names``): hip (the thigh joint), knee, ankle (the heel's contact point) and
-toe (the ankle's child: a toe joint or the foot's End Site).
+(``joint_roles``: by the rig's shape, its names a prior): hip (the thigh joint), knee,
+ankle (the heel's contact point) and toe (the ankle's child: a toe joint or an End Site).
 
 * Floor: the plane under the standing toes (samples slower than ``STAND_SPEED``), its tilt
   (at most ``MAX_TILT_DEG``) turned level and its height put at y = 0, the toes' low
@@ -67,11 +67,12 @@ class Leg:
 
 
 def legs(motion: Motion) -> list[Leg]:
-    """Both legs of a humanoid ``motion``, found by their names as retarget finds them."""
-    from mocap_cli.retarget import canonical_names
+    """Both legs of a humanoid ``motion``, found as retarget finds them (by the rig's shape,
+    its names a prior)."""
+    from mocap_cli.retarget import joint_roles
 
     sk = motion.skeleton
-    _, mapping = canonical_names(sk)
+    mapping = joint_roles(sk, motion.world()[1][0] if motion.frames else None).mapping
     index = {name: j for j, name in mapping.items()}
     out = []
     for side in SIDES:
@@ -80,7 +81,7 @@ def legs(motion: Motion) -> list[Leg]:
         if missing or "SpineBase" not in index:
             raise InputError(f"feet: no {side.lower()} leg found in this skeleton ({len(sk)} joints, root "
                              f"{sk.names[0]!r}): missing {', '.join(missing or ['the hips'])}; the feet step "
-                             "needs a humanoid rig with named hips, knees and ankles")
+                             "needs a humanoid rig with hips, knees and ankles")
         hip, knee, ankle = (index[n] for n in need)
         toes = [index[f"Foot{side}"]] if f"Foot{side}" in index else \
             [j for j in range(len(sk)) if sk.parents[j] == ankle]

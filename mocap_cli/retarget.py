@@ -140,13 +140,21 @@ def tpose(skeleton: Skeleton, mapping: dict[int, str]) -> TPose:
     inverse = {c: j for j, c in mapping.items()}
     face = _facing(rest_pos, inverse)
     direction = _direction_child()
+    along = {}  # a spine or neck joint no role names: its bone straightened along its chain
+    for top, end in CHAINS:
+        path = _path(skeleton, inverse[top], inverse[end]) if top in inverse and end in inverse else None
+        for a, b in zip(path[1:-2], path[2:-1]) if path else ():
+            if a not in mapping:
+                along[a] = b, perf_pos[perf.index(end)] - perf_pos[perf.index(top)]
     correction = np.empty((len(skeleton), 4))
     worst = 0.0
     for j in range(len(skeleton)):
         c = mapping.get(j)
         p = skeleton.parents[j]
         d = target = None
-        if c == "SpineBase" and "HipLeft" in inverse and "HipRight" in inverse:
+        if j in along:
+            d, target = rot.apply(face, rest_pos[along[j][0]] - rest_pos[j]), along[j][1]
+        elif c == "SpineBase" and "HipLeft" in inverse and "HipRight" in inverse:
             # the pelvis is oriented by its hip line, not by the lower spine's lean
             d = rot.apply(face, rest_pos[inverse["HipLeft"]] - rest_pos[inverse["HipRight"]])
             target = perf_pos[perf.index("HipLeft")] - perf_pos[perf.index("HipRight")]
@@ -198,11 +206,61 @@ def root_scale(source: Skeleton, target: Skeleton, ms: dict, mt: dict) -> tuple[
     return sizes[1] / sizes[0], "the rigs' sizes (no legs on both to compare)"
 
 
-def pairs(source: Skeleton, target: Skeleton, user_map: dict[str, str] | None = None) -> dict[int, int]:
-    """Target joint index -> source joint index, through the shared names; ``user_map``
-    (source joint name -> target joint name) adds or replaces pairs."""
-    _, ms = canonical_names(source)
-    _, mt = canonical_names(target)
+@dataclass
+class Roles:
+    """Each joint's role (a performer name) in a rig, how it was found and how sure it is."""
+
+    convention: str  # the naming convention matched ("names" for synonyms only)
+    mapping: dict[int, str]  # joint index -> performer name
+    confidence: dict[int, float]  # in [0, 1]
+    found_by: dict[int, str]  # "names and shape", "shape", "names", "map"
+    not_humanoid: str | None = None  # why the shape is no humanoid's, None when it is one
+
+
+def joint_roles(skeleton: Skeleton, pose: np.ndarray | None = None) -> Roles:
+    """The roles of ``skeleton``'s joints from its shape (``rigshape.by_shape``: of its rest,
+    else of ``pose``, world positions (J, 3) of a frame, for rigs whose rest is degenerate),
+    its names a weak prior: a named role moves to the named joint when that joint lies in the
+    limb the shape gives the role (which spine joint is the middle, where the neck starts),
+    never across limbs or sides. A rig of no humanoid shape keeps its names' roles, with
+    ``not_humanoid`` saying why."""
+    from mocap_cli.rigshape import NotHumanoid, by_shape, region_of
+
+    convention, named = canonical_names(skeleton)
+    shape, why = None, None
+    for pos in (None, pose) if pose is not None else (None,):
+        try:
+            shape = by_shape(skeleton, pos)
+            break
+        except NotHumanoid as e:
+            why = why or str(e)
+    if shape is None:
+        return Roles(convention, named, {j: 0.5 for j in named}, {j: "names" for j in named}, why)
+    mapping, confidence = dict(shape.roles), dict(shape.confidence)
+    found_by = {j: "shape" for j in mapping}
+    owner = {c: j for j, c in mapping.items()}
+
+    def drop(joint):
+        if joint in mapping:
+            del owner[mapping.pop(joint)], confidence[joint], found_by[joint]
+
+    for j, c in named.items():
+        if mapping.get(j) == c:
+            found_by[j], confidence[j] = "names and shape", 1.0
+        elif shape.region.get(j) == region_of(c):
+            drop(owner.get(c))
+            drop(j)
+            mapping[j], owner[c], confidence[j], found_by[j] = c, j, 0.9, "names"
+    return Roles(convention, mapping, confidence, found_by)
+
+
+def pairs(source: Skeleton, target: Skeleton, user_map: dict[str, str] | None = None,
+          ms: dict[int, str] | None = None, mt: dict[int, str] | None = None) -> dict[int, int]:
+    """Target joint index -> source joint index, through the shared names (the roles ``ms``,
+    ``mt``, found from each rig's shape and names when not given); ``user_map`` (source
+    joint name -> target joint name) adds or replaces pairs."""
+    ms = joint_roles(source).mapping if ms is None else ms
+    mt = joint_roles(target).mapping if mt is None else mt
     by_name = {c: j for j, c in ms.items()}
     out = {k: by_name[c] for k, c in mt.items() if c in by_name}
     for src_name, tgt_name in (user_map or {}).items():
@@ -216,21 +274,96 @@ def pairs(source: Skeleton, target: Skeleton, user_map: dict[str, str] | None = 
     return out
 
 
+def _share_roles(matched: dict[int, int], ms: dict[int, str], mt: dict[int, str]) -> None:
+    """Give both sides of every pair one role (the source's, else the target's), so a joint
+    of a rig of unknown names that ``--map`` pairs is brought to the T-pose and measured
+    for the leg ratio as exactly as a known one; in place."""
+    for k, j in matched.items():
+        role = ms.get(j) or mt.get(k)
+        if not role:
+            continue
+        for side, joint in ((ms, j), (mt, k)):
+            for other in [o for o, c in side.items() if c == role and o != joint]:
+                del side[other]
+            side[joint] = role
+
+
+CHAINS = (("SpineBase", "SpineShoulder"), ("SpineShoulder", "Head"))  # carried joint by joint along their length
+
+
+def _path(skeleton: Skeleton, top: int, end: int) -> list[int] | None:
+    """Joints from ``top`` down to ``end``, or None when ``end`` is not below ``top``."""
+    out = [end]
+    while out[-1] != top:
+        if skeleton.parents[out[-1]] < 0:
+            return None
+        out.append(int(skeleton.parents[out[-1]]))
+    return out[::-1]
+
+
+def _fractions(skeleton: Skeleton, path: list[int]) -> np.ndarray:
+    """Each joint's place along ``path`` by rest bone length, 0 at its first, 1 at its last."""
+    lengths = np.linalg.norm(skeleton.offsets[path[1:]], axis=-1)
+    total = lengths.sum()
+    return np.concatenate([[0.0], np.cumsum(lengths) / total]) if total > 0 else np.linspace(0.0, 1.0, len(path))
+
+
+def chain_worlds(motion: Motion, target: Skeleton, ms: dict, mt: dict, ts: np.ndarray, tt: np.ndarray) -> dict:
+    """World rotations (F, 4) of the target's joints without a role strictly inside each of
+    ``CHAINS`` (the spine, the neck) whose ends both rigs have: the source chain's turns from
+    its T-pose (``ts``, ``tt``: both rigs' T-pose world rotations), joint by joint, spread
+    over the target chain by length: such a joint takes the mean of the source turns over
+    the stretch of the chain its bone covers (instead of staying at rest), so a target spine
+    of more joints than the roles name bends as the source's does."""
+    source = motion.skeleton
+    by_role_s, by_role_t = {c: j for j, c in ms.items()}, {c: k for k, c in mt.items()}
+    sw, _ = motion.world()
+    out = {}
+    for top, end in CHAINS:
+        if not all(r in by_role_s and r in by_role_t for r in (top, end)):
+            continue
+        ps, pt = _path(source, by_role_s[top], by_role_s[end]), _path(target, by_role_t[top], by_role_t[end])
+        if ps is None or pt is None or len(pt) < 3:
+            continue
+        u, v = _fractions(source, ps), _fractions(target, pt)
+        turns = rot.mul(sw[:, ps[:-1]], rot.conjugate(ts[ps[:-1]]))  # (F, n-1, 4): each source bone's turn
+        for m in range(1, len(pt) - 1):
+            if pt[m] in mt:
+                continue  # a joint with a role of its own follows its source joint
+            lo, hi = v[m], v[m + 1]
+            weight = np.clip(np.minimum(u[1:], hi) - np.maximum(u[:-1], lo), 0.0, None)
+            if weight.sum() <= 0:  # a bone of no length: the source bone where it starts
+                weight = ((u[:-1] <= lo) & (lo <= u[1:])).astype(float)
+            lead = turns[:, int(np.argmax(weight))]
+            signs = np.sign(np.sum(turns * lead[:, None], -1, keepdims=True)) + (np.sum(turns * lead[:, None], -1,
+                                                                                            keepdims=True) == 0)
+            mean = np.sum(turns * signs * weight[None, :, None], axis=1)
+            mean /= np.linalg.norm(mean, axis=-1, keepdims=True)
+            out[pt[m]] = rot.mul(mean, tt[pt[m]])
+    return out
+
+
 def retarget(motion: Motion, target: Skeleton, user_map: dict[str, str] | None = None,
              target_meta: dict | None = None) -> Motion:
     """``motion`` transferred onto ``target`` (see the module docstring)."""
     source = motion.skeleton
-    matched = pairs(source, target, user_map)
+    rs = joint_roles(source, motion.world()[1][0] if motion.frames else None)
+    rt = joint_roles(target, (target_meta or {}).get("shape_pose"))
+    why = ""
+    if (target_meta or {}).get("format") == "gltf" and not target_meta.get("skinned", True):
+        why = f" (the target glTF has no skin: its {len(target)} nodes were taken as joints)"
+    if not user_map:
+        for which, roles in (("source", rs), ("target", rt)):
+            if roles.not_humanoid:
+                raise InputError(f"the {which} is not a humanoid: {roles.not_humanoid}{why * (which == 'target')}; "
+                                 "give a joint map (--map) to retarget it")
+    ms, mt = dict(rs.mapping), dict(rt.mapping)
+    found = pairs(source, target, None, ms, mt)
+    matched = pairs(source, target, user_map, ms, mt) if user_map else found
     if not matched:
-        why = ""
-        if (target_meta or {}).get("format") == "gltf" and not target_meta.get("skinned", True):
-            why = f" (the target glTF has no skin: its {len(target)} nodes were taken as joints)"
         raise InputError(f"no joints of the source match the target{why}; give a joint map (--map)")
-    _, ms = canonical_names(source)
-    _, mt = canonical_names(target)
-    for k, j in matched.items():  # user-mapped joints join the shared vocabulary for the T-pose
-        ms.setdefault(j, mt.get(k, ""))
-    ts, tt = tpose(source, {j: c for j, c in ms.items() if c}), tpose(target, mt)
+    _share_roles(matched, ms, mt)
+    ts, tt = tpose(source, ms), tpose(target, mt)
     sw, sp = motion.world()
     F, J = motion.frames, len(target)
     rots = np.empty((F, J, 4))
@@ -242,11 +375,15 @@ def retarget(motion: Motion, target: Skeleton, user_map: dict[str, str] | None =
     src_root = next((j for j, c in ms.items() if c == "SpineBase"), int(np.flatnonzero(source.parents < 0)[0]))
     tgt_root = next((k for k, j in matched.items() if j == src_root), None)
     ratio, scaled_by = root_scale(source, target, ms, mt)
+    along = chain_worlds(motion, target, ms, mt, ts.world, tt.world)
     for k in range(J):
         p = target.parents[k]
         pw = world[:, p] if p >= 0 else np.broadcast_to(rot.IDENTITY, (F, 4))
         pp = wpos[:, p] if p >= 0 else np.zeros((F, 3))
-        if k in matched:
+        if k in along:
+            rots[:, k] = rot.mul(rot.conjugate(pw), along[k])
+            conf[:, k] = motion.confidence[:, matched[k]] if k in matched else 1.0
+        elif k in matched:
             j = matched[k]
             wk = rot.mul(sw[:, j], rot.mul(rot.conjugate(ts.world[j]), tt.world[k]))
             rots[:, k] = rot.mul(rot.conjugate(pw), wk)
@@ -265,7 +402,11 @@ def retarget(motion: Motion, target: Skeleton, user_map: dict[str, str] | None =
     info = {"source_joints": len(source), "target_joints": J, "mapped": len(matched),
             "source_tpose": ts.is_tpose, "source_rest_deviation_deg": round(ts.deviation_deg, 2),
             "hip_ratio": ratio, "root_scaled_by": scaled_by,
-            "pairs": {target.names[k]: source.names[j] for k, j in sorted(matched.items())}}
+            "pairs": {target.names[k]: source.names[j] for k, j in sorted(matched.items())},
+            "roles": {target.names[k]: mt[k] for k in sorted(matched) if k in mt},
+            # how sure the pair is: its joints' roles' confidence, 1 for a pair only the joint map made
+            "confidence": {target.names[k]: round(min(rs.confidence.get(j, 0.5), rt.confidence.get(k, 0.5)), 2)
+                           if found.get(k) == j else 1.0 for k, j in sorted(matched.items())}}
     layout = {k: v for k, v in (target_meta or {}).items() if k in TARGET_LAYOUT}
     meta = {**{k: v for k, v in motion.meta.items() if k not in TARGET_LAYOUT}, **layout, "retarget": info}
     return Motion(target, motion.times.copy(), rots, trans, conf, groups, meta)

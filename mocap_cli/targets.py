@@ -27,7 +27,8 @@ def load_target(spec: str, allow_outside: bool = False) -> tuple[Skeleton, dict]
         skinned = bool(load(path)[0].get("skins"))
         return gltf_skeleton(path), {"format": "gltf", "source": str(path), "skinned": skinned}
     motion = formats.read(path, allow_outside=allow_outside)
-    return motion.skeleton, motion.meta
+    # a rig whose rest is degenerate (every bone along one axis) shows its shape in its first frame
+    return motion.skeleton, {**motion.meta, "shape_pose": motion.world()[1][0]}
 
 
 def gltf_skeleton(path) -> Skeleton:

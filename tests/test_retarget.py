@@ -239,7 +239,7 @@ def test_a_degenerate_source_is_refused_not_scaled_to_a_giant():
     sk = cmu.skeleton
     flat = sk.offsets.copy()
     flat[[sk.index(n) for n in ("LeftLeg", "LeftFoot", "RightLeg", "RightFoot")]] = 0.0
-    with pytest.raises(ValueError, match="legs have no length"):
+    with pytest.raises(ValueError, match="legs (have no length|do not point away)"):
         retarget(cmu.replace(skeleton=sk.replace(offsets=flat), translations=np.broadcast_to(flat, cmu.translations.shape).copy()),
                  skeletons.performer())
 

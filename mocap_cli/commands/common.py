@@ -116,17 +116,40 @@ groups_option = click.option("--groups", help="Comma-separated groups (body,hand
 
 
 def load_map(path: Path | None) -> dict | None:
-    """A user's joint map: a JSON object of source joint -> target joint names."""
+    """A user's joint map: a JSON object of source joint -> target joint names, or the file
+    ``--map-out`` writes (that object under ``"joints"``, beside what made it)."""
     if path is None:
         return None
     try:
         user_map = json.loads(path.read_text())
     except json.JSONDecodeError as e:
         raise UserError(f"{path}:{e.lineno}: expected a JSON object of joint names ({e.msg})") from None
+    except UnicodeDecodeError:
+        raise UserError(f"{path}: expected a JSON object of joint names (the file is not UTF-8 text)") from None
+    if isinstance(user_map, dict) and isinstance(user_map.get("joints"), dict):
+        user_map = user_map["joints"]
     if not isinstance(user_map, dict) or not all(isinstance(v, str) for v in user_map.values()):
         raise UserError(f"{path}: expected a JSON object of source joint -> target joint names")
     return user_map
 
 
+def save_map(path: Path, info: dict, source: Path, target: str, force: bool) -> None:
+    """Write the joint map a retarget used (``meta["retarget"]``) where ``--map`` reads it."""
+    from formats.atomic import atomic_open
+
+    doc = {"about": "mocap's joint map: source joint -> target joint; give it back with --map",
+           "source": str(source), "target": target,
+           "joints": {s: t for t, s in info["pairs"].items()},
+           "confidence": {info["pairs"][t]: c for t, c in info["confidence"].items()}}
+    if path.exists() and not force:
+        raise UserError(f"{path}: exists; give --force to replace it")
+    with atomic_open(path, "w", replace=force) as f:
+        f.write(json.dumps(doc, indent=1, ensure_ascii=False) + "\n")
+
+
 map_option = click.option("--map", "map_file", type=click.Path(exists=True, dir_okay=False, path_type=Path),
-                          help="JSON object of source joint -> target joint names, adding to the automatic matching.")
+                          help="JSON object of source joint -> target joint names (or a --map-out file), adding to "
+                               "and replacing the automatic matching.")
+map_out_option = click.option("--map-out", "map_out", type=click.Path(dir_okay=False, path_type=Path),
+                              help="Write the joint map used (source -> target, with each pair's confidence) as "
+                                   "JSON that --map reads.")

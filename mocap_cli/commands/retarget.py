@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import click
 
-from mocap_cli.commands.common import (check_output, force_option, input_options, load_map, map_option, output_option,
-                                       read, source_argument, write)
+from mocap_cli.commands.common import (check_output, force_option, input_options, load_map, map_option, map_out_option,
+                                       output_option, read, save_map, source_argument, write)
 from mocap_cli.terminal import printable
 
 SHOWN = 12  # names listed before "and N more"
@@ -24,35 +24,67 @@ def mapping_lines(pairs: dict, target_names) -> str:
     return "\n".join(lines)
 
 
+def confidence_line(confidence: dict) -> str:
+    """``  confidence: 20 pairs sure, 4 likely, 2 guessed: a, b``: how each pair was found."""
+    sure = [t for t, c in confidence.items() if c >= 0.9]
+    likely = [t for t, c in confidence.items() if 0.6 <= c < 0.9]
+    guessed = [t for t, c in confidence.items() if c < 0.6]
+    line = f"  confidence: {len(sure)} pairs sure (0.9 or more), {len(likely)} likely (0.6 to 0.9), {len(guessed)} guessed"
+    return line + (f": {', '.join(guessed[:SHOWN])}" if guessed else "")
+
+
 @click.command(short_help="Transfer a take onto another skeleton.")
 @source_argument
-@click.option("--to", "to", required=True,
-              help="Target skeleton: performer, kinect_v2, or a .bvh, .usd(a/c), .fbx, .gltf or .glb file.")
+@click.option("--to", "to", required=True, metavar="SKELETON",
+              help="Target skeleton: a built-in one (performer, kinect_v2, mixamo, unity, vrm, ue5, smpl) or a .bvh, "
+                   ".usd(a/c), .fbx, .gltf or .glb file.")
 @output_option
 @map_option
+@map_out_option
+@click.option("--report", is_flag=True,
+              help="Print how the result follows the source: each limb's direction, the hands', feet's and head's "
+                   "places in leg lengths, and how far standing feet slide.")
 @input_options
 @force_option
-def command(source, to, target, map_file, force, reading):
+def command(source, to, target, map_file, map_out, report, force, reading):
     """Retarget SOURCE onto the skeleton given by --to, through a shared T-pose
     (a rest that is not a T-pose is corrected); the root path is scaled by the
     ratio of leg lengths, unmapped target joints stay at rest.
+
+    Joints are matched by each rig's shape (spine, arms, legs and fingers from
+    the hierarchy and the rest pose; left and right from where the toes
+    point), their names a weak prior, so rigs of any names map. A rig that is
+    not a humanoid is refused unless --map pairs its joints. --map-out writes
+    the map used; give it back with --map to get the same result for every
+    take of the same rigs.
 
     \b
     Examples:
       mocap retarget cmu_01_01.bvh --to performer -o take.anim
       mocap retarget take.anim --to character.glb -o character_take.usdc
-      mocap retarget cmu_01_01.bvh --to mixamo_character.fbx -o mixamo_take.fbx
-      mocap retarget take.bvh --to rig.bvh -o rig_take.bvh --map names.json
+      mocap retarget cmu_01_01.bvh --to mixamo -o mixamo_take.fbx --report
+      mocap retarget take.bvh --to rig.glb -o rig_take.glb --map-out rig_map.json
+      mocap retarget take2.bvh --to rig.glb -o rig_take2.glb --map rig_map.json
     """
+    from mocap_cli.report import render_retarget, retarget_report
     from mocap_cli.steps import Retarget
     from mocap_cli.targets import load_target
 
     check_output(source, target, force)
+    if map_out is not None and map_out.resolve() in (source.resolve(), target.resolve()):
+        raise click.BadParameter("the map must not replace the source or the output", param_hint="--map-out")
     target_skeleton, meta = load_target(to, bool(reading["allow_outside"]))
-    out = Retarget(target_skeleton, load_map(map_file), meta)(read(source, **reading))
+    motion = read(source, **reading)
+    out = Retarget(target_skeleton, load_map(map_file), meta)(motion)
     info = out.meta["retarget"]
     rest = "a T-pose" if info["source_tpose"] else f"corrected to a T-pose ({info['source_rest_deviation_deg']:.0f}° off)"
     click.echo(f"mapped {info['mapped']} of {info['target_joints']} target joints; source rest {rest}; "
                f"root scaled by {info['hip_ratio']:.3f} ({info['root_scaled_by']})", err=True)
     click.echo(printable(mapping_lines(info["pairs"], target_skeleton.names)), err=True)
+    click.echo(printable(confidence_line(info["confidence"])), err=True)
+    if report:
+        click.echo(printable(render_retarget(retarget_report(motion, out))), err=True)
     write(target, out, force)
+    if map_out is not None:
+        save_map(map_out, info, source, to, force)
+        click.echo(printable(f"wrote {map_out}: the joint map ({len(info['pairs'])} pairs)"), err=True)
