@@ -9,8 +9,10 @@ translation one (when it moves) with an ``AnimationCurve`` per channel keyed
 at the take's own times in FBX ticks (``TICKS`` per second), linear. The face
 group's landmarks are ``Null`` models under their parent joint with
 translation curves. ``GlobalSettings``: Y up, +Z front, X right, one unit =
-1 m (``UnitScaleFactor`` 100: centimetres per unit), the frame rate as a
-``TimeMode`` (or ``CustomFrameRate``). Joint names are kept exactly; each
+1 m by default (``UnitScaleFactor`` 100: centimetres per unit), the frame rate as a
+``TimeMode`` (or ``CustomFrameRate``); centimetres instead (``UnitScaleFactor`` 1) for a
+take retargeted onto a built-in rig whose FBX files use them (Mixamo, the UE5 mannequin),
+or any unit given. Joint names are kept exactly; each
 model's group is a user property ``mocapGroup``.
 
 Read: the models that are limbs (``LimbNode``, ``Root``, ``Limb``) and the
@@ -99,8 +101,13 @@ def _curve(oid: int, times: np.ndarray, values: np.ndarray) -> Node:
         Node("KeyAttrRefCount", [np.array([n], dtype="<i4")])])
 
 
-def document(motion: Motion) -> list[Node]:
-    """The FBX node tree of ``motion`` (binary FBX 7.4 once encoded)."""
+def document(motion: Motion, metres_per_unit: float = 1.0) -> list[Node]:
+    """The FBX node tree of ``motion`` (binary FBX 7.4 once encoded), lengths in units of
+    ``metres_per_unit`` (``UnitScaleFactor`` is centimetres per unit)."""
+    if metres_per_unit != 1.0:
+        sk = motion.skeleton
+        motion = motion.replace(skeleton=sk.replace(offsets=sk.offsets / metres_per_unit),
+                                translations=motion.translations / metres_per_unit)
     sk = motion.skeleton
     J, F = len(sk), motion.frames
     if F == 0:
@@ -175,7 +182,7 @@ def document(motion: Motion) -> list[Node]:
                 objects.append(_curve(cid, ticks, v[:, i]))
                 links.append(("OP", cid, node, f"d|{a}"))
                 curves += 1
-    return _header(motion, take, ticks, J, curves) + [
+    return _header(motion, take, ticks, J, curves, 100.0 * metres_per_unit) + [
         Node("Objects", [], objects),
         Node("Connections", [], [Node("C", [kind, Int64(a), Int64(b), *rest]) for kind, a, b, *rest in links]),
         Node("Takes", [], [Node("Current", [take]), Node("Take", [take], [
@@ -184,7 +191,7 @@ def document(motion: Motion) -> list[Node]:
             Node("ReferenceTime", [Int64(int(ticks[0])), Int64(int(ticks[-1]))])])])]
 
 
-def _header(motion: Motion, take: str, ticks: np.ndarray, joints: int, curves: int) -> list[Node]:
+def _header(motion: Motion, take: str, ticks: np.ndarray, joints: int, curves: int, cm_per_unit: float) -> list[Node]:
     now = datetime.datetime.now()
     stamp = [Node(k, [v]) for k, v in (("Version", 1000), ("Year", now.year), ("Month", now.month), ("Day", now.day),
                                        ("Hour", now.hour), ("Minute", now.minute), ("Second", now.second),
@@ -196,8 +203,8 @@ def _header(motion: Motion, take: str, ticks: np.ndarray, joints: int, curves: i
                 _p("FrontAxis", "int", "Integer", "", 2), _p("FrontAxisSign", "int", "Integer", "", 1),
                 _p("CoordAxis", "int", "Integer", "", 0), _p("CoordAxisSign", "int", "Integer", "", 1),
                 _p("OriginalUpAxis", "int", "Integer", "", 1), _p("OriginalUpAxisSign", "int", "Integer", "", 1),
-                _p("UnitScaleFactor", "double", "Number", "", 100.0),
-                _p("OriginalUnitScaleFactor", "double", "Number", "", 100.0),
+                _p("UnitScaleFactor", "double", "Number", "", cm_per_unit),
+                _p("OriginalUnitScaleFactor", "double", "Number", "", cm_per_unit),
                 _p("TimeMode", "enum", "", "", mode), _p("TimeProtocol", "enum", "", "", 2),
                 _p("TimeSpanStart", "KTime", "Time", "", Int64(int(ticks[0]))),
                 _p("TimeSpanStop", "KTime", "Time", "", Int64(int(ticks[-1]))),
@@ -226,10 +233,15 @@ def _header(motion: Motion, take: str, ticks: np.ndarray, joints: int, curves: i
             Node("ObjectType", [k], [Node("Count", [c])]) for k, c in counts])]
 
 
-def write(path, motion: Motion, progress=None, replace: bool = True, **_options) -> None:
-    """Write ``motion`` as binary FBX 7.4."""
+def write(path, motion: Motion, progress=None, replace: bool = True, units=None, **_options) -> None:
+    """Write ``motion`` as binary FBX 7.4, lengths in ``units`` (a unit name or metres per
+    unit); by default the unit a built-in target rig's FBX files use (``meta["fbx_units"]``:
+    centimetres for Mixamo and the UE5 mannequin), else metres."""
+    from formats.units import parse_units
+
+    chosen = units if units is not None else motion.meta.get("fbx_units")
     try:
-        data = encode_binary(document(motion), VERSION, FOOTER_CODE)
+        data = encode_binary(document(motion, parse_units(chosen) if chosen is not None else 1.0), VERSION, FOOTER_CODE)
     except ValueError as e:
         raise FormatError(path, str(e)) from None
     with atomic_path(path, replace=replace) as tmp:

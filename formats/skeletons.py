@@ -19,7 +19,8 @@ from formats import rotations as rot
 from formats.motion import Motion, Skeleton
 
 SIDES = (("Left", 1.0), ("Right", -1.0))
-SIDE_FORMS = {"Left": {"S": "Left", "s": "L", "side": "left"}, "Right": {"S": "Right", "s": "R", "side": "right"}}
+SIDE_FORMS = {"Left": {"S": "Left", "s": "L", "side": "left", "lr": "l"},
+              "Right": {"S": "Right", "s": "R", "side": "right", "lr": "r"}}
 GROUPS = ("body", "hand_left", "hand_right", "face")
 FACE_LANDMARKS = 66
 
@@ -158,6 +159,56 @@ def kinect_v2(height: float | None = None) -> Skeleton:
     return _build(_depth_first(rows), 1.0)
 
 
+@functools.cache
+def _rigs() -> dict:
+    return json.loads(resources.files("formats").joinpath("data/rigs.json").read_text())["rigs"]
+
+
+ARM_ROLES = ("Elbow", "Wrist", "Hand", "HandTip", "Thumb", "ThumbMCP", "ThumbIP",
+             *(f"{f}{k}" for f in ("Index", "Middle", "Ring", "Little") for k in ("MCP", "PIP", "DIP")))
+
+
+def game_rig(name: str, height: float | None = None) -> Skeleton:
+    """A built-in game or research rig (``data/rigs.json``: Mixamo, Unity Humanoid, VRM 1.0,
+    the UE5 mannequin, SMPL): its joint names and hierarchy, each joint where the performer
+    of ``height`` has the joint it stands for (``face=False``), facing +Z with Y up, the
+    arms lowered by the rig's ``arms_down_deg`` about the forward axis (an A-pose), and
+    world-aligned joint frames (identity rest rotations). SMPL keeps its own joint order,
+    the others are depth-first as BVH writes them."""
+    rig = _rigs()[name]
+    base = float(_table()["height"])
+    perf = performer(height, face=False)
+    _, world = perf.rest_world()
+    at = {n: world[i].copy() for i, n in enumerate(perf.names)}
+    down = np.radians(rig.get("arms_down_deg", 0.0))
+    for side, sign in SIDES:
+        turn = rot.exp(np.array([0.0, 0.0, -sign * down]))
+        for role in ARM_ROLES:
+            at[f"{role}{side}"] = at[f"Shoulder{side}"] + rot.apply(turn, at[f"{role}{side}"] - at[f"Shoulder{side}"])
+    rows, placed = [], {}
+    for joint, parent, place in rig["joints"]:
+        for jname, sign, forms in per_side(joint):
+            fill = (lambda x: x.format(**forms)) if forms else (lambda x: x)
+            if place == "floor":
+                pos = at["SpineBase"] * [1.0, 0.0, 1.0]  # under the pelvis
+            elif isinstance(place, str):
+                pos = at[fill(place)]
+            else:
+                a, b, t, *offset = place
+                pos = at[fill(a)] + t * (at[fill(b)] - at[fill(a)])
+                if offset:
+                    pos = pos + np.array(offset[0]) * [sign, 1.0, 1.0] * (height or base) / base
+            pname = fill(parent) if parent else None
+            placed[jname] = pos
+            rows.append((jname, pname, pos - placed[pname] if pname else pos))
+    return _build(rows if rig.get("ordered") else _depth_first(rows), 1.0)
+
+
+def rig_meta(name: str) -> dict:
+    """The writing layout of a built-in rig: ``fbx_units`` (the unit its FBX files use)."""
+    return {k: v for k, v in _rigs()[name].items() if k == "fbx_units"}
+
+
 def kinect_v2_order() -> tuple[str, ...]:
     """Kinect SDK 2.0 ``JointType`` order, index 0..24."""
     return tuple(name for name, _ in _table()["kinect_v2"]["joints"])
@@ -168,7 +219,9 @@ def kinect_v2_parents() -> dict[str, str | None]:
     return dict(_table()["kinect_v2"]["joints"])
 
 
-BUILTIN = {"performer": performer, "kinect_v2": kinect_v2}
+RIGS = ("mixamo", "unity", "vrm", "ue5", "smpl")
+BUILTIN = {"performer": performer, "kinect_v2": kinect_v2,
+           **{name: functools.partial(game_rig, name) for name in RIGS}}
 
 
 def rest_motion(skeleton: Skeleton, frames: int = 1, fps: float = 30.0) -> Motion:

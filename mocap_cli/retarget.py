@@ -28,7 +28,7 @@ from formats.motion import Motion, Skeleton
 from formats.units import stature
 from mocap_cli.errors import InputError
 
-TARGET_LAYOUT = ("bvh", "rotation_orders", "scale", "units", "unit_source")  # a target file's writing layout
+TARGET_LAYOUT = ("bvh", "rotation_orders", "scale", "units", "unit_source", "fbx_units")  # a target file's writing layout
 TPOSE_TOLERANCE_DEG = 10.0  # a rest whose mapped bones are all this close to the T-pose counts as one
 _PREFIX = re.compile(r"^(mixamorig\d*[:_]|bip0?1[\s_]|valvebiped[._]bip01[_.]?|armature[|:._]|def-|org-|mch-)", re.I)
 _SIDE_WORDS = re.compile(r"left|right|(^|(?<=[\s_.:]))[lr](?=[\s_.:\d]|$)|^[LR](?=[A-Z])|[._][lr]$", re.I)
@@ -217,24 +217,36 @@ class Roles:
     not_humanoid: str | None = None  # why the shape is no humanoid's, None when it is one
 
 
+BRANCHES = {"SpineBase", "SpineShoulder"}  # where the limbs branch: the shape knows them better than names
+LIMB_ROLES = {f"{j}{s}" for s in ("Left", "Right") for j in ("Shoulder", "Elbow", "Wrist", "Hip", "Knee", "Ankle")}
+
+
 def joint_roles(skeleton: Skeleton, pose: np.ndarray | None = None) -> Roles:
     """The roles of ``skeleton``'s joints from its shape (``rigshape.by_shape``: of its rest,
     else of ``pose``, world positions (J, 3) of a frame, for rigs whose rest is degenerate),
     its names a weak prior: a named role moves to the named joint when that joint lies in the
     limb the shape gives the role (which spine joint is the middle, where the neck starts),
-    never across limbs or sides. A rig of no humanoid shape keeps its names' roles, with
-    ``not_humanoid`` saying why."""
+    never across limbs or sides, nor off the joints where the limbs branch; a named joint of a
+    limb the shape did not find at all (legs too short to be limbs) keeps its name's role. A
+    rig of no humanoid shape keeps its names' roles, with ``not_humanoid`` saying why (unless
+    only its rest hides a humanoid's hierarchy and its names give every limb joint)."""
     from mocap_cli.rigshape import NotHumanoid, by_shape, region_of
 
     convention, named = canonical_names(skeleton)
-    shape, why = None, None
+    if skeletons.is_performer(skeleton):  # our own skeleton (a solved take): its names are the roles
+        return Roles(convention, named, {j: 1.0 for j in named}, {j: "names" for j in named})
+    shape, why, pose_only = None, None, False
     for pos in (None, pose) if pose is not None else (None,):
         try:
             shape = by_shape(skeleton, pos)
             break
         except NotHumanoid as e:
-            why = why or str(e)
+            why, pose_only = why or str(e), e.pose_only
     if shape is None:
+        # a humanoid's hierarchy in a rest that shows no shape (every bone along one axis)
+        # whose names give every limb joint is taken by its names
+        if pose_only and set(LIMB_ROLES) <= set(named.values()):
+            why = None
         return Roles(convention, named, {j: 0.5 for j in named}, {j: "names" for j in named}, why)
     mapping, confidence = dict(shape.roles), dict(shape.confidence)
     found_by = {j: "shape" for j in mapping}
@@ -244,13 +256,16 @@ def joint_roles(skeleton: Skeleton, pose: np.ndarray | None = None) -> Roles:
         if joint in mapping:
             del owner[mapping.pop(joint)], confidence[joint], found_by[joint]
 
+    regions = set(shape.region.values())
     for j, c in named.items():
         if mapping.get(j) == c:
             found_by[j], confidence[j] = "names and shape", 1.0
-        elif shape.region.get(j) == region_of(c):
+        elif shape.region.get(j) == region_of(c) and not {c, mapping.get(j)} & BRANCHES:
             drop(owner.get(c))
             drop(j)
             mapping[j], owner[c], confidence[j], found_by[j] = c, j, 0.9, "names"
+        elif j not in shape.region and region_of(c) not in regions and c not in owner:
+            mapping[j], owner[c], confidence[j], found_by[j] = c, j, 0.5, "names"  # a limb the shape did not see
     return Roles(convention, mapping, confidence, found_by)
 
 

@@ -22,7 +22,7 @@ from formats.motion import Skeleton
 from mocap_cli.errors import InputError
 
 PAIR_TOLERANCE = 0.2  # mirrored branches' lengths agree within 20 %
-LONG_LIMB = 0.2  # a limb reaches this share of the rig's span (its longest joint-to-joint path)
+LONG_LIMB = 0.5  # a limb reaches at least half as far as the longest mirrored pair (arms and legs do)
 LEGS_AWAY_COS = 0.7  # legs point within 45 deg of away from the chest in the rest pose
 # Expected proportions of a limb (Winter's segment lengths as shares of the stature H): upper
 # / lower bone, lower bone / the chain beyond it, the two bones' share of the chain, the
@@ -30,12 +30,19 @@ LEGS_AWAY_COS = 0.7  # legs point within 45 deg of away from the chest in the re
 ARM = (1.27, 1.35, 0.6, 0.3)  # upper arm 0.186 H, forearm 0.146, hand 0.108, shoulder 0.13 from the midline
 LEG = (1.0, 1.6, 0.7, 0.12)  # thigh 0.245 H, shin 0.246, foot 0.152, hip joint 0.09 from the pelvis
 FACE_JOINTS = 5  # a head joint with this many children holds a face's points
+HEAD_TOP = 0.13  # above the shoulders by this share of the stature: the top of the head (skull base 0.08, top 0.18)
+STATURE_PER_REACH = {"leg": 1.8, "arm": 1.9}  # stature / a limb's reach (Winter, with the foot or the hand)
 KNUCKLE = 0.25  # a finger joint this share of the hand's length from the wrist is a metacarpal
 FINGERS = ("Index", "Middle", "Ring", "Little")
 
 
 class NotHumanoid(InputError):
-    """The rig's shape is not a humanoid's: no spine with two pairs of limbs on it."""
+    """The rig's shape is not a humanoid's: no spine with two pairs of limbs on it.
+    ``pose_only``: its hierarchy is a humanoid's, only the pose given does not show it."""
+
+    def __init__(self, message: str, pose_only: bool = False):
+        super().__init__(message)
+        self.pose_only = pose_only
 
 
 @dataclass
@@ -127,17 +134,19 @@ def _mirrored(t: _Tree, a: int, b: int) -> bool:
 
 
 def _pairs(t: _Tree) -> list[tuple[int, int, int]]:
-    """(node, branch a, branch b) for every mirrored pair of long limbs."""
-    out = []
+    """(node, branch a, branch b) for every mirrored pair of long limbs: sibling branches
+    that mirror each other and reach at least ``LONG_LIMB`` of the longest such pair (so
+    eyes, fingers and IK helpers at the feet are no limbs)."""
+    found = []
     for n, kids in enumerate(t.children):
-        long = [c for c in kids if t.bone[c] + t.reach[c] >= LONG_LIMB * t.span]
         used: set[int] = set()
-        for i, a in enumerate(long):
-            for b in long[i + 1:]:
+        for i, a in enumerate(kids):
+            for b in kids[i + 1:]:
                 if a not in used and b not in used and _mirrored(t, a, b):
-                    out.append((n, a, b))
+                    found.append((n, a, b))
                     used |= {a, b}
-    return out
+    longest = max((t.bone[a] + t.reach[a] for _, a, _ in found), default=0.0)
+    return [(n, a, b) for n, a, b in found if t.bone[a] + t.reach[a] >= LONG_LIMB * longest]
 
 
 def _away(t: _Tree, node: int, branches, other: int) -> float:
@@ -168,12 +177,12 @@ def _line_error(t: _Tree, chain: list[int], i: int, k: int) -> float:
 
 def _best_triple(t: _Tree, chain: list[int], limb: tuple[float, float, float, float],
                  origin: int, scale: float) -> tuple[tuple[int, int, int], float]:
-    """Indices (root, middle, end) along ``chain`` of a limb's two long bones, and the cost
-    of the choice. ``limb`` holds the expected proportions (``ARM``, ``LEG``): upper / lower
+    """Indices (root, middle, end) along ``chain`` of a limb's two long bones, and by how
+    much the next best choice costs more (infinite when there is no other). ``limb`` holds the expected proportions (``ARM``, ``LEG``): upper / lower
     bone, lower bone / the rest of the chain beyond (a hand, a foot), the two bones' share
     of the chain's length, and the root joint's distance from ``origin`` (the chest, the
     pelvis) as a share of ``scale``. Joints between the chosen ones must lie on their lines."""
-    best, cost = None, np.inf
+    best, cost, runner_up = None, np.inf, np.inf
     n = len(chain)
     ratio, beyond_ratio, share, offset = limb
     beyond = np.concatenate([np.cumsum(t.bone[chain][::-1])[::-1][1:], [0.0]])  # path length after each joint
@@ -191,38 +200,40 @@ def _best_triple(t: _Tree, chain: list[int], limb: tuple[float, float, float, fl
                      + 0.5 * abs(np.log(max(side, 1e-3 * scale) / (offset * scale)))
                      + 2.0 * (_line_error(t, chain, i, k) + _line_error(t, chain, k, m)) + 0.1 * (m - i - 2))
                 if c < cost:
-                    best, cost = (i, k, m), c
+                    best, cost, runner_up = (i, k, m), c, cost
+                elif c < runner_up:
+                    runner_up = c
     if best is None:
         raise NotHumanoid("a limb's joints all lie at one point")
-    return best, float(cost)
+    return best, float(runner_up - cost)
 
 
-def _confidence(cost: float) -> float:
-    return float(np.clip(1.0 - cost / 2.0, 0.3, 1.0))
+def _confidence(margin: float) -> float:
+    """How sure a limb's joints are, from how much worse the next best choice was."""
+    return float(np.clip(0.4 + margin, 0.3, 1.0))
+
+
+def _limb(t: _Tree, origin: int, root: int, side: str, out: Shape, proportions, names) -> tuple:
+    """Three joints of the limb from ``root`` given their roles (``names`` + ``side``) in
+    ``out``: (the limb's chain, the three joints' indices along it, the confidence)."""
+    chain = t.chain(root)
+    picked, margin = _best_triple(t, chain, proportions, origin, t.bone[root] + t.reach[root])
+    conf = _confidence(margin)
+    for idx, role in zip(picked, names):
+        out.roles[chain[idx]], out.confidence[chain[idx]] = f"{role}{side}", conf
+    return chain, picked, conf
 
 
 def _leg(t: _Tree, pelvis: int, root: int, side: str, out: Shape) -> None:
-    chain = t.chain(root)
-    (h, k, a), cost = _best_triple(t, chain, LEG, pelvis, t.bone[root] + t.reach[root])
-    conf = _confidence(cost)
-    for idx, role in ((h, "Hip"), (k, "Knee"), (a, "Ankle")):
-        out.roles[chain[idx]] = f"{role}{side}"
-        out.confidence[chain[idx]] = conf
+    chain, (_, _, a), conf = _limb(t, pelvis, root, side, out, LEG, ("Hip", "Knee", "Ankle"))
     if a + 1 < len(chain) and t.bone[chain[a + 1]] > 0:
-        out.roles[chain[a + 1]] = f"Foot{side}"
-        out.confidence[chain[a + 1]] = conf
+        out.roles[chain[a + 1]], out.confidence[chain[a + 1]] = f"Foot{side}", conf
 
 
 def _arm(t: _Tree, chest: int, root: int, side: str, out: Shape) -> None:
-    chain = t.chain(root)
-    (s, e, w), cost = _best_triple(t, chain, ARM, chest, t.bone[root] + t.reach[root])
-    conf = _confidence(cost)
-    for idx, role in ((s, "Shoulder"), (e, "Elbow"), (w, "Wrist")):
-        out.roles[chain[idx]] = f"{role}{side}"
-        out.confidence[chain[idx]] = conf
+    chain, (s, e, w), conf = _limb(t, chest, root, side, out, ARM, ("Shoulder", "Elbow", "Wrist"))
     if s > 0:
-        out.roles[chain[0]] = f"Clavicle{side}"
-        out.confidence[chain[0]] = conf
+        out.roles[chain[0]], out.confidence[chain[0]] = f"Clavicle{side}", conf
     _hand(t, chain[w], chain[e], side, out)
 
 
@@ -329,14 +340,15 @@ def _body(t: _Tree, pairs) -> tuple[int, tuple, int, tuple]:
     else:
         (pelvis, legs), (chest, arms) = (nb, bb), (na, ba)
     if _away(t, pelvis, legs, chest) < LEGS_AWAY_COS:
-        raise NotHumanoid("its legs do not point away from its chest in the rest pose (a quadruped?)")
+        raise NotHumanoid("its legs do not point away from its chest in the rest pose (a quadruped?)", pose_only=True)
     if not t.is_ancestor(pelvis, chest):
         raise NotHumanoid("its legs' joint is not above its chest's in the hierarchy")
     return pelvis, tuple(legs), chest, tuple(arms)
 
 
-def _head(t: _Tree, chain: list[int], out: Shape) -> None:
-    """Neck and head along the chain above the chest (face points and a skull's end left out)."""
+def _head(t: _Tree, chain: list[int], level: float, up: np.ndarray, stature: float, out: Shape) -> None:
+    """Neck and head along the chain above the chest (face points and a skull's end left out;
+    ``level``: the shoulders' height along ``up``)."""
     for j in t.subtree(chain[0]):
         out.region[j] = "head"
     for i, j in enumerate(chain):
@@ -347,8 +359,8 @@ def _head(t: _Tree, chain: list[int], out: Shape) -> None:
         if any(_mirrored(t, a, b) for n, a in enumerate(kids) for b in kids[n + 1:]):  # the eyes
             chain = chain[:i + 1]
             break
-    if len(chain) >= 3 and t.bone[chain[-1]] >= 0.6 * t.bone[chain[1:]].max():
-        chain = chain[:-1]  # a long last bone is the skull's: its end is the top of the head
+    if len(chain) >= 2 and t.pos[chain[-1]] @ up - level > HEAD_TOP * stature:
+        chain = chain[:-1]  # the last joint is as high as the top of the head: the skull's end
     if len(chain) > 1:
         out.roles[chain[0]] = "Neck"
     out.roles[chain[-1]] = "Head"
@@ -367,8 +379,22 @@ def by_shape(skeleton: Skeleton, pos: np.ndarray | None = None) -> Shape:
     side, how, side_conf = _sides(t, pelvis, chest, legs, arms, skeleton.names)
     out = Shape({}, {}, facing=how)
     spine = t.path(pelvis, chest)
+    stature = (STATURE_PER_REACH["leg"] * np.mean([t.bone[b] + t.reach[b] for b in legs]) if legs
+               else STATURE_PER_REACH["arm"] * np.mean([t.bone[b] + t.reach[b] for b in arms]))
+    up = t.pos[chest] - t.pos[pelvis]
+    up /= np.linalg.norm(up) or 1.0
+    for b in legs:
+        _leg(t, pelvis, b, side[b], out)
+        for j in t.subtree(b):
+            out.region[j] = f"leg_{side[b]}"
+    for b in arms:
+        _arm(t, chest, b, side[b], out)
+        for j in t.subtree(b):
+            out.region[j] = f"arm_{side[b]}"
+    shoulders = [t.pos[j] for j, r in out.roles.items() if r.startswith("Shoulder")]
+    level = float(np.mean(shoulders, axis=0) @ up) if shoulders else float(t.pos[chest] @ up)
     if not arms:  # legs only: the spine ends at the head
-        _head(t, spine[1:], out)
+        _head(t, spine[1:], level, up, stature, out)
         spine = spine[:-1]
     out.roles[pelvis] = "SpineBase"
     if len(spine) > 1:
@@ -381,15 +407,7 @@ def by_shape(skeleton: Skeleton, pos: np.ndarray | None = None) -> Shape:
         out.region[j] = "trunk"  # the spine and the joints above the pelvis (a root on the floor)
     heads = [c for c in t.children[chest] if c not in arms and not t.is_ancestor(c, pelvis)] if arms else []
     if heads:
-        _head(t, t.chain(max(heads, key=lambda c: t.bone[c] + t.reach[c])), out)
-    for b in legs:
-        _leg(t, pelvis, b, side[b], out)
-        for j in t.subtree(b):
-            out.region[j] = f"leg_{side[b]}"
-    for b in arms:
-        _arm(t, chest, b, side[b], out)
-        for j in t.subtree(b):
-            out.region[j] = f"arm_{side[b]}"
+        _head(t, t.chain(max(heads, key=lambda c: t.bone[c] + t.reach[c])), level, up, stature, out)
     for j in out.roles:
         out.confidence[j] = min(out.confidence.get(j, 1.0), side_conf if j not in spine else 1.0)
     return out

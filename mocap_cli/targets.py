@@ -16,7 +16,7 @@ def load_target(spec: str, allow_outside: bool = False) -> tuple[Skeleton, dict]
     """(skeleton, meta) for ``spec``: a built-in name (``performer``, ``kinect_v2``) or a file
     (``allow_outside``: a USD target may compose layers outside its folder)."""
     if spec in skeletons.BUILTIN:
-        return skeletons.BUILTIN[spec](), {"format": spec}
+        return skeletons.BUILTIN[spec](), {"format": spec, **(skeletons.rig_meta(spec) if spec in skeletons.RIGS else {})}
     path = Path(spec)
     if not path.exists():
         names = ", ".join(skeletons.BUILTIN)

@@ -33,8 +33,8 @@ def _readable(path: Path) -> bool:
               help="Folder the outputs go to, mirroring the sources' folders; batch.jsonl records each file.")
 @click.option("--format", "ext", metavar="EXT", help="Output format: anim, bvh, fbx, glb, gltf, usda, usdc or usd.")
 @click.option("--to", "retarget_to", metavar="TARGET",
-              help="Retarget every file onto the skeleton TARGET (performer, kinect_v2 or a skeleton file), as "
-                   "'mocap retarget --to' does.")
+              help="Retarget every file onto the skeleton TARGET (performer, kinect_v2, mixamo, unity, vrm, ue5, "
+                   "smpl or a skeleton file), as 'mocap retarget --to' does.")
 @click.option("--retarget", "retarget_alias", metavar="TARGET", hidden=True)
 @click.option("--filter", "method", type=click.Choice(METHODS), help="Filter every file with this method.")
 @parameter_options

@@ -141,8 +141,6 @@ def save_map(path: Path, info: dict, source: Path, target: str, force: bool) -> 
            "source": str(source), "target": target,
            "joints": {s: t for t, s in info["pairs"].items()},
            "confidence": {info["pairs"][t]: c for t, c in info["confidence"].items()}}
-    if path.exists() and not force:
-        raise UserError(f"{path}: exists; give --force to replace it")
     with atomic_open(path, "w", replace=force) as f:
         f.write(json.dumps(doc, indent=1, ensure_ascii=False) + "\n")
 

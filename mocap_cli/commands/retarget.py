@@ -11,16 +11,20 @@ from mocap_cli.terminal import printable
 SHOWN = 12  # names listed before "and N more"
 
 
-def mapping_lines(pairs: dict, target_names) -> str:
+def mapping_lines(pairs: dict, target_names, face=()) -> str:
     """``  joints: LeftArm <- LeftArm, ...`` and ``  not mapped: ...``: which target joints took
-    which source joint's motion, and which stayed at rest."""
+    which source joint's motion, and every one that stayed at rest (the target's ``face``
+    landmarks counted, not named)."""
     def listed(items):
         return ", ".join(items[:SHOWN]) + (f" and {len(items) - SHOWN} more" if len(items) > SHOWN else "")
 
     lines = [f"  joints (target <- source): {listed([f'{t} <- {s}' for t, s in pairs.items()])}"]
-    rest = [n for n in target_names if n not in pairs]
-    if rest:
-        lines.append(f"  not mapped (kept at rest): {listed(rest)}")
+    rest = [n for n in target_names if n not in pairs and n not in face]
+    landmarks = [n for n in face if n not in pairs]
+    if landmarks:
+        rest.append(f"the {len(landmarks)} face landmarks")
+    if rest:  # every one named: these are what a user may want to map by hand
+        lines.append(f"  not mapped (kept at rest): {', '.join(rest)}")
     return "\n".join(lines)
 
 
@@ -71,8 +75,10 @@ def command(source, to, target, map_file, map_out, report, force, reading):
     from mocap_cli.targets import load_target
 
     check_output(source, target, force)
-    if map_out is not None and map_out.resolve() in (source.resolve(), target.resolve()):
-        raise click.BadParameter("the map must not replace the source or the output", param_hint="--map-out")
+    if map_out is not None:
+        if map_out.resolve() in (source.resolve(), target.resolve()):
+            raise click.BadParameter("the map must not replace the source or the output", param_hint="--map-out")
+        check_output(source, map_out, force, known_format=False)
     target_skeleton, meta = load_target(to, bool(reading["allow_outside"]))
     motion = read(source, **reading)
     out = Retarget(target_skeleton, load_map(map_file), meta)(motion)
@@ -80,7 +86,8 @@ def command(source, to, target, map_file, map_out, report, force, reading):
     rest = "a T-pose" if info["source_tpose"] else f"corrected to a T-pose ({info['source_rest_deviation_deg']:.0f}° off)"
     click.echo(f"mapped {info['mapped']} of {info['target_joints']} target joints; source rest {rest}; "
                f"root scaled by {info['hip_ratio']:.3f} ({info['root_scaled_by']})", err=True)
-    click.echo(printable(mapping_lines(info["pairs"], target_skeleton.names)), err=True)
+    face = [target_skeleton.names[j] for j in out.groups.get("face", ())]
+    click.echo(printable(mapping_lines(info["pairs"], target_skeleton.names, face)), err=True)
     click.echo(printable(confidence_line(info["confidence"])), err=True)
     if report:
         click.echo(printable(render_retarget(retarget_report(motion, out))), err=True)
