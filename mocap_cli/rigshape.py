@@ -31,7 +31,8 @@ ARM = (1.27, 1.35, 0.6, 0.3)  # upper arm 0.186 H, forearm 0.146, hand 0.108, sh
 LEG = (1.0, 1.6, 0.7, 0.12)  # thigh 0.245 H, shin 0.246, foot 0.152, hip joint 0.09 from the pelvis
 FACE_JOINTS = 5  # a head joint with this many children holds a face's points
 HEAD_TOP = 0.13  # above the shoulders by this share of the stature: the top of the head (skull base 0.08, top 0.18)
-STATURE_PER_REACH = {"leg": 1.8, "arm": 1.9}  # stature / a limb's reach (Winter, with the foot or the hand)
+LEG_SHARE = 0.49  # thigh and shin of the stature (Winter: 0.245 + 0.246)
+STATURE_PER_ARM = 1.9  # stature / an arm's reach from the chest (with the hand)
 KNUCKLE = 0.25  # a finger joint this share of the hand's length from the wrist is a metacarpal
 FINGERS = ("Index", "Middle", "Ring", "Little")
 
@@ -182,7 +183,7 @@ def _best_triple(t: _Tree, chain: list[int], limb: tuple[float, float, float, fl
     bone, lower bone / the rest of the chain beyond (a hand, a foot), the two bones' share
     of the chain's length, and the root joint's distance from ``origin`` (the chest, the
     pelvis) as a share of ``scale``. Joints between the chosen ones must lie on their lines."""
-    best, cost, runner_up = None, np.inf, np.inf
+    found = []
     n = len(chain)
     ratio, beyond_ratio, share, offset = limb
     beyond = np.concatenate([np.cumsum(t.bone[chain][::-1])[::-1][1:], [0.0]])  # path length after each joint
@@ -199,12 +200,16 @@ def _best_triple(t: _Tree, chain: list[int], limb: tuple[float, float, float, fl
                 c = (0.5 * abs(np.log(upper / lower / ratio)) + end + abs(np.log((upper + lower) / (share * total)))
                      + 0.5 * abs(np.log(max(side, 1e-3 * scale) / (offset * scale)))
                      + 2.0 * (_line_error(t, chain, i, k) + _line_error(t, chain, k, m)) + 0.1 * (m - i - 2))
-                if c < cost:
-                    best, cost, runner_up = (i, k, m), c, cost
-                elif c < runner_up:
-                    runner_up = c
-    if best is None:
+                found.append((c, (i, k, m)))
+    if not found:
         raise NotHumanoid("a limb's joints all lie at one point")
+    found.sort()
+    cost, best = found[0]
+
+    def same_place(pick):  # a joint of no length of its own chosen instead is the same choice
+        return all(np.linalg.norm(t.pos[chain[a]] - t.pos[chain[b]]) <= 0.01 * scale for a, b in zip(pick, best))
+
+    runner_up = next((c for c, pick in found[1:] if not same_place(pick)), np.inf)
     return best, float(runner_up - cost)
 
 
@@ -237,28 +242,36 @@ def _arm(t: _Tree, chest: int, root: int, side: str, out: Shape) -> None:
     _hand(t, chain[w], chain[e], side, out)
 
 
+def _fingers(t: _Tree, base: int) -> list[int]:
+    """The branches below ``base`` of two joints or more (a finger; a lone tip joint is none)."""
+    return [c for c in t.children[base] if t.bone[c] + t.reach[c] > 0 and len(t.chain(c)) >= 2]
+
+
 def _hand(t: _Tree, wrist: int, elbow: int, side: str, out: Shape) -> None:
-    """Fingers below the wrist: a full hand (four fingers and a thumb) or, with fewer, the
-    Kinect's hand, hand tip and thumb."""
+    """Fingers below the wrist, or below a palm joint under it: a full hand (four fingers
+    and a thumb; a Kinect thumb beside the palm too) or, with fewer, the Kinect's hand,
+    hand tip and thumb."""
     kids = [c for c in t.children[wrist] if t.bone[c] + t.reach[c] > 0]
-    palm = None
-    if len(kids) == 1 and len([c for c in t.children[kids[0]] if t.bone[c] + t.reach[c] > 0]) >= 4:
-        palm = kids[0]
-        kids = [c for c in t.children[palm] if t.bone[c] + t.reach[c] > 0]
+    palm = next((c for c in kids if len(_fingers(t, c)) >= 5), None)
+    fingers = _fingers(t, palm if palm is not None else wrist)
     conf = 0.7
-    if len(kids) >= 5:
+    if len(fingers) >= 5:
         if palm is not None:
             out.roles[palm], out.confidence[palm] = f"Hand{side}", conf
+            beside = [c for c in kids if c != palm]
+            if beside:
+                thumb = max(beside, key=lambda c: t.bone[c] + t.reach[c])
+                out.roles[thumb], out.confidence[thumb] = f"Thumb{side}", conf
         axis = t.pos[wrist] - t.pos[elbow]
         axis /= np.linalg.norm(axis) or 1.0
-        hand_len = max(t.bone[c] + t.reach[c] for c in kids)
-        chains = {c: t.chain(c) for c in kids}
+        hand_len = max(t.bone[c] + t.reach[c] for c in fingers)
+        chains = {c: t.chain(c) for c in fingers}
 
         def direction(c):
             d = t.pos[chains[c][-1]] - t.pos[wrist]
             return d / (np.linalg.norm(d) or 1.0)
 
-        five = sorted(kids, key=lambda c: -(t.bone[c] + t.reach[c]))[:5]
+        five = sorted(fingers, key=lambda c: -(t.bone[c] + t.reach[c]))[:5]
         thumb = min(five, key=lambda c: direction(c) @ axis)
         rest = [c for c in five if c != thumb]
         rest.sort(key=lambda c: np.linalg.norm(t.pos[chains[c][1 if len(chains[c]) > 1 else 0]]
@@ -351,9 +364,12 @@ def _head(t: _Tree, chain: list[int], level: float, up: np.ndarray, stature: flo
     ``level``: the shoulders' height along ``up``)."""
     for j in t.subtree(chain[0]):
         out.region[j] = "head"
+    while len(chain) > 1 and t.bone[chain[-1]] <= 0:
+        chain = chain[:-1]  # an end of no length (a BVH End Site at its joint)
     for i, j in enumerate(chain):
-        if len(t.children[j]) >= FACE_JOINTS:  # a face's points hang from here: the head is above
-            chain = chain[:max(i, 1)]
+        if len(t.children[j]) >= FACE_JOINTS:  # a face's points hang from here: the head, or a face
+            rise = (t.pos[j] - t.pos[t.parents[j]]) @ up  # root before the head (a bone not upwards)
+            chain = chain[:i + 1] if i == 0 or rise > 0.5 * t.bone[j] else chain[:i]
             break
         kids = t.children[j]
         if any(_mirrored(t, a, b) for n, a in enumerate(kids) for b in kids[n + 1:]):  # the eyes
@@ -379,14 +395,16 @@ def by_shape(skeleton: Skeleton, pos: np.ndarray | None = None) -> Shape:
     side, how, side_conf = _sides(t, pelvis, chest, legs, arms, skeleton.names)
     out = Shape({}, {}, facing=how)
     spine = t.path(pelvis, chest)
-    stature = (STATURE_PER_REACH["leg"] * np.mean([t.bone[b] + t.reach[b] for b in legs]) if legs
-               else STATURE_PER_REACH["arm"] * np.mean([t.bone[b] + t.reach[b] for b in arms]))
     up = t.pos[chest] - t.pos[pelvis]
     up /= np.linalg.norm(up) or 1.0
     for b in legs:
         _leg(t, pelvis, b, side[b], out)
         for j in t.subtree(b):
             out.region[j] = f"leg_{side[b]}"
+    at = {r: t.pos[j] for j, r in out.roles.items()}
+    stature = (np.mean([np.linalg.norm(at[f"Knee{s}"] - at[f"Hip{s}"]) + np.linalg.norm(at[f"Ankle{s}"] - at[f"Knee{s}"])
+                        for s in ("Left", "Right")]) / LEG_SHARE if legs
+               else STATURE_PER_ARM * np.mean([t.bone[b] + t.reach[b] for b in arms]))
     for b in arms:
         _arm(t, chest, b, side[b], out)
         for j in t.subtree(b):

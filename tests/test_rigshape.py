@@ -42,6 +42,18 @@ def named_roles(skeleton: Skeleton) -> dict[str, int]:
     return {c: j for j, c in canonical_names(skeleton)[1].items()}
 
 
+DETAIL_ROLES = ["SpineBase", "SpineShoulder", "Neck", "Head", "ClavicleLeft", "ClavicleRight", "FootLeft", "FootRight",
+                "HandLeft", "HandTipLeft", "ThumbLeft", "ThumbMCPLeft", "ThumbIPLeft",
+                *(f"{f}{k}{s}" for f in ("Index", "Middle", "Ring", "Little") for k in ("MCP", "PIP", "DIP")
+                  for s in ("Left", "Right"))]
+AMBIGUOUS = {  # roles the name tables give to another joint than the shape for a stated reason
+    "bvh/assimp_01_01.bvh": ("Neck",),  # two neck joints: the table names the upper one
+    "unity": ("SpineShoulder",), "vrm": ("SpineShoulder",),  # the tables name Chest; the arms hang from UpperChest
+    "ue5": ("SpineShoulder",),  # the table names spine_03 (UE4's chest); UE5's clavicles hang from spine_05
+    "performer": ("HandTipLeft",),  # a lone tip joint beside five fingers: no shape tells it
+}
+
+
 @pytest.mark.parametrize("rig", ["bvh/assimp_01_01.bvh", "fbx/mixamo_punching_left.fbx", "bvh/mocapnet_daz_cmu_49_04.bvh",
                                  "bvh/mocapnet_makehuman_default.bvh", "bvh/bvhtoolbox_walk01.bvh",
                                  "blender/blender_walk01_export.glb", "usd/pixar_testUsdImagingGLSkeleton_skeleton.usda",
@@ -58,11 +70,40 @@ def test_the_shape_finds_the_limbs_the_names_say(rig):
     except NotHumanoid:
         shape = by_shape(sk, pose)
     found = {c: j for j, c in shape.roles.items()}
-    wanted = [r for r in LIMB_ROLES + ["SpineBase"] if r in truth]
-    assert len(wanted) >= 13
+    wanted = [r for r in LIMB_ROLES + DETAIL_ROLES if r in truth and r not in AMBIGUOUS.get(rig, ())]
+    assert len(wanted) >= 17
     wrong = {r: (sk.names[found[r]] if r in found else None, sk.names[truth[r]]) for r in wanted
              if found.get(r) != truth[r]}
     assert not wrong, wrong
+
+
+def test_a_measured_skeleton_with_unequal_sides_maps_by_its_shape(tmp_path):
+    """A Kinect recording solved onto the performer has bones measured from the person: its
+    arms differ left to right by centimetres. Renamed, its shape still gives every limb."""
+    r = mocap("solve", DATA / "kinect" / "ntu_S001C001P001R001A001.skeleton", "--no-feet", "-o", tmp_path / "ntu.bvh")
+    assert r.exit_code == 0, r.output
+    sk = formats.read(tmp_path / "ntu.bvh").skeleton
+    arms = [np.linalg.norm(sk.offsets[sk.index(f"Wrist{s}")]) for s in ("Left", "Right")]
+    assert abs(arms[0] - arms[1]) > 0.01  # a forearm of each side, measured
+    found = {c: j for j, c in by_shape(meaningless(sk)).roles.items()}
+    assert all(found[r] == sk.index(r) for r in LIMB_ROLES + ["SpineBase", "SpineShoulder"])
+
+
+def test_two_pairs_of_limbs_on_one_joint_are_no_humanoid():
+    star = Skeleton(("c", "a0", "a1", "b0", "b1", "c0", "c1", "d0", "d1"), np.array([-1, 0, 1, 0, 3, 0, 5, 0, 7]),
+                    np.array([[0, 1, 0], [0.3, 0, 0], [0.3, 0, 0], [-0.3, 0, 0], [-0.3, 0, 0], [0, 0, 0.3], [0, 0, 0.3],
+                              [0, 0, -0.3], [0, 0, -0.3]], dtype=float), np.tile([1.0, 0, 0, 0], (9, 1)))
+    with pytest.raises(NotHumanoid, match="not joined by a spine"):
+        by_shape(star)
+
+
+def test_a_pair_is_sure_when_no_other_joints_fit_and_not_when_twist_joints_compete():
+    sure = by_shape(load_target(str(CESIUM))[0])  # three joints an arm: no other choice
+    assert min(sure.confidence.values()) >= 0.9
+    makehuman = load_target(str(DATA / "bvh" / "mocapnet_makehuman_default.bvh"))[0]
+    shape = by_shape(makehuman)  # shoulder01, upperarm01 and upperarm02 all start the upper arm
+    upper = next(j for j, c in shape.roles.items() if c == "ShoulderLeft")
+    assert shape.confidence[upper] < 0.6
 
 
 def limb_errors(source, out, out_roles: dict[str, int]) -> dict:
