@@ -92,17 +92,26 @@ def standing_height(names, parents, rest_positions) -> float | None:
     extent = top - bottom
     if extent <= 0 or y[head].max() < top - 0.25 * extent or y[feet].min() > bottom + 0.1 * extent:
         return None
-    children = np.bincount(np.asarray(parents)[np.asarray(parents) >= 0], minlength=len(names))
     ankles = [f for f in feet if parents[f] < 0 or not FOOT.search(names[parents[f]])]  # a leg's highest foot joint
+
+    def up_from(j):
+        out = [j]
+        while parents[out[-1]] >= 0:
+            out.append(int(parents[out[-1]]))
+        return out
+
+    legs = 0
     for f in ankles:
-        hip = f
-        while parents[hip] >= 0 and children[parents[hip]] < 2:
-            hip = parents[hip]
+        others = {a for g in ankles if g != f for a in up_from(g)}
+        path = up_from(f)  # up to the joint the legs branch from (twist joints beside a leg do not stop it)
+        hip = next((path[i - 1] for i, a in enumerate(path) if a in others and i > 0), path[-1])
         leg = p[hip] - p[f]
-        if np.linalg.norm(leg) < 0.2 * extent or \
-                np.degrees(np.arccos(np.clip(leg[1] / np.linalg.norm(leg), -1, 1))) > STRAIGHT_LEG_DEG:
+        if np.linalg.norm(leg) < 0.2 * extent:
+            continue  # no leg above it: an IK helper at the foot (the UE5 mannequin's ik_foot_l)
+        if np.degrees(np.arccos(np.clip(leg[1] / np.linalg.norm(leg), -1, 1))) > STRAIGHT_LEG_DEG:
             return None
-    return extent
+        legs += 1
+    return extent if legs else None
 
 
 def looks_human(names) -> bool:

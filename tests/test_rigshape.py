@@ -311,3 +311,13 @@ def test_batch_retargets_onto_a_game_rig(tmp_path):
     assert r.exit_code == 0, r.output
     out = formats.read(tmp_path / "out" / "walk.fbx")
     assert "mixamorig:LeftForeArm" in out.skeleton.names and out.meta["units"] == "cm"
+
+
+def test_feet_find_the_legs_of_a_rig_of_meaningless_names(tmp_path):
+    from mocap_cli.feet import feet
+
+    walk = formats.read(DATA / "bvh" / "bvhtoolbox_walk01.bvh")
+    named = feet(walk)
+    blind = feet(walk.replace(skeleton=meaningless(walk.skeleton)))
+    np.testing.assert_allclose(blind.world()[1], named.world()[1], atol=1e-9)
+    assert blind.meta["feet"]["after"]["slide_cm_s"] < blind.meta["feet"]["before"]["slide_cm_s"]
