@@ -177,3 +177,13 @@ def list_devices(simulate: bool) -> list[dict]:
     rows.append({"kind": "5DT glove (serial)", "port": "--glove HAND=serial:/dev/ttyUSB0[:ultra|dg5|dg16]",
                  "problem": "serial gloves cannot be detected; name the port"})
     return rows
+
+
+def vmc_stream(host: str, port: int) -> StreamSpec:
+    """The stream of a VMC performer heard on ``host``:``port`` (``devices.vmc_in``)."""
+    from devices.vmc_in import VmcIn
+
+    return StreamSpec("vmc", "vmc", VmcIn(host, port),
+                      {"payload": "one OSC 1.0 datagram of a VMC performer",
+                       "device_time": "the /VMC/Ext/T seconds it carries, when it does"},
+                      {"listen": f"{host}:{port}"}, 120.0)

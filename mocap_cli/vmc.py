@@ -1,9 +1,6 @@
 """The VMC protocol (protocol.vmc.info): OSC 1.0 over UDP, a performer's humanoid bones each frame.
 
-OSC 1.0 packets (opensoundcontrol.org's 1.0 specification): a message is an address
-string, a type-tag string (``,sfi…``) and its arguments, big-endian, every string
-NUL-terminated and padded to 4 bytes; a bundle is ``#bundle``, a 64-bit NTP time tag
-(1: at once) and its elements, each after its int32 size.
+OSC 1.0 packets are ``devices.osc``'s.
 
 A frame of a take on the built-in ``unity`` rig (HumanBodyBones names, T-pose with
 identity rest rotations: the normalised bones VRM avatars share) is one bundle:
@@ -16,102 +13,13 @@ there and a rotation (w, x, y, z) is (x, -y, -z, w) in Unity's (x, y, z, w) orde
 
 from __future__ import annotations
 
-import struct
-
 import numpy as np
 
+from devices.osc import padded, bundle, message
 from formats.motion import Motion
 
-IMMEDIATELY = 1  # the NTP time tag "now"
 BONE = "/VMC/Ext/Bone/Pos"
 ROOT = "/VMC/Ext/Root/Pos"
-MAX_PACKET = 65507  # the largest UDP payload over IPv4
-
-
-class OscError(ValueError):
-    """A packet that is not OSC 1.0: what was expected, at which byte."""
-
-
-def _string(text: str) -> bytes:
-    raw = text.encode("utf-8") + b"\0"
-    return raw + b"\0" * (-len(raw) % 4)
-
-
-def message(address: str, *args) -> bytes:
-    """One OSC message; str -> ``s``, int -> ``i``, float -> ``f``."""
-    tags, data = ",", []
-    for a in args:
-        if isinstance(a, str):
-            tags += "s"
-            data.append(_string(a))
-        elif isinstance(a, (int, np.integer)) and not isinstance(a, bool):
-            tags += "i"
-            data.append(struct.pack(">i", int(a)))
-        else:
-            tags += "f"
-            data.append(struct.pack(">f", float(a)))
-    return _string(address) + _string(tags) + b"".join(data)
-
-
-def bundle(elements, time_tag: int = IMMEDIATELY) -> bytes:
-    """One OSC bundle of messages (or bundles), each after its size."""
-    return b"#bundle\0" + struct.pack(">Q", time_tag) + b"".join(struct.pack(">i", len(e)) + e for e in elements)
-
-
-def _read_string(data: bytes, at: int) -> tuple[str, int]:
-    end = data.find(b"\0", at)
-    if end < 0:
-        raise OscError(f"byte {at}: a string without its NUL")
-    try:
-        text = data[at:end].decode("utf-8")
-    except UnicodeDecodeError:
-        raise OscError(f"byte {at}: a string that is not UTF-8") from None
-    return text, end + 1 + (-(end + 1 - at) % 4)
-
-
-def decode(data: bytes, depth: int = 0) -> list[tuple[str, list]]:
-    """The messages of a packet as (address, arguments), bundles flattened in order;
-    ``OscError`` for anything malformed (short, unpadded, unknown type tags, bad sizes)."""
-    if depth > 8:
-        raise OscError("bundles nested more than 8 deep")
-    if data.startswith(b"#bundle\0"):
-        if len(data) < 16:
-            raise OscError("a bundle shorter than its header")
-        out, at = [], 16
-        while at < len(data):
-            if at + 4 > len(data):
-                raise OscError(f"byte {at}: a bundle element without its size")
-            (size,) = struct.unpack_from(">i", data, at)
-            if size <= 0 or size % 4 or at + 4 + size > len(data):
-                raise OscError(f"byte {at}: a bundle element of size {size} in {len(data) - at - 4} bytes left")
-            out += decode(data[at + 4:at + 4 + size], depth + 1)
-            at += 4 + size
-        return out
-    if not data.startswith(b"/") or len(data) % 4:
-        raise OscError("expected an OSC message (an address starting with /, a size a multiple of 4)")
-    address, at = _read_string(data, 0)
-    if at >= len(data) or data[at:at + 1] != b",":
-        raise OscError(f"byte {at}: expected the type tags (a string starting with ,)")
-    tags, at = _read_string(data, at)
-    args: list = []
-    for tag in tags[1:]:
-        if tag in "if":
-            if at + 4 > len(data):
-                raise OscError(f"byte {at}: the message ends before its {tag} argument")
-            args.append(struct.unpack_from(">i" if tag == "i" else ">f", data, at)[0])
-            at += 4
-        elif tag == "s":
-            if at >= len(data):
-                raise OscError(f"byte {at}: the message ends before its s argument")
-            text, at = _read_string(data, at)
-            args.append(text)
-        elif tag in "TF":
-            args.append(tag == "T")
-        else:
-            raise OscError(f"type tag {tag!r} is not one VMC uses (i, f, s, T, F)")
-    if at != len(data):
-        raise OscError(f"byte {at}: {len(data) - at} bytes after the last argument")
-    return [(address, args)]
 
 
 def to_unity(position: np.ndarray, rotation: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -126,10 +34,10 @@ def frames(motion: Motion, blends: dict[str, np.ndarray] | None = None):
     """One VMC bundle per frame of ``motion`` (a take on the ``unity`` rig): (time, packet)."""
     sk = motion.skeleton
     pos, rot = to_unity(motion.translations, motion.rotations)
-    names = [_string(n) for n in sk.names]
+    names = [padded(n) for n in sk.names]
     head = message("/VMC/Ext/OK", 1)
     root = message(ROOT, "root", 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
-    prefix = _string(BONE) + _string(",sfffffff")
+    prefix = padded(BONE) + padded(",sfffffff")
     values = np.concatenate([pos, rot], axis=-1).astype(">f4")  # (F, J, 7)
     for f in range(motion.frames):
         t = float(motion.times[f] - motion.times[0])
@@ -153,3 +61,58 @@ def parse_address(text: str, default_host: str = "127.0.0.1") -> tuple[str, int]
     if not 0 < number < 65536:
         raise ValueError(f"{text!r}: a port is 1 to 65535")
     return host or default_host, number
+
+
+def from_unity(position: np.ndarray, rotation: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``to_unity`` undone: Unity positions and (x, y, z, w) rotations in our space, w first."""
+    p = np.asarray(position, dtype=np.float64) * [-1.0, 1.0, 1.0]
+    q = np.asarray(rotation, dtype=np.float64)
+    return p, np.stack([q[..., 3], q[..., 0], -q[..., 1], -q[..., 2]], axis=-1)
+
+
+def _bone(args) -> tuple[str, np.ndarray, np.ndarray] | None:
+    """A ``/VMC/Ext/Bone/Pos`` message's (name, position, rotation), None when malformed."""
+    if len(args) < 8 or not isinstance(args[0], str) or not all(isinstance(a, float) for a in args[1:8]):
+        return None
+    v = np.array(args[1:8], dtype=np.float64)
+    if not np.all(np.isfinite(v)) or not np.linalg.norm(v[3:]) > 1e-6:
+        return None
+    return args[0], v[:3], v[3:] / np.linalg.norm(v[3:])
+
+
+def motion_of(packets, times: np.ndarray) -> Motion:
+    """The bones VMC datagrams carry as a take on the ``unity`` rig: a frame per datagram
+    with a bone in it (at its ``times``, seconds), each bone at its latest pose (a sender
+    may spread a frame over datagrams), the hips where they were sent, the bones never
+    sent at rest with no confidence, names that are no HumanBodyBones ignored."""
+    from devices.osc import OscError, decode
+    from formats import skeletons
+
+    sk = skeletons.game_rig("unity")
+    index = {n: j for j, n in enumerate(sk.names)}
+    hips = index["Hips"]
+    rot, pos, seen = sk.rest.copy(), sk.offsets.copy(), np.zeros(len(sk), dtype=bool)
+    rows, kept = [], []
+    for k, data in enumerate(packets):
+        try:
+            messages = decode(bytes(data))
+        except OscError:
+            continue
+        got = False
+        for address, args in messages:
+            bone = _bone(args) if address == BONE else None
+            if bone is None or bone[0] not in index:
+                continue
+            j = index[bone[0]]
+            p, q = from_unity(bone[1], bone[2])
+            rot[j] = q
+            if j == hips:
+                pos[j] = p
+            seen[j] = got = True
+        if got:
+            rows.append((rot.copy(), pos.copy(), seen.astype(np.float32)))
+            kept.append(k)
+    if not rows:
+        return Motion(sk, np.zeros(0), np.zeros((0, len(sk), 4)), np.zeros((0, len(sk), 3)))
+    rots, trans, conf = (np.stack(x) for x in zip(*rows))
+    return Motion(sk, np.asarray(times, dtype=np.float64)[kept], rots, trans, conf)

@@ -2,6 +2,7 @@
 addresses and types, Unity's bone names, the Unity-space pose composed back with scipy's
 rotations against the file's own world pose, and the send rate."""
 
+import json
 import socket
 import subprocess
 import sys
@@ -118,3 +119,53 @@ def test_a_60_fps_file_streams_60_bundles_a_second(receiver, tmp_path):
 def test_a_bad_address_is_one_line():
     r = CliRunner().invoke(cli, ["stream", str(WALK), "--vmc", "localhost:port"])
     assert r.exit_code == 2 and "expected HOST:PORT" in r.output
+
+
+def free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_a_vmc_performer_is_recorded_and_solves_like_the_file_it_sent(tmp_path):
+    """``record --vmc-in`` takes what ``mocap stream`` sends (malformed datagrams among it
+    dropped and counted); ``solve`` turns it into the performer, whose limbs point as they do
+    when the file is retargeted onto the performer directly."""
+    port = free_port()
+    take = tmp_path / "take"
+    rec = subprocess.Popen([sys.executable, "-m", "mocap_cli.cli", "record", "-o", str(take), "--vmc-in",
+                            f"127.0.0.1:{port}", "--duration", "7"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                           text=True)
+    try:
+        time.sleep(2.0)  # the recorder is listening
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+            for junk in (b"not osc", b"/VMC/Ext/Bone/Pos\0\0\0,sff", b"#bundle\0" + bytes(8) + b"\0\0\0\x08xx",
+                         b"/other/app\0\0,i\0\0" + bytes(4)):
+                s.sendto(junk, ("127.0.0.1", port))
+        r = stream(WALK, "--vmc", f"127.0.0.1:{port}")
+        assert r.returncode == 0, r.stderr
+        out, err = rec.communicate(timeout=30)
+    finally:
+        rec.kill()
+    assert rec.returncode == 0, err
+    manifest = json.loads((take / "take.json").read_text())
+    facts = manifest["devices"]["vmc"]
+    walk = formats.read(WALK)
+    assert facts["packets"] == walk.frames and facts["malformed_dropped"] == 3 and facts["not_vmc_dropped"] == 1
+    r = CliRunner().invoke(cli, ["solve", str(take), "--no-feet", "-o", str(tmp_path / "solved.bvh")])
+    assert r.exit_code == 0, r.output
+    solved = formats.read(tmp_path / "solved.bvh")
+    direct = retarget(walk, skeletons.performer())
+    _, ps = solved.world()
+    _, pd = direct.world()
+    n = min(solved.frames, direct.frames) - 2
+    worst = 0.0
+    for s in ("Left", "Right"):
+        for a, b in (("Shoulder", "Elbow"), ("Elbow", "Wrist"), ("Hip", "Knee"), ("Knee", "Ankle")):
+            i, j = solved.skeleton.index(a + s), solved.skeleton.index(b + s)
+            d0 = pd[1:n, j] - pd[1:n, i]
+            d1 = ps[1:n, j] - ps[1:n, i]
+            cos = np.sum(d0 * d1, -1) / np.linalg.norm(d0, axis=-1) / np.linalg.norm(d1, axis=-1)
+            worst = max(worst, float(np.median(np.degrees(np.arccos(np.clip(cos, -1, 1))))))
+    print(f"limbs of the recorded VMC performer against the file retargeted directly: worst median {worst:.2f} deg")
+    assert worst < 3.0

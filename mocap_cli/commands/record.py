@@ -27,6 +27,15 @@ def glove_specs(values) -> list[tuple[str, str]]:
     return specs
 
 
+def vmc_listen(value: str) -> tuple[str, int]:
+    from mocap_cli.vmc import parse_address
+
+    try:
+        return parse_address(value, default_host="0.0.0.0")
+    except ValueError as e:
+        raise click.BadParameter(str(e), param_hint="--vmc-in") from None
+
+
 def webcam_size(size: str) -> tuple[int, int]:
     try:
         w, h = (int(x) for x in size.lower().split("x"))
@@ -52,11 +61,14 @@ def webcam_size(size: str) -> tuple[int, int]:
 @click.option("--duration", type=click.FloatRange(min=0, min_open=True), help="Seconds to record (default: until Ctrl-C).")
 @click.option("--height", type=click.FloatRange(min=0.5, max=2.5), metavar="METRES",
               help="The performer's height, kept in the take (it scales a body solved from webcam video).")
+@click.option("--vmc-in", "vmc_in", metavar="[HOST:]PORT",
+              help="Record a VMC performer (another app, a phone) sending to this UDP port (default host: every "
+                   "interface); solvable like the other streams.")
 @click.option("--simulate", is_flag=True,
               help="Simulated twins: without device options, two gloves, a Kinect and a webcam.")
 @click.option("--keep-going", is_flag=True,
               help="Record the devices that start when others cannot (default: stop before making the take).")
-def command(take_dir, gloves, kinect, kinect_mode, webcam, size, duration, height, simulate, keep_going):
+def command(take_dir, gloves, kinect, kinect_mode, webcam, size, duration, height, vmc_in, simulate, keep_going):
     """Record every device at its own full rate, each on its own thread, stamped with one
     monotonic clock, into TAKE_DIR: a take.json manifest and one stream per device.
 
@@ -71,6 +83,7 @@ def command(take_dir, gloves, kinect, kinect_mode, webcam, size, duration, heigh
       mocap record -o sim01 --simulate --duration 60
       mocap record -o rgbd01 --kinect --kinect-mode rgbd --webcam 0
       mocap record -o simrgbd --simulate --kinect-mode rgbd --duration 10
+      mocap record -o phone01 --vmc-in :39539 --duration 60
       mocap info take01
     """
     from formats import rawtake
@@ -81,13 +94,16 @@ def command(take_dir, gloves, kinect, kinect_mode, webcam, size, duration, heigh
     size_wh = webcam_size(size)
     specs = glove_specs(gloves)
     kinect = kinect or kinect_mode is not None
-    if simulate and not (specs or kinect or webcam):
+    listen = vmc_listen(vmc_in) if vmc_in else None
+    if simulate and not (specs or kinect or webcam or listen):
         specs, kinect, webcam = [("right", "usb"), ("left", "usb")], True, "0"
     if take_dir.exists():
         raise UserError(f"{take_dir}: exists; a take is never overwritten, choose a new name")
     with tempfile.TemporaryDirectory(prefix="mocap-rig-") as work:
         streams = rig.build(specs, kinect, webcam, simulate, size_wh, work, kinect_mode=kinect_mode,
-                            note=lambda text: click.echo(text, err=True))
+                            note=lambda text: click.echo(text, err=True)) if (specs or kinect or webcam) else []
+        if listen:
+            streams.append(rig.vmc_stream(*listen))
         def started(names):
             click.echo(f"recording {', '.join(names)} into {take_dir}"
                        + (f" for {duration:g} s" if duration else "; Ctrl-C ends the take"), err=True)

@@ -106,10 +106,11 @@ def solve(take_dir: Path, fps=None, offsets=None, calibration=None, hand_model=N
               help="Latency offset of a stream or kind, e.g. glove=-0.012 or webcam=0.03.")
 @click.option("--face-model", type=click.Path(exists=True, dir_okay=False, path_type=Path),
               help="An OpenCV FacemarkLBF model (lbfmodel.yaml) to use instead of dlib's predictor.")
-@click.option("--body", type=click.Choice(["auto", "kinect", "webcam"]), default="auto", show_default=True,
+@click.option("--body", type=click.Choice(["auto", "kinect", "webcam", "vmc"]), default="auto", show_default=True,
               help="Where the body comes from: the Kinect (SDK body frames, or colour + depth through MediaPipe "
-                   "Pose), the webcam (MediaPipe Pose, monocular: approximate depth), or auto (the Kinect's "
-                   "body frames, else its colour + depth, else the webcam).")
+                   "Pose), the webcam (MediaPipe Pose, monocular: approximate depth), a VMC performer recorded "
+                   "with --vmc-in, or auto (the Kinect's body frames, else its colour + depth, else VMC, else "
+                   "the webcam).")
 @click.option("--height", type=click.FloatRange(min=0.5, max=2.5), metavar="METRES",
               help="The performer's height, which scales a webcam body (default: the take's, else 1.75).")
 @click.option("--origin/--keep-camera-space", default=True, show_default=True,

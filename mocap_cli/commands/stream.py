@@ -115,7 +115,7 @@ def command(source, address, loop, speed, duration, reading):
         sys.stderr.flush()
 
     click.echo(printable(f"streaming {source} ({motion.frames} frames, {motion.fps:g} fps) to {host}:{port}"
-                         + ("; Ctrl-C ends" if loop or duration is None else "")), err=True)
+                         + ("; Ctrl-C ends" if loop else "")), err=True)
     try:
         done = send_frames(vmc.frames(motion), host, port, speed, loop, duration, show if tty else None)
     except KeyboardInterrupt:

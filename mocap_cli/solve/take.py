@@ -58,6 +58,11 @@ def body_track(stream, times, how: str, device: dict, height: float | None, prog
     hears of the video frames done."""
     if how == "sdk":
         return kinect_solver.solve(stream, times)
+    if how == "vmc":
+        from formats import skeletons
+        from mocap_cli.solve import vmc_body
+
+        return vmc_body.solve(stream, times, skeletons.performer())
     from mocap_cli.solve import body_video
 
     if how == "rgbd":
@@ -70,16 +75,18 @@ def body_track(stream, times, how: str, device: dict, height: float | None, prog
 
 def body_source(take, body: str = "auto") -> tuple[str | None, str | None]:
     """(stream name, how) of the take's body: ``sdk`` Kinect body frames, ``rgbd`` Kinect
-    colour + depth, ``webcam`` video; ``body`` is auto, kinect or webcam."""
+    colour + depth, ``vmc`` a VMC performer's bones, ``webcam`` video; ``body`` is auto,
+    kinect, webcam or vmc."""
     have = {kind: [n for n, s in take.streams.items() if s.kind == kind and len(s.payloads)]
-            for kind in ("kinect2", "kinect2-raw", "webcam")}
+            for kind in ("kinect2", "kinect2-raw", "webcam", "vmc")}
     choices = {"kinect": [("kinect2", "sdk"), ("kinect2-raw", "rgbd")], "webcam": [("webcam", "webcam")],
-               "auto": [("kinect2", "sdk"), ("kinect2-raw", "rgbd"), ("webcam", "webcam")]}[body]
+               "vmc": [("vmc", "vmc")],
+               "auto": [("kinect2", "sdk"), ("kinect2-raw", "rgbd"), ("vmc", "vmc"), ("webcam", "webcam")]}[body]
     for kind, how in choices:
         if have[kind]:
             return have[kind][0], how
     if body != "auto":
-        raise InputError(f"--body {body}: the take has no {'Kinect' if body == 'kinect' else 'webcam'} stream")
+        raise InputError(f"--body {body}: the take has no {({'kinect': 'Kinect', 'vmc': 'VMC'}).get(body, body)} stream")
     return None, None
 
 
@@ -135,7 +142,7 @@ def solve_take(path, fps: float | None = None, offsets: dict | None = None, cali
 
         loader = preload()  # the face model loads while the gloves are solved
     for name, stream in take.streams.items():
-        if not len(stream.payloads) or stream.kind in ("kinect2", "kinect2-raw"):
+        if not len(stream.payloads) or stream.kind in ("kinect2", "kinect2-raw", "vmc"):
             continue
         if stream.kind not in (*glove_solver.GLOVE_KINDS, "webcam"):
             warnings.append(f"{path}: stream {name} skipped: its kind {stream.kind!r} is none this version solves "
