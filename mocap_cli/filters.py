@@ -72,12 +72,18 @@ def one_euro_rotations(q, times, min_cutoff: float = 1.0, beta: float = 0.0, d_c
     out[0] = q[0]
     speed_hat = np.zeros(q.shape[1:-1])
     for i in range(1, len(q)):
-        te = t[i] - t[i - 1]
-        speed = rot.angle_between(out[i - 1], q[i]) / te
-        speed_hat = speed_hat + _alpha(d_cutoff, te) * (speed - speed_hat)
-        cutoff = min_cutoff + beta * speed_hat
-        out[i] = rot.slerp(out[i - 1], q[i], _alpha(cutoff, te))
+        out[i], speed_hat = one_euro_rotation_step(out[i - 1], speed_hat, q[i], t[i] - t[i - 1],
+                                                   min_cutoff, beta, d_cutoff)
     return out
+
+
+def one_euro_rotation_step(previous, speed_hat, q, te: float, min_cutoff: float = 1.0, beta: float = 0.0,
+                           d_cutoff: float = 1.0):
+    """One step of ``one_euro_rotations`` (a live filter's): the filtered rotations and the
+    smoothed angular speed after the sample ``q``, ``te`` seconds after ``previous``."""
+    speed = rot.angle_between(previous, q) / te
+    speed_hat = speed_hat + _alpha(d_cutoff, te) * (speed - speed_hat)
+    return rot.slerp(previous, q, _alpha(min_cutoff + beta * speed_hat, te)), speed_hat
 
 
 # -- Holt double exponential (Kinect SDK joint filter) --------------------------

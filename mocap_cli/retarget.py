@@ -323,17 +323,13 @@ def _fractions(skeleton: Skeleton, path: list[int]) -> np.ndarray:
     return np.concatenate([[0.0], np.cumsum(lengths) / total]) if total > 0 else np.linspace(0.0, 1.0, len(path))
 
 
-def chain_worlds(motion: Motion, target: Skeleton, ms: dict, mt: dict, ts: np.ndarray, tt: np.ndarray) -> dict:
-    """World rotations (F, 4) of the target's joints without a role strictly inside each of
-    ``CHAINS`` (the spine, the neck) whose ends both rigs have: the source chain's turns from
-    its T-pose (``ts``, ``tt``: both rigs' T-pose world rotations), joint by joint, spread
-    over the target chain by length: such a joint takes the mean of the source turns over
-    the stretch of the chain its bone covers (instead of staying at rest), so a target spine
-    of more joints than the roles name bends as the source's does."""
-    source = motion.skeleton
+def chain_weights(source: Skeleton, target: Skeleton, ms: dict, mt: dict) -> list[tuple[int, list[int], np.ndarray]]:
+    """For each target joint without a role strictly inside one of ``CHAINS`` (the spine, the
+    neck) whose ends both rigs have: (the joint, the source chain's bones as their joints,
+    the weight of each source bone), the weights being how much of the stretch of the chain
+    the target joint's bone covers each source bone covers, by length (``chain_worlds``)."""
     by_role_s, by_role_t = {c: j for j, c in ms.items()}, {c: k for k, c in mt.items()}
-    sw, _ = motion.world()
-    out = {}
+    out = []
     for top, end in CHAINS:
         if not all(r in by_role_s and r in by_role_t for r in (top, end)):
             continue
@@ -341,7 +337,6 @@ def chain_worlds(motion: Motion, target: Skeleton, ms: dict, mt: dict, ts: np.nd
         if ps is None or pt is None or len(pt) < 3:
             continue
         u, v = _fractions(source, ps), _fractions(target, pt)
-        turns = rot.mul(sw[:, ps[:-1]], rot.conjugate(ts[ps[:-1]]))  # (F, n-1, 4): each source bone's turn
         for m in range(1, len(pt) - 1):
             if pt[m] in mt:
                 continue  # a joint with a role of its own follows its source joint
@@ -349,20 +344,51 @@ def chain_worlds(motion: Motion, target: Skeleton, ms: dict, mt: dict, ts: np.nd
             weight = np.clip(np.minimum(u[1:], hi) - np.maximum(u[:-1], lo), 0.0, None)
             if weight.sum() <= 0:  # a bone of no length: the source bone where it starts
                 weight = ((u[:-1] <= lo) & (lo <= u[1:])).astype(float)
-            lead = turns[:, int(np.argmax(weight))]
-            signs = np.sign(np.sum(turns * lead[:, None], -1, keepdims=True)) + (np.sum(turns * lead[:, None], -1,
-                                                                                            keepdims=True) == 0)
-            mean = np.sum(turns * signs * weight[None, :, None], axis=1)
-            mean /= np.linalg.norm(mean, axis=-1, keepdims=True)
-            out[pt[m]] = rot.mul(mean, tt[pt[m]])
+            out.append((pt[m], ps[:-1], weight))
     return out
 
 
-def retarget(motion: Motion, target: Skeleton, user_map: dict[str, str] | None = None,
-             target_meta: dict | None = None) -> Motion:
-    """``motion`` transferred onto ``target`` (see the module docstring)."""
-    source = motion.skeleton
-    rs = joint_roles(source, motion.world()[1][0] if motion.frames else None)
+def chain_worlds(chains, sw: np.ndarray, ts: np.ndarray, tt: np.ndarray) -> dict:
+    """World rotations (F, 4) of the ``chain_weights`` joints: the weighted mean of the source
+    chain's turns from its T-pose (``sw`` the source's world rotations, ``ts``, ``tt`` both
+    rigs' T-pose world rotations), so a target spine of more joints than the roles name
+    bends as the source's does instead of staying at rest."""
+    out = {}
+    for k, bones, weight in chains:
+        turns = rot.mul(sw[:, bones], rot.conjugate(ts[bones]))  # (F, n, 4): each source bone's turn
+        lead = turns[:, int(np.argmax(weight))]
+        dots = np.sum(turns * lead[:, None], -1, keepdims=True)
+        mean = np.sum(turns * (np.sign(dots) + (dots == 0)) * weight[None, :, None], axis=1)
+        out[k] = rot.mul(mean / np.linalg.norm(mean, axis=-1, keepdims=True), tt[k])
+    return out
+
+
+@dataclass
+class Plan:
+    """Everything of a retarget that depends on the two rigs only, not on the frames
+    (``plan``), so a live stream transfers each frame without working it out again."""
+
+    source: Skeleton
+    target: Skeleton
+    matched: dict[int, int]
+    ms: dict[int, str]
+    mt: dict[int, str]
+    source_tpose: TPose
+    target_tpose: TPose
+    chains: list
+    src_root: int
+    tgt_root: int | None
+    ratio: float
+    info: dict
+    layout: dict
+
+
+def plan(source: Skeleton, target: Skeleton, user_map: dict[str, str] | None = None,
+         target_meta: dict | None = None, source_pose: np.ndarray | None = None) -> Plan:
+    """The retarget of ``source`` onto ``target`` worked out (``source_pose``: world positions
+    of a frame, for a source whose rest shows no shape); raises ``InputError`` for rigs that
+    cannot be matched."""
+    rs = joint_roles(source, source_pose)
     rt = joint_roles(target, (target_meta or {}).get("shape_pose"))
     why = ""
     if (target_meta or {}).get("format") == "gltf" and not target_meta.get("skinned", True):
@@ -379,42 +405,10 @@ def retarget(motion: Motion, target: Skeleton, user_map: dict[str, str] | None =
         raise InputError(f"no joints of the source match the target{why}; give a joint map (--map)")
     _share_roles(matched, ms, mt)
     ts, tt = tpose(source, ms), tpose(target, mt)
-    sw, sp = motion.world()
-    F, J = motion.frames, len(target)
-    rots = np.empty((F, J, 4))
-    trans = np.broadcast_to(target.offsets, (F, J, 3)).copy()
-    world = np.empty((F, J, 4))
-    wpos = np.empty((F, J, 3))
-    conf = np.zeros((F, J), dtype=np.float32)
-
     src_root = next((j for j, c in ms.items() if c == "SpineBase"), int(np.flatnonzero(source.parents < 0)[0]))
     tgt_root = next((k for k, j in matched.items() if j == src_root), None)
     ratio, scaled_by = root_scale(source, target, ms, mt)
-    along = chain_worlds(motion, target, ms, mt, ts.world, tt.world)
-    for k in range(J):
-        p = target.parents[k]
-        pw = world[:, p] if p >= 0 else np.broadcast_to(rot.IDENTITY, (F, 4))
-        pp = wpos[:, p] if p >= 0 else np.zeros((F, 3))
-        if k in along:
-            rots[:, k] = rot.mul(rot.conjugate(pw), along[k])
-            conf[:, k] = motion.confidence[:, matched[k]] if k in matched else 1.0
-        elif k in matched:
-            j = matched[k]
-            wk = rot.mul(sw[:, j], rot.mul(rot.conjugate(ts.world[j]), tt.world[k]))
-            rots[:, k] = rot.mul(rot.conjugate(pw), wk)
-            conf[:, k] = motion.confidence[:, j]
-        else:
-            rots[:, k] = target.rest[k]
-        world[:, k] = rot.mul(pw, rots[:, k])
-        if k == tgt_root:
-            trans[:, k] = rot.apply(rot.conjugate(pw), sp[:, src_root] * ratio - pp)
-        wpos[:, k] = pp + rot.apply(pw, trans[:, k])
-    groups = skeletons.performer_groups(target) if skeletons.is_performer(target) else skeletons.guess_groups(target.names)
-    if skeletons.is_performer(target):  # the performer's hinges bend about their anatomical axes
-        from mocap_cli.limits import align_anatomy
-
-        rots = align_anatomy(Motion(target, motion.times, rots, trans)).rotations
-    info = {"source_joints": len(source), "target_joints": J, "mapped": len(matched),
+    info = {"source_joints": len(source), "target_joints": len(target), "mapped": len(matched),
             "source_tpose": ts.is_tpose, "source_rest_deviation_deg": round(ts.deviation_deg, 2),
             "hip_ratio": ratio, "root_scaled_by": scaled_by,
             "pairs": {target.names[k]: source.names[j] for k, j in sorted(matched.items())},
@@ -423,5 +417,58 @@ def retarget(motion: Motion, target: Skeleton, user_map: dict[str, str] | None =
             "confidence": {target.names[k]: round(min(rs.confidence.get(j, 0.5), rt.confidence.get(k, 0.5)), 2)
                            if found.get(k) == j else 1.0 for k, j in sorted(matched.items())}}
     layout = {k: v for k, v in (target_meta or {}).items() if k in TARGET_LAYOUT}
-    meta = {**{k: v for k, v in motion.meta.items() if k not in TARGET_LAYOUT}, **layout, "retarget": info}
+    return Plan(source, target, matched, ms, mt, ts, tt, chain_weights(source, target, ms, mt), src_root, tgt_root,
+                ratio, info, layout)
+
+
+def apply(p: Plan, motion: Motion) -> Motion:
+    """``motion`` (on ``p.source``) transferred onto ``p.target`` as the plan says: each
+    mapped joint's world rotation ``source_world * T_source^-1 * T_target``, the chains'
+    joints their source chain's turns, the others their rest under their parent; local
+    rotations from the parents' worlds; the root path scaled."""
+    target, matched = p.target, p.matched
+    sw, sp = motion.world()
+    F, J = motion.frames, len(target)
+    world = np.empty((F, J, 4))
+    along = chain_worlds(p.chains, sw, p.source_tpose.world, p.target_tpose.world)
+    mapped = np.array([k for k in matched if k not in along], dtype=np.int64)
+    sources = np.array([matched[k] for k in mapped], dtype=np.int64)
+    turn = rot.mul(rot.conjugate(p.source_tpose.world[sources]), p.target_tpose.world[mapped])
+    world[:, mapped] = rot.mul(sw[:, sources], turn)
+    for k, w in along.items():
+        world[:, k] = w
+    resting = [k for k in range(J) if k not in matched and k not in along]
+    for k in resting:  # parents first: a joint at rest turns with its parent
+        parent = target.parents[k]
+        world[:, k] = rot.mul(world[:, parent], target.rest[k]) if parent >= 0 else target.rest[k]
+    has_parent = target.parents >= 0
+    rots = world.copy()
+    rots[:, has_parent] = rot.mul(rot.conjugate(world[:, target.parents[has_parent]]), world[:, has_parent])
+    rots[:, resting] = target.rest[resting]
+    trans = np.broadcast_to(target.offsets, (F, J, 3)).copy()
+    if p.tgt_root is not None:
+        parent = target.parents[p.tgt_root]
+        chain = _path(target, int(np.flatnonzero(target.parents < 0)[0]), parent) if parent >= 0 else []
+        pos, pw = np.zeros((F, 3)), np.broadcast_to(rot.IDENTITY, (F, 4))
+        for a in chain or []:  # the world place of the root's parent
+            pos = pos + rot.apply(pw, trans[:, a])
+            pw = world[:, a]
+        trans[:, p.tgt_root] = rot.apply(rot.conjugate(pw), sp[:, p.src_root] * p.ratio - pos)
+    conf = np.zeros((F, J), dtype=np.float32)
+    conf[:, mapped] = motion.confidence[:, sources]
+    for k in along:
+        conf[:, k] = motion.confidence[:, matched[k]] if k in matched else 1.0
+    groups = skeletons.performer_groups(target) if skeletons.is_performer(target) else skeletons.guess_groups(target.names)
+    if skeletons.is_performer(target):  # the performer's hinges bend about their anatomical axes
+        from mocap_cli.limits import align_anatomy
+
+        rots = align_anatomy(Motion(target, motion.times, rots, trans)).rotations
+    meta = {**{k: v for k, v in motion.meta.items() if k not in TARGET_LAYOUT}, **p.layout, "retarget": p.info}
     return Motion(target, motion.times.copy(), rots, trans, conf, groups, meta)
+
+
+def retarget(motion: Motion, target: Skeleton, user_map: dict[str, str] | None = None,
+             target_meta: dict | None = None) -> Motion:
+    """``motion`` transferred onto ``target`` (see the module docstring)."""
+    return apply(plan(motion.skeleton, target, user_map, target_meta, motion.world()[1][0] if motion.frames else None),
+                 motion)

@@ -161,7 +161,7 @@ def joint_angles(scaled: np.ndarray, model: str, hand: HandModel) -> dict[str, t
     return {k: (v[0], v[1]) for k, v in out.items()}
 
 
-def _axes(hand_side: str):
+def axes(hand_side: str):
     """The hinge (curl toward the palm) and spread axes of a hand in its T-pose frames."""
     sign = 1.0 if hand_side == "Left" else -1.0
     bone = np.array([sign, 0.0, 0.0])
@@ -182,7 +182,7 @@ def solve(stream, times: np.ndarray, drives: str | None = None, calibration: Cal
         raise InputError(f"the calibration of the {side.lower()} glove is for a {calibration.model} glove, "
                          f"this one is a {model}")
     scaled = calibration.scale(raw)
-    hinge, spread = _axes(side)
+    hinge, spread = axes(side)
     sk = skeleton or skeletons.performer()
     angles = joint_angles(scaled, model, hand or HandModel())
     names = [f"{k}{side}" for k in angles]
