@@ -37,6 +37,7 @@ COMMANDS = {
     "devices": ("mocap_cli.commands.devices", "List the capture devices connected."),
     "record": ("mocap_cli.commands.record", "Record the devices' raw streams to a take directory."),
     "solve": ("mocap_cli.commands.solve", "Solve a raw take into animation of the thesis performer."),
+    "live": ("mocap_cli.commands.live", "Solve while recording and stream the performer over VMC."),
     "stream": ("mocap_cli.commands.stream", "Replay a file as VMC (OSC over UDP) in real time."),
     "view": ("mocap_cli.commands.view", "Write a self-contained 3-D player page (HTML) of a take."),
     "preview": ("mocap_cli.commands.preview", "Draw a stick-figure preview (PNG contact sheet or MP4)."),

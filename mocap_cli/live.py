@@ -20,6 +20,6 @@ class LiveStatus:
             self.stream.write(f"\x1b[{self.lines}F")
         for name, s in statuses.items():
             self.stream.write(f"\x1b[2K{name:14s} {s.state:12s} {s.rate:7.2f} Hz {s.samples:8d} samples "
-                              f"{s.drops:5d} drops {s.errors:5d} errors\n")
+                              f"{s.drops:5d} drops {s.errors:5d} errors{'  ' + s.note if s.note else ''}\n")
         self.lines = len(statuses)
         self.stream.flush()

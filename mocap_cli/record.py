@@ -54,6 +54,7 @@ class Status:
     first_ns: int | None = None
     last_ns: int | None = None
     message: str | None = None
+    note: str = ""  # what else the live display shows (a sender's latency)
 
     @property
     def rate(self) -> float:
@@ -71,8 +72,10 @@ def _failure(e: Exception) -> str:
 
 
 def _reader(dev: StreamSpec, status: Status, q: queue.Queue, stop: threading.Event, go: threading.Event,
-            opened: threading.Event, events: list):
-    """Open the device (in this thread, which then reads it), wait for ``go``, read until ``stop``."""
+            opened: threading.Event, events: list, tap=None):
+    """Open the device (in this thread, which then reads it), wait for ``go``, read until
+    ``stop``; ``tap(stream, kind, host_ns, device_time, payload)`` hears of every sample after
+    it is queued for writing (it must not block; its failures are ignored)."""
     try:
         try:
             dev.driver.open()
@@ -96,6 +99,11 @@ def _reader(dev: StreamSpec, status: Status, q: queue.Queue, stop: threading.Eve
             except queue.Full:
                 status.drops += 1
             status.errors = dev.driver.errors()
+            if tap is not None:
+                try:
+                    tap(dev.name, dev.kind, host_ns, device_time, payload)
+                except Exception:  # a live consumer never stops the recording
+                    pass
         status.state = "stopped" if stop.is_set() else "ended"
     except DeviceGone as e:
         status.state, status.message = "disconnected", str(e)
@@ -132,13 +140,13 @@ def _writer(writer: rawtake.StreamWriter, status: Status, q: queue.Queue, stop: 
             pass
 
 
-def _start(devices: list[StreamSpec], statuses: dict, queues: dict, stop, go, events, keep_going: bool):
+def _start(devices: list[StreamSpec], statuses: dict, queues: dict, stop, go, events, keep_going: bool, tap=None):
     """Start a reader thread per device and wait until each has opened its device.
     Returns (threads, devices that opened); raises ``DeviceError`` naming every device
     that could not start, unless ``keep_going`` and some did."""
     opened = {d.name: threading.Event() for d in devices}
     threads = {d.name: threading.Thread(target=_reader, args=(d, statuses[d.name], queues[d.name], stop, go,
-                                                                opened[d.name], events),
+                                                                opened[d.name], events, tap),
                                         name=f"read-{d.name}", daemon=True) for d in devices}
     for t in threads.values():
         t.start()
@@ -177,7 +185,7 @@ def _unbreakable(report):
 
 def record(take_dir, devices: list[StreamSpec], duration: float | None = None, stop: threading.Event | None = None,
            on_status=None, status_period: float = 0.5, keep_going: bool = False, on_started=None,
-           performer: dict | None = None) -> dict:
+           performer: dict | None = None, tap=None) -> dict:
     """Record ``devices`` into the new directory ``take_dir`` until ``duration`` seconds
     pass, ``stop`` is set or Ctrl-C; returns the final manifest.
 
@@ -186,6 +194,8 @@ def record(take_dir, devices: list[StreamSpec], duration: float | None = None, s
     in the manifest's events) while the others record. ``on_started`` is called with
     the names of the streams being recorded once the take directory exists.
     ``performer``: facts about the performer kept in the manifest (``height_m``).
+    ``tap(stream, kind, host_ns, device_time, payload)``: every sample, as it is recorded
+    (``mocap live`` solves from it; it must not block).
     """
     take = Path(take_dir)
     if take.exists():
@@ -197,7 +207,7 @@ def record(take_dir, devices: list[StreamSpec], duration: float | None = None, s
     statuses = {d.name: Status() for d in devices}
     queues = {d.name: queue.Queue(maxsize=max(64, int(d.rate_hz * QUEUE_SECONDS))) for d in devices}
     events: list = []
-    readers, devices = _start(devices, statuses, queues, stop, go, events, keep_going)
+    readers, devices = _start(devices, statuses, queues, stop, go, events, keep_going, tap)
     for name, st in statuses.items():
         if name not in {d.name for d in devices}:
             events.append({"time_ns": time.monotonic_ns(), "device": name, "event": "failed to start",

@@ -381,6 +381,8 @@ class Plan:
     ratio: float
     info: dict
     layout: dict
+    groups: dict
+    anatomy: bool  # the target is the performer: its hinges turn to their anatomical axes
 
 
 def plan(source: Skeleton, target: Skeleton, user_map: dict[str, str] | None = None,
@@ -417,8 +419,10 @@ def plan(source: Skeleton, target: Skeleton, user_map: dict[str, str] | None = N
             "confidence": {target.names[k]: round(min(rs.confidence.get(j, 0.5), rt.confidence.get(k, 0.5)), 2)
                            if found.get(k) == j else 1.0 for k, j in sorted(matched.items())}}
     layout = {k: v for k, v in (target_meta or {}).items() if k in TARGET_LAYOUT}
+    anatomy = skeletons.is_performer(target)
+    groups = skeletons.performer_groups(target) if anatomy else skeletons.guess_groups(target.names)
     return Plan(source, target, matched, ms, mt, ts, tt, chain_weights(source, target, ms, mt), src_root, tgt_root,
-                ratio, info, layout)
+                ratio, info, layout, groups, anatomy)
 
 
 def apply(p: Plan, motion: Motion) -> Motion:
@@ -458,13 +462,12 @@ def apply(p: Plan, motion: Motion) -> Motion:
     conf[:, mapped] = motion.confidence[:, sources]
     for k in along:
         conf[:, k] = motion.confidence[:, matched[k]] if k in matched else 1.0
-    groups = skeletons.performer_groups(target) if skeletons.is_performer(target) else skeletons.guess_groups(target.names)
-    if skeletons.is_performer(target):  # the performer's hinges bend about their anatomical axes
+    if p.anatomy:  # the performer's hinges bend about their anatomical axes
         from mocap_cli.limits import align_anatomy
 
         rots = align_anatomy(Motion(target, motion.times, rots, trans)).rotations
     meta = {**{k: v for k, v in motion.meta.items() if k not in TARGET_LAYOUT}, **p.layout, "retarget": p.info}
-    return Motion(target, motion.times.copy(), rots, trans, conf, groups, meta)
+    return Motion(target, motion.times.copy(), rots, trans, conf, p.groups, meta)
 
 
 def retarget(motion: Motion, target: Skeleton, user_map: dict[str, str] | None = None,

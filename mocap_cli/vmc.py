@@ -30,23 +30,27 @@ def to_unity(position: np.ndarray, rotation: np.ndarray) -> tuple[np.ndarray, np
     return p, np.stack([q[..., 1], -q[..., 2], -q[..., 3], q[..., 0]], axis=-1)
 
 
-def frames(motion: Motion, blends: dict[str, np.ndarray] | None = None):
-    """One VMC bundle per frame of ``motion`` (a take on the ``unity`` rig): (time, packet)."""
-    sk = motion.skeleton
-    pos, rot = to_unity(motion.translations, motion.rotations)
-    names = [padded(n) for n in sk.names]
-    head = message("/VMC/Ext/OK", 1)
-    root = message(ROOT, "root", 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
+def packet(names, positions: np.ndarray, rotations: np.ndarray, t: float, blends: dict | None = None) -> bytes:
+    """One VMC bundle: the bones ``names`` at their local ``positions`` (J, 3) and
+    ``rotations`` (J, 4, w first) of ours, ``t`` the sender's seconds, ``blends`` name -> value."""
+    pos, rot = to_unity(positions, rotations)
+    values = np.concatenate([pos, rot], axis=-1).astype(">f4")
     prefix = padded(BONE) + padded(",sfffffff")
-    values = np.concatenate([pos, rot], axis=-1).astype(">f4")  # (F, J, 7)
+    bones = [prefix + padded(n) + values[j].tobytes() for j, n in enumerate(names)]
+    extra = []
+    if blends:
+        extra = [message("/VMC/Ext/Blend/Val", name, float(v)) for name, v in blends.items()]
+        extra.append(message("/VMC/Ext/Blend/Apply"))
+    return bundle([message("/VMC/Ext/OK", 1), message("/VMC/Ext/T", float(t)),
+                   message(ROOT, "root", 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0), *bones, *extra])
+
+
+def frames(motion: Motion):
+    """One VMC bundle per frame of ``motion`` (a take on the ``unity`` rig): (time, packet)."""
+    names = motion.skeleton.names
     for f in range(motion.frames):
         t = float(motion.times[f] - motion.times[0])
-        bones = [prefix + names[j] + values[f, j].tobytes() for j in range(len(sk))]
-        extra = []
-        if blends:
-            extra = [message("/VMC/Ext/Blend/Val", name, float(v[f])) for name, v in blends.items()]
-            extra.append(message("/VMC/Ext/Blend/Apply"))
-        yield t, bundle([head, message("/VMC/Ext/T", t), root, *bones, *extra])
+        yield t, packet(names, motion.translations[f], motion.rotations[f], t)
 
 
 def parse_address(text: str, default_host: str = "127.0.0.1") -> tuple[str, int]:

@@ -169,3 +169,29 @@ def test_a_vmc_performer_is_recorded_and_solves_like_the_file_it_sent(tmp_path):
             worst = max(worst, float(np.median(np.degrees(np.arccos(np.clip(cos, -1, 1))))))
     print(f"limbs of the recorded VMC performer against the file retargeted directly: worst median {worst:.2f} deg")
     assert worst < 3.0
+
+
+def test_live_streams_the_simulated_rig_while_recording_it_whole(receiver, tmp_path):
+    """``mocap live --simulate --record``: the body at its rate, each hand's fingers at the
+    glove's, Unity's bone names, and the take as ``record`` writes it (no sample dropped)."""
+    take = tmp_path / "take"
+    r = subprocess.run([sys.executable, "-m", "mocap_cli.cli", "live", "--simulate", "--vmc",
+                        f"127.0.0.1:{receiver.port}", "--record", str(take), "--duration", "4"],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    time.sleep(0.3)
+    whole, fingers = [], []
+    for data in receiver.packets:
+        bones = {m.message.params[0] for m in OscPacket(data).messages if m.message.address == "/VMC/Ext/Bone/Pos"}
+        (whole if "Hips" in bones else fingers).append(bones)
+    assert whole and all(b == HUMAN_BODY_BONES for b in whole)
+    assert fingers and all(b <= HUMAN_BODY_BONES and all("Proximal" in n or "Intermediate" in n or "Distal" in n
+                                                         for n in b) for b in fingers)
+    manifest = json.loads((take / "take.json").read_text())
+    counts = manifest["counts"]
+    assert manifest["status"] == "complete" and all(c["drops"] == 0 and c["written"] == c["samples"]
+                                                    for c in counts.values())
+    body_rate = len(whole) / manifest["duration"]
+    assert 25.0 <= body_rate <= 31.0, body_rate  # the body's 30 Hz, less the first frames of no body
+    assert len(fingers) > len(whole)  # two gloves at 75 Hz
+    assert "latency" in r.stderr and "body bundles" in r.stderr

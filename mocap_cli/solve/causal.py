@@ -87,16 +87,22 @@ class Glove:
     upper: np.ndarray | None = None
 
 
-def glove_sample(state: Glove, stream, skeleton) -> dict[int, np.ndarray]:
-    """Local rotations of the fingers (joint index -> (4,)) after one glove sample
-    (``stream``: a stream-like object holding that one payload, its kind and layout)."""
+def glove_range(state: Glove, stream) -> tuple[np.ndarray, str]:
+    """One glove sample's raw values (1, n) and model, the glove's range widened by them."""
     raw, model = glove.sensor_values(stream)
     state.lower = raw[0] if state.lower is None else np.minimum(state.lower, raw[0])
     state.upper = raw[0] if state.upper is None else np.maximum(state.upper, raw[0])
+    return raw, model
+
+
+def glove_fingers(state: Glove, raw: np.ndarray, model: str, skeleton) -> dict[int, np.ndarray]:
+    """Local rotations of the fingers (joint index -> (4,)) for the raw values of a sample,
+    scaled by the glove's range so far."""
     scaled = glove.Calibration(state.lower, state.upper, model).scale(raw)
     side = state.hand.capitalize()
     hinge, spread = glove.axes(side)
-    out = {}
-    for name, (flex, abd) in glove.joint_angles(scaled, model, glove.HandModel()).items():
-        out[skeleton.index(f"{name}{side}")] = rot.mul(rot.exp(spread * abd[:, None]), rot.exp(hinge * flex[:, None]))[0]
-    return out
+    angles = glove.joint_angles(scaled, model, glove.HandModel())
+    flex = np.array([f[0] for f, _ in angles.values()])
+    abd = np.array([a[0] for _, a in angles.values()])
+    rots = rot.mul(rot.exp(spread * abd[:, None]), rot.exp(hinge * flex[:, None]))
+    return {skeleton.index(f"{name}{side}"): q for name, q in zip(angles, rots)}

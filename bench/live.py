@@ -1,0 +1,87 @@
+"""mocap live on the simulated rig: latency, send rates and CPU, against recording alone.
+
+Runs ``mocap live --simulate --record`` and ``mocap record --simulate`` (gloves and Kinect
+body frames; the same twins) for ``--seconds`` each in a child process, the live one sending
+to a receiver on 127.0.0.1 that timestamps every datagram. Prints, from the live run's own
+summary and the receiver: body bundles per second (goal: the body's 30 Hz), finger bundles
+per second (goal: the gloves' 75 Hz each), the latency from a body frame's arrival to its
+packet (goal: <= 15 ms median, <= 40 ms p99), drops in the take (goal: 0), and the CPU
+share of one core of each run (goal: <= 30 % for live) with their ratio.
+
+Run: ``python bench/live.py [--seconds 10]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import resource
+import socket
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+
+def child_cpu(args: list[str]) -> tuple[float, float, subprocess.CompletedProcess]:
+    """(CPU seconds, wall seconds, result) of ``python -m mocap_cli.cli ARGS``."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    start = time.perf_counter()
+    r = subprocess.run([sys.executable, "-m", "mocap_cli.cli", *args], capture_output=True, text=True)
+    wall = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime), wall, r
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seconds", type=float, default=10.0)
+    args = ap.parse_args()
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", 0))
+    sock.settimeout(0.2)
+    port = sock.getsockname()[1]
+    arrivals: list[tuple[float, int]] = []
+    stop = threading.Event()
+
+    def receive():
+        while not stop.is_set():
+            try:
+                data, _ = sock.recvfrom(65536)
+            except socket.timeout:
+                continue
+            arrivals.append((time.perf_counter(), data.count(b"/VMC/Ext/Bone/Pos")))
+
+    thread = threading.Thread(target=receive, daemon=True)
+    thread.start()
+    with tempfile.TemporaryDirectory() as tmp:
+        seconds = f"{args.seconds:g}"
+        live_cpu, live_wall, live = child_cpu(["live", "--simulate", "--vmc", f"127.0.0.1:{port}", "--record",
+                                               str(Path(tmp) / "live"), "--duration", seconds])
+        rec_cpu, rec_wall, rec = child_cpu(["record", "--simulate", "--glove", "right", "--glove", "left", "--kinect",
+                                            "--kinect-mode", "body", "-o", str(Path(tmp) / "rec"), "--duration", seconds])
+        stop.set()
+        thread.join()
+        manifest = json.loads((Path(tmp) / "live" / "take.json").read_text())
+    if live.returncode or rec.returncode:
+        sys.exit(f"a run failed:\n{live.stderr}\n{rec.stderr}")
+    body = [t for t, n in arrivals if n > 30]
+    fingers = [t for t, n in arrivals if 0 < n <= 30]
+    summary = re.search(r"latency ([\d.]+) ms median, ([\d.]+) ms p99", live.stderr)
+    span = manifest["duration"]
+    drops = sum(c["drops"] for c in manifest["counts"].values())
+    print(f"body bundles      {len(body) / span:7.2f} /s   (goal 30)")
+    print(f"finger bundles    {len(fingers) / span:7.2f} /s   (goal 150: two gloves at 75 Hz)")
+    if summary:
+        print(f"latency           {float(summary[1]):7.2f} ms median, {float(summary[2]):.2f} ms p99   (goal 15, 40)")
+    print(f"take drops        {drops:7d}      (goal 0)")
+    print(f"CPU, live         {100 * live_cpu / live_wall:7.1f} % of one core (goal <= 30 %)")
+    print(f"CPU, record alone {100 * rec_cpu / rec_wall:7.1f} % of one core")
+    print(f"live / record     {live_cpu / rec_cpu:7.2f}")
+
+
+if __name__ == "__main__":
+    main()

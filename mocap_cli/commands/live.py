@@ -1,0 +1,88 @@
+"""``mocap live``: solve while recording and stream the performer over VMC."""
+
+from __future__ import annotations
+
+import shutil
+import tempfile
+from pathlib import Path
+
+import click
+
+from mocap_cli.commands.common import UserError
+from mocap_cli.commands.record import glove_specs, webcam_size
+from mocap_cli.commands.stream import vmc_address
+
+
+@click.command(short_help="Solve while recording and stream the performer over VMC.")
+@click.option("--vmc", "address", required=True, metavar="HOST:PORT", callback=vmc_address,
+              help="Where the VMC receiver listens (EVMC4U, VMC4UE, VMC4B, VSeeFace, Warudo: port 39539 by default).")
+@click.option("--glove", "gloves", multiple=True, metavar="HAND=PORT", help="A glove, as for 'mocap record'.")
+@click.option("--kinect", is_flag=True, help="The Kinect v2's body frames (the SDK's, Windows; or --simulate).")
+@click.option("--webcam", metavar="SOURCE", help="A webcam, recorded with --record (its face is not solved live yet).")
+@click.option("--size", default="640x480", show_default=True, help="Webcam resolution to ask for.")
+@click.option("--record", "take_dir", type=click.Path(file_okay=False, path_type=Path),
+              help="Also write the raw take here, with every guarantee 'mocap record' gives.")
+@click.option("--duration", type=click.FloatRange(min=0, min_open=True), help="Seconds to run (default: until Ctrl-C).")
+@click.option("--simulate", is_flag=True, help="Simulated twins: without device options, two gloves and a Kinect.")
+def command(address, gloves, kinect, webcam, size, take_dir, duration, simulate):
+    """Open the devices as 'mocap record' does, solve each Kinect body frame and glove
+    sample the moment it arrives (causally: the 1-euro filter, bone lengths from the first
+    second, each glove's range so far) and send the performer to a VMC receiver on Unity's
+    HumanBodyBones: a bundle per body frame (30 Hz), a finger bundle per glove sample
+    (75 Hz). With --record the raw take is written at the same time at full rate; solving
+    and sending never hold the recording up. A live status line shows each device, the send
+    rate, the latency and the drops.
+
+    \b
+    Examples:
+      mocap live --simulate --vmc 127.0.0.1:39539 --duration 30
+      mocap live --kinect --glove right=usb --glove left=usb --vmc 192.168.1.20:39539 --record take07
+    """
+    from formats import rawtake
+    from mocap_cli import rig
+    from mocap_cli.live import LiveStatus
+    from mocap_cli.record import record
+    from mocap_cli.vmc_live import Sender
+
+    specs = glove_specs(gloves)
+    if simulate and not (specs or kinect or webcam):
+        specs, kinect = [("right", "usb"), ("left", "usb")], True
+    if not (specs or kinect or webcam):
+        raise UserError("no device to stream: give --kinect, --glove or --simulate")
+    if take_dir is not None and take_dir.exists():
+        raise UserError(f"{take_dir}: exists; a take is never overwritten, choose a new name")
+    host, port = address
+    scratch = None
+    if take_dir is None:  # the same recorder runs; its take is thrown away at the end
+        scratch = Path(tempfile.mkdtemp(prefix="mocap-live-"))
+        target = scratch / "take"
+    else:
+        target = take_dir
+    try:
+        with tempfile.TemporaryDirectory(prefix="mocap-rig-") as work:
+            streams = rig.build(specs, kinect, webcam, simulate, webcam_size(size), work,
+                                kinect_mode="body" if kinect else None, note=lambda text: click.echo(text, err=True))
+            hands = {s.name: s.info.get("drives_hand") or s.info.get("hand") or s.name.split("-")[-1]
+                     for s in streams if s.kind.startswith("glove")}
+            with Sender(host, port, {s.name: s.layout for s in streams}, hands) as sender:
+                draw = LiveStatus()
+
+                def status(statuses):
+                    draw({**statuses, "vmc": sender.status})
+
+                click.echo(f"streaming {', '.join(s.name for s in streams)} to {host}:{port}"
+                           + (f", recording into {take_dir}" if take_dir else "")
+                           + (f" for {duration:g} s" if duration else "; Ctrl-C ends"), err=True)
+                manifest = record(target, streams, duration, on_status=status, tap=sender.tap)
+            done = sender.summary()
+    finally:
+        if scratch is not None:
+            shutil.rmtree(scratch, ignore_errors=True)
+    latency = (f"latency {done['latency_median_ms']:.1f} ms median, {done['latency_p99_ms']:.1f} ms p99"
+               if done["latency_median_ms"] is not None else "no body frame solved")
+    click.echo(f"sent {done['bundles']} body bundles ({done['rate']:.1f}/s) and {done['finger_bundles']} finger "
+               f"bundles; {latency}; {done['drops']} dropped, {done['errors']} unsolvable", err=True)
+    if take_dir is not None:
+        click.echo(rawtake.render_take(rawtake.describe_take(rawtake.read_take(take_dir))))
+    if manifest["status"] not in ("complete", "interrupted"):
+        raise UserError(f"the recording stopped early: {manifest['status']}")
