@@ -1,9 +1,11 @@
 """``mocap live``'s sender: the recorder's samples solved as they come and sent as VMC.
 
 The recorder hands every sample to ``Sender.tap`` (never blocking: a full queue drops the
-live copy, never the recorded one); one thread solves them causally
-(``solve.causal``) and sends: a whole bundle on the unity rig per Kinect body frame (the
-body's rate), a bundle of a hand's finger bones per glove sample (the glove's rate).
+live copy, never the recorded one); a thread for the body and one for the gloves solve
+them causally (``solve.causal``) and send: a whole bundle on the unity rig per Kinect body
+frame (the body's rate), a bundle of a hand's finger bones per glove sample (the glove's
+rate); a third finds the face in the newest webcam frame (tracked from the last,
+``face.track_frame``) and its blend shapes (``blends``) go with the next body bundle.
 Latency is from a sample's arrival on the host clock to its packet leaving.
 """
 
@@ -31,10 +33,15 @@ QUEUE = 256  # samples waiting for the solver before the live copy drops them
 class Sender:
     """Solve and send the samples of the streams ``layouts`` (name -> layout) to host:port."""
 
-    def __init__(self, host: str, port: int, layouts: dict, hands: dict):
+    def __init__(self, host: str, port: int, layouts: dict, hands: dict, blend: str = "vrm0", has_body: bool = True):
         self.address = (host, port)
-        self.layouts, self.hands = layouts, hands
-        self.queue: queue.Queue = queue.Queue(maxsize=QUEUE)
+        self.layouts, self.hands, self.preset, self.has_body = layouts, hands, blend, has_body
+        self.queues = {"body": queue.Queue(maxsize=QUEUE), "gloves": queue.Queue(maxsize=QUEUE),
+                       "face": queue.Queue(maxsize=QUEUE)}
+        self.blends: dict[str, float] = {}
+        self.face_bundles = 0
+        self.face_problem: str | None = None
+        self.landmarker = None  # (pipe, process) of the face worker, once a webcam frame came
         self.stop = threading.Event()
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.status = Status(state="sending")
@@ -46,40 +53,58 @@ class Sender:
         self.fingers: dict[int, np.ndarray] = {}
         self.plan = None
         self.start_ns = time.monotonic_ns()
-        self.thread = threading.Thread(target=self._run, name="vmc-send", daemon=True)
+        # the body and the gloves each on a thread of their own: fingers keep the gloves' rate
+        # while a body frame is being solved
+        self.threads = [threading.Thread(target=self._run, args=(q,), name=f"vmc-{name}", daemon=True)
+                        for name, q in self.queues.items()]
 
     def tap(self, stream, kind, host_ns, device_time, payload):
+        q = self.queues["body"] if kind == "kinect2" else self.queues["gloves"] if kind in GLOVE_KINDS else \
+            self.queues["face"] if kind == "webcam" else None
+        if q is None:
+            return
         try:
-            self.queue.put_nowait((stream, kind, host_ns, payload))
+            q.put_nowait((stream, kind, host_ns, payload))
         except queue.Full:
             self.status.drops += 1
 
     def __enter__(self):
-        self.thread.start()
+        for t in self.threads:
+            t.start()
         return self
 
     def __exit__(self, *exc):
         self.stop.set()
-        self.thread.join(timeout=10.0)
+        for t in self.threads:
+            t.join(timeout=10.0)
         self.sock.close()
+        if self.landmarker is not None:
+            pipe, worker = self.landmarker
+            pipe.close()
+            worker.join(timeout=5.0)
+            if worker.is_alive():
+                worker.kill()
 
-    def _run(self):
-        while not (self.stop.is_set() and self.queue.empty()):
+    def _run(self, q: queue.Queue):
+        while not (self.stop.is_set() and q.empty()):
             try:
-                waiting = [self.queue.get(timeout=0.1)]
+                waiting = [q.get(timeout=0.1)]
             except queue.Empty:
                 continue
             while True:  # everything that waits: a glove's older samples only widen its range
                 try:
-                    waiting.append(self.queue.get_nowait())
+                    waiting.append(q.get_nowait())
                 except queue.Empty:
                     break
-            newest = {item[0]: i for i, item in enumerate(waiting) if item[1] in GLOVE_KINDS}
+            newest = {item[0]: i for i, item in enumerate(waiting)}
             for i, (stream, kind, host_ns, payload) in enumerate(waiting):
                 try:
                     if kind == "kinect2":
                         self._count(host_ns, self._body(host_ns, payload))
-                    elif kind in GLOVE_KINDS:
+                    elif kind == "webcam":
+                        if newest[stream] == i:  # the face of the newest frame only
+                            self._face(payload)
+                    else:
                         self._fingers(stream, kind, payload, send=newest[stream] == i)
                 except Exception:  # a sample the live solve cannot take is counted, the stream goes on
                     self.status.errors += 1
@@ -92,13 +117,41 @@ class Sender:
         self.status.samples += 1
         self.status.first_ns = self.status.first_ns or now
         self.status.last_ns = now
-        self.status.note = f"latency {np.median(self.latency_ms[-60:]):.1f} ms, {self.finger_bundles} finger bundles"
+        self.status.note = (f"latency {np.median(self.latency_ms[-60:]):.1f} ms, {self.finger_bundles} finger bundles, "
+                            f"{self.face_problem or f'{self.face_bundles} faces'}")
 
-    def _send(self, names, positions, rotations):
-        self.sock.sendto(vmc.packet(names, positions, rotations, (time.monotonic_ns() - self.start_ns) * 1e-9),
-                         self.address)
+    def _send(self, names, positions, rotations, blends=None):
+        self.sock.sendto(vmc.packet(names, positions, rotations, (time.monotonic_ns() - self.start_ns) * 1e-9,
+                                    blends), self.address)
 
-    def _body(self, host_ns: int, payload: bytes) -> bool:
+    def _face(self, jpeg: bytes) -> None:  # on the face's thread
+        """The newest webcam frame's face as blend shapes (found in a process of its own, so
+        the body and the gloves keep their core), sent with the next body bundle (or at
+        once when no body is streamed)."""
+        if self.face_problem:
+            return
+        if self.landmarker is None:
+            import multiprocessing
+
+            ours, theirs = multiprocessing.get_context("spawn").Pipe()
+            worker = multiprocessing.get_context("spawn").Process(target=face_worker, args=(theirs, self.preset),
+                                                                  name="mocap-live-face", daemon=True)
+            worker.start()
+            self.landmarker = (ours, worker)
+        pipe, _ = self.landmarker
+        pipe.send_bytes(jpeg)
+        answer = pipe.recv()
+        if isinstance(answer, str):  # the face extra is missing: the body and fingers still stream
+            self.face_problem = answer
+            return
+        if answer is None:
+            return
+        self.blends = answer
+        self.face_bundles += 1
+        if not self.has_body:
+            self._send([], np.zeros((0, 3)), np.zeros((0, 4)), self.blends)
+
+    def _body(self, host_ns: int, payload: bytes) -> bool:  # on the body's thread
         solved = causal.body_frame(self.body, payload, host_ns * 1e-9)
         if solved is None:
             return False
@@ -107,13 +160,13 @@ class Sender:
         if self.plan is None or self.plan.source is not sk:
             self.plan = plan(sk, self.unity)
         rots = rots.copy()
-        for j, q in self.fingers.items():
+        for j, q in dict(self.fingers).items():  # the gloves' thread's latest
             rots[j] = q
         trans = sk.offsets.copy()
         base = sk.index("SpineBase")
         trans[base] = hips - sk.offsets[sk.parents[base]]
         frame = apply(self.plan, Motion(sk, np.zeros(1), rots[None], trans[None]))
-        self._send(self.unity.names, frame.translations[0], frame.rotations[0])
+        self._send(self.unity.names, frame.translations[0], frame.rotations[0], dict(self.blends) or None)
         return True
 
     def _fingers(self, stream: str, kind: str, payload: bytes, send: bool = True) -> None:
@@ -136,7 +189,32 @@ class Sender:
     def summary(self) -> dict:
         lat = np.array(self.latency_ms)
         rate = self.status.rate
-        return {"bundles": self.status.samples, "finger_bundles": self.finger_bundles, "rate": rate,
+        return {"bundles": self.status.samples, "finger_bundles": self.finger_bundles, "faces": self.face_bundles,
+                "face_problem": self.face_problem, "rate": rate,
                 "drops": self.status.drops, "errors": self.status.errors,
                 "latency_median_ms": float(np.median(lat)) if lat.size else None,
                 "latency_p99_ms": float(np.percentile(lat, 99)) if lat.size else None}
+
+
+def face_worker(pipe, preset: str) -> None:
+    """The face's process: for each JPEG frame it is sent, the blend shapes of the face in
+    it (a dict), None when no face is found, or once a sentence why no face can be found."""
+    import cv2
+
+    from mocap_cli.solve import blends, face
+
+    try:
+        landmarker, tracking = face.DlibLandmarker(), face.Tracking()
+    except ImportError as e:
+        landmarker, problem = None, f"no face: {e}"
+    while True:
+        try:
+            jpeg = pipe.recv_bytes()
+        except (EOFError, OSError):
+            return
+        if landmarker is None:
+            pipe.send(problem)
+            continue
+        gray = cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_GRAYSCALE)
+        points = face.track_frame(gray, landmarker, tracking)[0] if gray is not None else None
+        pipe.send(None if points is None else blends.weights(points, preset))

@@ -173,17 +173,25 @@ def test_a_vmc_performer_is_recorded_and_solves_like_the_file_it_sent(tmp_path):
 
 def test_live_streams_the_simulated_rig_while_recording_it_whole(receiver, tmp_path):
     """``mocap live --simulate --record``: the body at its rate, each hand's fingers at the
-    glove's, Unity's bone names, and the take as ``record`` writes it (no sample dropped)."""
+    glove's, the face's VRM blend shapes, Unity's bone names, and the take as ``record``
+    writes it (no sample dropped)."""
     take = tmp_path / "take"
     r = subprocess.run([sys.executable, "-m", "mocap_cli.cli", "live", "--simulate", "--vmc",
-                        f"127.0.0.1:{receiver.port}", "--record", str(take), "--duration", "4"],
+                        f"127.0.0.1:{receiver.port}", "--record", str(take), "--duration", "6"],
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
     time.sleep(0.3)
-    whole, fingers = [], []
+    whole, fingers, faces = [], [], []
     for data in receiver.packets:
-        bones = {m.message.params[0] for m in OscPacket(data).messages if m.message.address == "/VMC/Ext/Bone/Pos"}
+        messages = [m.message for m in OscPacket(data).messages]
+        bones = {m.params[0] for m in messages if m.address == "/VMC/Ext/Bone/Pos"}
         (whole if "Hips" in bones else fingers).append(bones)
+        shapes = {m.params[0]: m.params[1] for m in messages if m.address == "/VMC/Ext/Blend/Val"}
+        if shapes:
+            assert messages[-1].address == "/VMC/Ext/Blend/Apply"  # the values, then apply them
+            faces.append(shapes)
+    assert faces and all(set(f) == {"A", "I", "U", "E", "O", "Blink", "Blink_L", "Blink_R"} and
+                         all(0.0 <= v <= 1.0 for v in f.values()) for f in faces)
     assert whole and all(b == HUMAN_BODY_BONES for b in whole)
     assert fingers and all(b <= HUMAN_BODY_BONES and all("Proximal" in n or "Intermediate" in n or "Distal" in n
                                                          for n in b) for b in fingers)

@@ -18,18 +18,21 @@ from mocap_cli.commands.stream import vmc_address
               help="Where the VMC receiver listens (EVMC4U, VMC4UE, VMC4B, VSeeFace, Warudo: port 39539 by default).")
 @click.option("--glove", "gloves", multiple=True, metavar="HAND=PORT", help="A glove, as for 'mocap record'.")
 @click.option("--kinect", is_flag=True, help="The Kinect v2's body frames (the SDK's, Windows; or --simulate).")
-@click.option("--webcam", metavar="SOURCE", help="A webcam, recorded with --record (its face is not solved live yet).")
+@click.option("--webcam", metavar="SOURCE", help="A webcam: its face as blend shapes (the [face] extra).")
+@click.option("--blend", type=click.Choice(["vrm0", "arkit"]), default="vrm0", show_default=True,
+              help="The face's blend shape names: VRM 0.x presets (A I U E O, Blink, Blink_L, Blink_R) or ARKit's.")
 @click.option("--size", default="640x480", show_default=True, help="Webcam resolution to ask for.")
 @click.option("--record", "take_dir", type=click.Path(file_okay=False, path_type=Path),
               help="Also write the raw take here, with every guarantee 'mocap record' gives.")
 @click.option("--duration", type=click.FloatRange(min=0, min_open=True), help="Seconds to run (default: until Ctrl-C).")
-@click.option("--simulate", is_flag=True, help="Simulated twins: without device options, two gloves and a Kinect.")
-def command(address, gloves, kinect, webcam, size, take_dir, duration, simulate):
+@click.option("--simulate", is_flag=True,
+              help="Simulated twins: without device options, two gloves, a Kinect and a webcam.")
+def command(address, gloves, kinect, webcam, blend, size, take_dir, duration, simulate):
     """Open the devices as 'mocap record' does, solve each Kinect body frame and glove
     sample the moment it arrives (causally: the 1-euro filter, bone lengths from the first
     second, each glove's range so far) and send the performer to a VMC receiver on Unity's
     HumanBodyBones: a bundle per body frame (30 Hz), a finger bundle per glove sample
-    (75 Hz). With --record the raw take is written at the same time at full rate; solving
+    (75 Hz), the webcam's face as blend shapes (blinks and A I U E O from its landmarks). With --record the raw take is written at the same time at full rate; solving
     and sending never hold the recording up. A live status line shows each device, the send
     rate, the latency and the drops.
 
@@ -46,7 +49,7 @@ def command(address, gloves, kinect, webcam, size, take_dir, duration, simulate)
 
     specs = glove_specs(gloves)
     if simulate and not (specs or kinect or webcam):
-        specs, kinect = [("right", "usb"), ("left", "usb")], True
+        specs, kinect, webcam = [("right", "usb"), ("left", "usb")], True, "0"
     if not (specs or kinect or webcam):
         raise UserError("no device to stream: give --kinect, --glove or --simulate")
     if take_dir is not None and take_dir.exists():
@@ -64,7 +67,7 @@ def command(address, gloves, kinect, webcam, size, take_dir, duration, simulate)
                                 kinect_mode="body" if kinect else None, note=lambda text: click.echo(text, err=True))
             hands = {s.name: s.info.get("drives_hand") or s.info.get("hand") or s.name.split("-")[-1]
                      for s in streams if s.kind.startswith("glove")}
-            with Sender(host, port, {s.name: s.layout for s in streams}, hands) as sender:
+            with Sender(host, port, {s.name: s.layout for s in streams}, hands, blend, kinect) as sender:
                 draw = LiveStatus()
 
                 def status(statuses):
@@ -80,8 +83,9 @@ def command(address, gloves, kinect, webcam, size, take_dir, duration, simulate)
             shutil.rmtree(scratch, ignore_errors=True)
     latency = (f"latency {done['latency_median_ms']:.1f} ms median, {done['latency_p99_ms']:.1f} ms p99"
                if done["latency_median_ms"] is not None else "no body frame solved")
+    faces = done["face_problem"] or f"{done['faces']} faces"
     click.echo(f"sent {done['bundles']} body bundles ({done['rate']:.1f}/s) and {done['finger_bundles']} finger "
-               f"bundles; {latency}; {done['drops']} dropped, {done['errors']} unsolvable", err=True)
+               f"bundles, {faces}; {latency}; {done['drops']} dropped, {done['errors']} unsolvable", err=True)
     if take_dir is not None:
         click.echo(rawtake.render_take(rawtake.describe_take(rawtake.read_take(take_dir))))
     if manifest["status"] not in ("complete", "interrupted"):

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import functools
 import threading
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -132,6 +133,39 @@ def box_around(pts: np.ndarray) -> tuple:
     return (*(c - half), *(c + half))
 
 
+@dataclass
+class Tracking:
+    """Where the face was in the last frame: the predictor's box and the eye distance."""
+
+    box: tuple | None = None
+    iod: float | None = None
+
+
+def track_frame(gray: np.ndarray, landmarker, state: Tracking) -> tuple[np.ndarray | None, int]:
+    """The 68 image points (68, 2) of the face in one grey frame, or None, and how many
+    detections that took: the face is searched for (once more when the last frame's box
+    lost it) only when there is no box from the last frame. ``state`` is updated."""
+    h, w = gray.shape
+    detections = 0
+    for _ in (0, 1):
+        fresh = state.box is None
+        if fresh:
+            state.box = landmarker.detect(gray)
+            detections += 1
+            if state.box is None:
+                return None, detections
+        pts = landmarker.fit(gray, state.box)
+        if fresh and pts is not None:  # fit again in the predictor's own framing of the face
+            pts = landmarker.fit(gray, box_around(pts))
+        d = np.linalg.norm(pts[OUTER_EYES[0]] - pts[OUTER_EYES[1]]) if pts is not None else 0.0
+        inside = pts is not None and (pts.min(0) >= -0.1 * w).all() and (pts.max(0) <= 1.1 * np.array([w, h])).all()
+        if inside and d > 5 and (state.iod is None or abs(d - state.iod) <= JUMP * state.iod):
+            state.box, state.iod = box_around(pts), d  # the next frame's box
+            return pts, detections
+        state.box, state.iod = None, None  # lost: detect again (once) in this frame
+    return None, detections
+
+
 def landmarks(frames, landmarker) -> tuple[np.ndarray, np.ndarray, int]:
     """68 image points (F, 68, 2) per JPEG frame, found mask (F,), and detections run; each
     frame done is counted (``workers.advance``) for the progress of ``landmarks_parallel``."""
@@ -142,29 +176,14 @@ def landmarks(frames, landmarker) -> tuple[np.ndarray, np.ndarray, int]:
     n = len(frames)
     out = np.zeros((n, 68, 2))
     found = np.zeros(n, dtype=bool)
-    box, iod, detections = None, None, 0
+    state, detections = Tracking(), 0
     for f, jpeg in enumerate(frames):
         gray = cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_GRAYSCALE)
-        if gray is None:
-            continue
-        h, w = gray.shape
-        for _ in (0, 1):
-            fresh = box is None
-            if fresh:
-                box = landmarker.detect(gray)
-                detections += 1
-                if box is None:
-                    break
-            pts = landmarker.fit(gray, box)
-            if fresh and pts is not None:  # fit again in the predictor's own framing of the face
-                pts = landmarker.fit(gray, box_around(pts))
-            d = np.linalg.norm(pts[OUTER_EYES[0]] - pts[OUTER_EYES[1]]) if pts is not None else 0.0
-            inside = pts is not None and (pts.min(0) >= -0.1 * w).all() and (pts.max(0) <= 1.1 * np.array([w, h])).all()
-            if inside and d > 5 and (iod is None or abs(d - iod) <= JUMP * iod):
-                out[f], found[f], iod = pts, True, d
-                box = box_around(pts)  # the next frame's box
-                break
-            box, iod = None, None  # lost: detect again (once) in this frame
+        if gray is not None:
+            pts, tried = track_frame(gray, landmarker, state)
+            detections += tried
+            if pts is not None:
+                out[f], found[f] = pts, True
         advance()
     return out, found, detections
 
