@@ -1,14 +1,15 @@
 """mocap live on the simulated rig: latency, send rates and CPU, against recording alone.
 
-Runs ``mocap live --simulate --record`` and ``mocap record --simulate`` (gloves and Kinect
-body frames; the same twins) for ``--seconds`` each in a child process, the live one sending
+Runs ``mocap live --simulate --record`` and ``mocap record --simulate`` (gloves, Kinect body
+frames and webcam, or without the webcam with ``--no-webcam``; the same twins) for
+``--seconds`` each in a child process, the live one sending
 to a receiver on 127.0.0.1 that timestamps every datagram. Prints, from the live run's own
 summary and the receiver: body bundles per second (goal: the body's 30 Hz), finger bundles
 per second (goal: the gloves' 75 Hz each), the latency from a body frame's arrival to its
 packet (goal: <= 15 ms median, <= 40 ms p99), drops in the take (goal: 0), and the CPU
 share of one core of each run (goal: <= 30 % for live) with their ratio.
 
-Run: ``python bench/live.py [--seconds 10]``.
+Run: ``python bench/live.py [--seconds 10] [--no-webcam]``.
 """
 
 from __future__ import annotations
@@ -26,6 +27,9 @@ import time
 from pathlib import Path
 
 
+RIG = ["--glove", "right", "--glove", "left", "--webcam", "0"]  # with --kinect: the live rig of --simulate
+
+
 def child_cpu(args: list[str]) -> tuple[float, float, subprocess.CompletedProcess]:
     """(CPU seconds, wall seconds, result) of ``python -m mocap_cli.cli ARGS``."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -39,7 +43,9 @@ def child_cpu(args: list[str]) -> tuple[float, float, subprocess.CompletedProces
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=10.0)
+    ap.add_argument("--no-webcam", action="store_true", help="gloves and Kinect only (no face)")
     args = ap.parse_args()
+    extra = ["--glove", "right", "--glove", "left", "--kinect"] if args.no_webcam else []
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.bind(("127.0.0.1", 0))
     sock.settimeout(0.2)
@@ -59,9 +65,9 @@ def main() -> None:
     thread.start()
     with tempfile.TemporaryDirectory() as tmp:
         seconds = f"{args.seconds:g}"
-        live_cpu, live_wall, live = child_cpu(["live", "--simulate", "--vmc", f"127.0.0.1:{port}", "--record",
+        live_cpu, live_wall, live = child_cpu(["live", "--simulate", *extra, "--vmc", f"127.0.0.1:{port}", "--record",
                                                str(Path(tmp) / "live"), "--duration", seconds])
-        rec_cpu, rec_wall, rec = child_cpu(["record", "--simulate", "--glove", "right", "--glove", "left", "--kinect",
+        rec_cpu, rec_wall, rec = child_cpu(["record", "--simulate", *(extra or RIG), "--kinect",
                                             "--kinect-mode", "body", "-o", str(Path(tmp) / "rec"), "--duration", seconds])
         stop.set()
         thread.join()

@@ -28,6 +28,7 @@ from mocap_cli.solve import causal
 from mocap_cli.solve.glove import GLOVE_KINDS
 
 QUEUE = 256  # samples waiting for the solver before the live copy drops them
+FACE_HZ = 15.0  # the face is looked for this often at most: blinks and vowels need no more
 
 
 class Sender:
@@ -41,6 +42,7 @@ class Sender:
         self.blends: dict[str, float] = {}
         self.face_bundles = 0
         self.face_problem: str | None = None
+        self.face_at = 0.0
         self.landmarker = None  # (pipe, process) of the face worker, once a webcam frame came
         self.stop = threading.Event()
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -128,8 +130,10 @@ class Sender:
         """The newest webcam frame's face as blend shapes (found in a process of its own, so
         the body and the gloves keep their core), sent with the next body bundle (or at
         once when no body is streamed)."""
-        if self.face_problem:
+        now = time.monotonic()
+        if self.face_problem or now - self.face_at < 1.0 / FACE_HZ:
             return
+        self.face_at = now
         if self.landmarker is None:
             import multiprocessing
 

@@ -203,3 +203,22 @@ def test_live_streams_the_simulated_rig_while_recording_it_whole(receiver, tmp_p
     assert 25.0 <= body_rate <= 31.0, body_rate  # the body's 30 Hz, less the first frames of no body
     assert len(fingers) > len(whole)  # two gloves at 75 Hz
     assert "latency" in r.stderr and "body bundles" in r.stderr
+
+
+def test_the_live_body_solve_turns_every_joint_as_the_offline_one():
+    """A real recording (NTU RGB+D) frame by frame through the live path's float solve
+    against the offline solve's arrays: the same rotations."""
+    from formats import bodies
+    from formats import rotations as rot
+    from mocap_cli.solve import causal, kinect
+
+    rec = bodies.read(DATA / "kinect" / "ntu_S001C001P001R001A001.skeleton")
+    person = rec.order()[0]
+    camera = rec.positions[rec.present[:, person], person]
+    sk = skeletons.performer(face=False)
+    m = kinect.camera_to_world(kinect.body_floor(camera, rec.states[rec.present[:, person], person])[None])
+    world = camera @ m[:3, :3].T + m[:3, 3]
+    offline = kinect.body_rotations(sk, world)
+    plan = kinect.aims(sk)
+    live = np.stack([causal.frame_rotations(sk, plan, f) for f in world])
+    assert np.degrees(rot.angle_between(offline, live)).max() < 1e-6

@@ -4,14 +4,16 @@ glove sample becomes the performer's pose the moment it arrives, from what came 
 The body (SDK body frames): the body tracked longest so far (its tracking id kept while
 seen); camera to world from the first frame with a floor plane (else the body's own
 floor); the default performer until ``MEASURE_FRAMES`` tracked frames have given its bone
-lengths (``kinect.measured_skeleton``), then those; rotations from positions
-(``kinect.body_rotations``); the 1-euro filter on every rotation. Gloves: each sensor
+lengths (``kinect.measured_skeleton``), then those; rotations from positions as
+``kinect.body_rotations`` gives them, one frame in plain floats (``frame_rotations``); the
+1-euro filter on every rotation. Gloves: each sensor
 scaled by the range it has shown so far (a calibration that settles after a fist and a
 flat hand), joint angles as the offline glove solve gives them.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -26,6 +28,99 @@ MEASURE_FRAMES = 30  # tracked body frames whose bone lengths become the perform
 ONE_EURO = {p.name: p.default for p in PARAMETERS["one-euro"]}
 
 
+def _mul(a, b):
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return (aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw)
+
+
+def _conj(q):
+    return (q[0], -q[1], -q[2], -q[3])
+
+
+def _cross(a, b):
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+def _unit(v):
+    n = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+    return (v[0] / n, v[1] / n, v[2] / n) if n > 0 else (0.0, 0.0, 0.0)
+
+
+def _apply(q, v):
+    t = _cross(q[1:], v)
+    t = (2 * t[0], 2 * t[1], 2 * t[2])
+    u = _cross(q[1:], t)
+    return (v[0] + q[0] * t[0] + u[0], v[1] + q[0] * t[1] + u[1], v[2] + q[0] * t[2] + u[2])
+
+
+def _between(u, v):
+    """``rotations.between`` of one pair of directions, in floats."""
+    u, v = _unit(u), _unit(v)
+    d = u[0] * v[0] + u[1] * v[1] + u[2] * v[2]
+    if 1.0 + d < 1e-12:  # opposite: half a turn about any axis across u
+        q = (0.0, *_unit(_cross(u, (1.0, 0.0, 0.0) if abs(u[0]) < 0.9 else (0.0, 1.0, 0.0))))
+    else:
+        q = (1.0 + d, *_cross(u, v))
+    n = math.sqrt(sum(x * x for x in q))
+    return tuple(x / n for x in q)
+
+
+def _frame(a0, b0, a, b):
+    """``kinect._frame_rotation`` of one joint, in floats (q or -q: the same rotation)."""
+    def basis(u, v):
+        u = _unit(u)
+        d = u[0] * v[0] + u[1] * v[1] + u[2] * v[2]
+        w = (v[0] - d * u[0], v[1] - d * u[1], v[2] - d * u[2])
+        n = max(math.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]), 1e-12)
+        w = (w[0] / n, w[1] / n, w[2] / n)
+        return (u, w, _cross(u, w))  # the columns
+
+    c, r = basis(a, b), basis(a0, b0)
+    m = [[sum(c[k][i] * r[k][j] for k in range(3)) for j in range(3)] for i in range(3)]  # C R^T
+    tr = m[0][0] + m[1][1] + m[2][2]
+    if tr > 0:
+        s = 2.0 * math.sqrt(tr + 1.0)
+        q = (0.25 * s, (m[2][1] - m[1][2]) / s, (m[0][2] - m[2][0]) / s, (m[1][0] - m[0][1]) / s)
+    else:
+        i = max(range(3), key=lambda k: m[k][k])
+        j, k = (i + 1) % 3, (i + 2) % 3
+        s = 2.0 * math.sqrt(max(1.0 + m[i][i] - m[j][j] - m[k][k], 1e-300))
+        v = [0.0, 0.0, 0.0]
+        v[i], v[j], v[k] = 0.25 * s, (m[j][i] + m[i][j]) / s, (m[k][i] + m[i][k]) / s
+        q = ((m[k][j] - m[j][k]) / s, *v)
+    n = math.sqrt(sum(x * x for x in q))
+    return tuple(x / n for x in q)
+
+
+def frame_rotations(sk, plan: list, world: np.ndarray) -> np.ndarray:
+    """``kinect.body_rotations`` of one frame (``world`` (25, 3)) in plain floats: a live
+    frame solved in a fraction of a millisecond (``plan``: ``kinect.aims(sk)``)."""
+    rots = [tuple(q) for q in sk.rest.tolist()]
+    offsets = [tuple(o) for o in sk.offsets.tolist()]
+    w = [tuple(p) for p in np.asarray(world, dtype=np.float64).tolist()]
+    base = sk.index("SpineBase")
+    spine_base = w[list(kinect2.JOINT_TYPES).index("SpineBase")]
+    wr, wp = {}, {}
+    for j, p, child, second, a0, b0 in plan:
+        pw = wr[p] if p >= 0 else (1.0, 0.0, 0.0, 0.0)
+        pp = wp[p] if p >= 0 else (0.0, 0.0, 0.0)
+        trans = offsets[j] if j != base else _apply(_conj(pw), tuple(x - y for x, y in zip(spine_base, pp)))
+        moved = _apply(pw, trans)
+        wp[j] = (pp[0] + moved[0], pp[1] + moved[1], pp[2] + moved[2])
+        if child >= 0:
+            inv = _conj(pw)
+            a = _apply(inv, tuple(x - y for x, y in zip(w[child], wp[j])))
+            if second is None:
+                rots[j] = _between(tuple(a0), a)
+            else:
+                b = _apply(inv, tuple(x - y for x, y in zip(w[second[1]], w[second[0]])))
+                rots[j] = _frame(tuple(a0), tuple(b0), a, b)
+        wr[j] = _mul(pw, rots[j])
+    return np.array(rots)
+
+
 @dataclass
 class Body:
     """What the live body solve keeps between frames."""
@@ -35,6 +130,8 @@ class Body:
     tracking_id: int | None = None
     early: list = field(default_factory=list)  # (positions, states) of the first tracked frames
     measured: bool = False
+    plan: list | None = None  # kinect.aims of the skeleton ``plan_of``
+    plan_of: object = None
     last: np.ndarray | None = None  # filtered rotations (J, 4)
     speed: np.ndarray | None = None
     last_s: float | None = None
@@ -66,7 +163,9 @@ def body_frame(state: Body, payload: bytes, host_s: float) -> tuple[np.ndarray, 
             state.skeleton, _ = kinect.measured_skeleton(p, s, skeletons.performer(face=False))
             state.measured, state.early = True, []
     sk = state.skeleton
-    rots = kinect.body_rotations(sk, pos[None])[0]
+    if state.plan_of is not sk:
+        state.plan, state.plan_of = kinect.aims(sk), sk
+    rots = frame_rotations(sk, state.plan, pos)
     if state.last is None or state.last.shape != rots.shape:
         state.last, state.speed = rots, np.zeros(len(rots))
     else:

@@ -198,40 +198,51 @@ def _frame_rotation(a0, b0, a, b):
     return rot.from_matrix(m)
 
 
-def body_rotations(sk: Skeleton, world: np.ndarray) -> np.ndarray:
-    """Local rotations (F, J, 4) pointing ``sk``'s body bones at the world positions
-    ``world`` (F, 25, 3, SDK order), with SpineBase placed at its measured position."""
+def aims(sk: Skeleton) -> list[tuple]:
+    """How ``body_rotations`` solves ``sk``: per joint it turns (the aimed joints and their
+    ancestors, parents first), (joint, parent, SDK index of the child it points at or -1,
+    SDK indices (from, to) of its second axis or None, rest direction to the child, rest
+    second axis)."""
     names = list(kinect2.JOINT_TYPES)
-    F, J = len(world), len(sk)
-    target = {n: world[:, i] for i, n in enumerate(names)}
-    rots = np.broadcast_to(sk.rest, (F, J, 4)).copy()
-    wr = np.empty((F, J, 4))
-    wp = np.empty((F, J, 3))
     _, rest_pos = sk.rest_world()
-    base = sk.index("SpineBase")
     needed = set()
     for name in AIM:  # the aimed joints and their ancestors; the others stay at rest
         j = sk.index(name)
         while j >= 0 and j not in needed:
             needed.add(j)
             j = sk.parents[j]
+    out = []
     for j in sorted(needed):
-        p = sk.parents[j]
+        aim = AIM.get(sk.names[j])
+        child, second = (aim if aim is not None else (None, None))
+        a0 = rest_pos[sk.index(child)] - rest_pos[j] if child else None
+        b0 = rest_pos[sk.index(second[1])] - rest_pos[sk.index(second[0])] if second else None
+        out.append((j, int(sk.parents[j]), names.index(child) if child else -1,
+                    (names.index(second[0]), names.index(second[1])) if second else None, a0, b0))
+    return out
+
+
+def body_rotations(sk: Skeleton, world: np.ndarray) -> np.ndarray:
+    """Local rotations (F, J, 4) pointing ``sk``'s body bones at the world positions
+    ``world`` (F, 25, 3, SDK order), with SpineBase placed at its measured position."""
+    F, J = len(world), len(sk)
+    rots = np.broadcast_to(sk.rest, (F, J, 4)).copy()
+    wr = np.empty((F, J, 4))
+    wp = np.empty((F, J, 3))
+    base = sk.index("SpineBase")
+    spine_base = world[:, list(kinect2.JOINT_TYPES).index("SpineBase")]
+    for j, p, child, second, a0, b0 in aims(sk):
         pw = wr[:, p] if p >= 0 else np.broadcast_to(rot.IDENTITY, (F, 4))
         pp = wp[:, p] if p >= 0 else np.zeros((F, 3))
-        trans = sk.offsets[j] if j != base else rot.apply(rot.conjugate(pw), target["SpineBase"] - pp)
+        trans = sk.offsets[j] if j != base else rot.apply(rot.conjugate(pw), spine_base - pp)
         wp[:, j] = pp + rot.apply(pw, trans)
-        aim = AIM.get(sk.names[j])
-        if aim is not None:
-            child, second = aim
+        if child >= 0:
             inv = rot.conjugate(pw)
-            a = rot.apply(inv, target[child] - wp[:, j])
-            a0 = rest_pos[sk.index(child)] - rest_pos[j]
+            a = rot.apply(inv, world[:, child] - wp[:, j])
             if second is None:
                 rots[:, j] = rot.between(np.broadcast_to(a0, a.shape), a)
             else:
-                b = rot.apply(inv, target[second[1]] - target[second[0]])
-                b0 = rest_pos[sk.index(second[1])] - rest_pos[sk.index(second[0])]
+                b = rot.apply(inv, world[:, second[1]] - world[:, second[0]])
                 rots[:, j] = _frame_rotation(a0, b0, a, b)
         wr[:, j] = rot.mul(pw, rots[:, j])
     return rots
