@@ -34,9 +34,11 @@ FACE_HZ = 15.0  # the face is looked for this often at most: blinks and vowels n
 class Sender:
     """Solve and send the samples of the streams ``layouts`` (name -> layout) to host:port."""
 
-    def __init__(self, host: str, port: int, layouts: dict, hands: dict, blend: str = "vrm0", has_body: bool = True):
+    def __init__(self, host: str, port: int, layouts: dict, hands: dict, blend: str = "vrm0", has_body: bool = True,
+                 has_face: bool = False):
         self.address = (host, port)
-        self.layouts, self.hands, self.preset, self.has_body = layouts, hands, blend, has_body
+        self.layouts, self.hands, self.preset = layouts, hands, blend
+        self.has_body, self.has_face = has_body, has_face
         self.queues = {"body": queue.Queue(maxsize=QUEUE), "gloves": queue.Queue(maxsize=QUEUE),
                        "face": queue.Queue(maxsize=QUEUE)}
         self.blends: dict[str, float] = {}
@@ -71,9 +73,23 @@ class Sender:
             self.status.drops += 1
 
     def __enter__(self):
+        if self.has_face:  # the face's process loads its model before the first frame comes
+            self._start_face()
         for t in self.threads:
             t.start()
         return self
+
+    def _start_face(self) -> None:
+        import multiprocessing
+
+        spawn = multiprocessing.get_context("spawn")
+        ours, theirs = spawn.Pipe()
+        worker = spawn.Process(target=face_worker, args=(theirs, self.preset), name="mocap-live-face", daemon=True)
+        worker.start()
+        self.landmarker = (ours, worker)
+        ready = ours.recv()  # True, or why there is no face
+        if ready is not True:
+            self.face_problem = ready
 
     def __exit__(self, *exc):
         self.stop.set()
@@ -135,19 +151,12 @@ class Sender:
             return
         self.face_at = now
         if self.landmarker is None:
-            import multiprocessing
-
-            ours, theirs = multiprocessing.get_context("spawn").Pipe()
-            worker = multiprocessing.get_context("spawn").Process(target=face_worker, args=(theirs, self.preset),
-                                                                  name="mocap-live-face", daemon=True)
-            worker.start()
-            self.landmarker = (ours, worker)
+            self._start_face()
+            if self.face_problem:  # the face extra is missing: the body and fingers still stream
+                return
         pipe, _ = self.landmarker
         pipe.send_bytes(jpeg)
         answer = pipe.recv()
-        if isinstance(answer, str):  # the face extra is missing: the body and fingers still stream
-            self.face_problem = answer
-            return
         if answer is None:
             return
         self.blends = answer
@@ -201,8 +210,9 @@ class Sender:
 
 
 def face_worker(pipe, preset: str) -> None:
-    """The face's process: for each JPEG frame it is sent, the blend shapes of the face in
-    it (a dict), None when no face is found, or once a sentence why no face can be found."""
+    """The face's process: True once its model is loaded (or a sentence why no face can be
+    found, and it ends), then for each JPEG frame it is sent the blend shapes of the face in
+    it (a dict), None when no face is found."""
     import cv2
 
     from mocap_cli.solve import blends, face
@@ -210,15 +220,14 @@ def face_worker(pipe, preset: str) -> None:
     try:
         landmarker, tracking = face.DlibLandmarker(), face.Tracking()
     except ImportError as e:
-        landmarker, problem = None, f"no face: {e}"
+        pipe.send(f"no face: {e}")
+        return
+    pipe.send(True)
     while True:
         try:
             jpeg = pipe.recv_bytes()
         except (EOFError, OSError):
             return
-        if landmarker is None:
-            pipe.send(problem)
-            continue
         gray = cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_GRAYSCALE)
         points = face.track_frame(gray, landmarker, tracking)[0] if gray is not None else None
         pipe.send(None if points is None else blends.weights(points, preset))

@@ -67,7 +67,8 @@ def command(address, gloves, kinect, webcam, blend, size, take_dir, duration, si
                                 kinect_mode="body" if kinect else None, note=lambda text: click.echo(text, err=True))
             hands = {s.name: s.info.get("drives_hand") or s.info.get("hand") or s.name.split("-")[-1]
                      for s in streams if s.kind.startswith("glove")}
-            with Sender(host, port, {s.name: s.layout for s in streams}, hands, blend, kinect) as sender:
+            with Sender(host, port, {s.name: s.layout for s in streams}, hands, blend, kinect,
+                        any(s.kind == "webcam" for s in streams)) as sender:
                 draw = LiveStatus()
 
                 def status(statuses):
