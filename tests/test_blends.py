@@ -45,3 +45,8 @@ def test_the_mouth_makes_its_vowels():
     o = weights(face(mouth_open=0.6, mouth_width=0.4))
     assert o["O"] == pytest.approx(1.0) and o["A"] == 0.0
     assert weights(face(mouth_open=0.6), "arkit")["jawOpen"] == pytest.approx(1.0)
+
+
+def test_a_half_shut_eye_is_half_a_blink_and_an_open_round_mouth_no_u():
+    assert weights(face(0.2, 0.2))["Blink"] == pytest.approx((0.28 - 0.2) / (0.28 - 0.12))
+    assert weights(face(mouth_open=0.6, mouth_width=0.4))["U"] == 0.0

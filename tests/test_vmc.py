@@ -222,3 +222,21 @@ def test_the_live_body_solve_turns_every_joint_as_the_offline_one():
     plan = kinect.aims(sk)
     live = np.stack([causal.frame_rotations(sk, plan, f) for f in world])
     assert np.degrees(rot.angle_between(offline, live)).max() < 1e-6
+
+
+def test_received_bones_keep_the_rig_but_the_hips_place_and_drop_what_is_malformed():
+    from devices.osc import bundle, message
+    from mocap_cli.vmc import motion_of
+
+    unity = skeletons.game_rig("unity")
+    good = bundle([message("/VMC/Ext/Bone/Pos", "Hips", -0.1, 0.9, 0.2, 0.0, 0.0, 0.0, 1.0),
+                   message("/VMC/Ext/Bone/Pos", "LeftUpperArm", 5.0, 5.0, 5.0, 0.0, 0.0, 0.3826834, 0.9238795),
+                   message("/VMC/Ext/Bone/Pos", "RightUpperArm", "x", 0.0, 0.0, 0.0, 0.0, 0.0, 1.0),
+                   message("/VMC/Ext/Bone/Pos", "NotABone", 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)])
+    m = motion_of([good, b"garbage"], np.array([0.0, 1.0]))
+    assert m.frames == 1
+    hips, arm, other = (unity.index(n) for n in ("Hips", "LeftUpperArm", "RightUpperArm"))
+    np.testing.assert_allclose(m.translations[0, hips], [0.1, 0.9, 0.2])  # Unity's x is our -x
+    np.testing.assert_allclose(m.translations[0, arm], unity.offsets[arm])  # the rig's bone, not the sender's
+    np.testing.assert_allclose(m.rotations[0, arm], [0.9238795, 0.0, 0.0, -0.3826834], atol=1e-6)
+    assert m.confidence[0, arm] == 1.0 and m.confidence[0, other] == 0.0  # a string where a float goes: dropped
