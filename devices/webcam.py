@@ -1,7 +1,8 @@
 """Webcams (and video files, URLs) through OpenCV's VideoCapture, recorded as JPEG frames.
 
-Each sample is ``(host_time_ns, device_time, jpeg)``: the device time is the
-capture's own timestamp (``CAP_PROP_POS_MSEC``, in seconds). The requested
+Each sample is ``(host_time_ns, device_time, jpeg)``: the device time is a camera's own
+timestamp (``CAP_PROP_POS_MSEC``, in seconds), and a video file's frame index over its
+rate (every frame, monotonic, at the container's rate). The requested
 resolution and rate are asked for; what the capture actually delivers is
 in ``actual`` and goes into the take's manifest. A video file is played at
 its nominal rate (``pace``), as a camera would deliver it.
@@ -75,7 +76,9 @@ class Webcam:
                     raise DeviceError(f"webcam {self.source}: opened but delivers no frames")
                 time.sleep(period / 2)
                 continue
-            stamp = cap.get(cv2.CAP_PROP_POS_MSEC) / 1000.0 if not self.loop else n * period
+            # a file's own time: its frame index at its rate (a container's timestamps can go back:
+            # H.264 with B-frames reports 0 for its last frames through OpenCV); a camera's: its stamp
+            stamp = n * period if self.is_file else cap.get(cv2.CAP_PROP_POS_MSEC) / 1000.0
             ok, jpeg = cv2.imencode(".jpg", frame, params)
             n += 1
             yield host, stamp, jpeg.tobytes()

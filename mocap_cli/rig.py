@@ -141,8 +141,11 @@ def build(gloves: list[tuple[str, str]], kinect: bool, webcam: str | None, simul
         else:
             driver = Webcam(webcam, *webcam_size)
             info = {"source": str(webcam)}
-        devices.append(StreamSpec("webcam", "webcam", driver, {"encoding": "jpeg", "device_time": "CAP_PROP_POS_MSEC/1000"},
-                              {**info, "requested": {"width": webcam_size[0], "height": webcam_size[1]}}, 30.0))
+        layout = {"encoding": "jpeg", "device_time": "CAP_PROP_POS_MSEC/1000"}
+        if driver.is_file and not simulate:  # a video's frame times are its own: the recorder's lag is no drift
+            layout = {"encoding": "jpeg", "device_time": "frame index / the file's rate", "clock": "file"}
+        devices.append(StreamSpec("webcam", "webcam", driver, layout,
+                                  {**info, "requested": {"width": webcam_size[0], "height": webcam_size[1]}}, 30.0))
     if not devices:
         raise DeviceError("no device to record: name some (--glove, --kinect, --webcam) or use --simulate")
     return devices

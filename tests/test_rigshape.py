@@ -237,6 +237,7 @@ def test_a_joint_map_onto_a_target_of_unknown_names_retargets_as_the_named_targe
             a, b = p0[:, j] - p0[:, p], p1[:, j] - p1[:, p]
             cos = np.sum(a * b, -1) / np.linalg.norm(a, axis=-1) / np.linalg.norm(b, axis=-1)
             d.append(np.degrees(np.arccos(np.clip(cos, -1, 1))).max())
+    print(f"--map onto the renamed Bandai rig: largest bone direction difference {max(d):.2e} deg")
     assert max(d) <= 2.0, max(d)
 
 

@@ -57,7 +57,7 @@ def load_hand_model(path: Path | None):
 
 def solve(take_dir: Path, fps=None, offsets=None, calibration=None, hand_model=None, face_model=None,
           origin: bool = True, body: str = "auto", height: float | None = None, allow_outside: bool = False,
-          person: int = 0):
+          person: int = 0, face: bool = True):
     """The solved take or Kinect body recording (moved to the origin unless ``origin`` is
     False), engine-ready (``solve.engine.ready``), with a progress bar on long face work,
     its tracking per group and its warnings shown."""
@@ -70,7 +70,7 @@ def solve(take_dir: Path, fps=None, offsets=None, calibration=None, hand_model=N
 
         cal = Calibration.load(calibration) if calibration else None
         bars = functools.partial(progress, min_items=VIDEO_BAR_FRAMES)  # a bar per long video step, on a terminal
-        motion = solve_take(take_dir, fps, offsets, cal, hand_model, face=True, face_model=face_model,
+        motion = solve_take(take_dir, fps, offsets, cal, hand_model, face=face, face_model=face_model,
                             progress=bars, body=body, height=height, allow_outside=allow_outside)
     else:
         from mocap_cli.solve.recording import solve_recording
@@ -106,11 +106,14 @@ def solve(take_dir: Path, fps=None, offsets=None, calibration=None, hand_model=N
               help="Latency offset of a stream or kind, e.g. glove=-0.012 or webcam=0.03.")
 @click.option("--face-model", type=click.Path(exists=True, dir_okay=False, path_type=Path),
               help="An OpenCV FacemarkLBF model (lbfmodel.yaml) to use instead of dlib's predictor.")
-@click.option("--body", type=click.Choice(["auto", "kinect", "webcam", "vmc"]), default="auto", show_default=True,
+@click.option("--body", type=click.Choice(["auto", "kinect", "webcam", "vmc", "none"]), default="auto",
+              show_default=True,
               help="Where the body comes from: the Kinect (SDK body frames, or colour + depth through MediaPipe "
                    "Pose), the webcam (MediaPipe Pose, monocular: approximate depth), a VMC performer recorded "
-                   "with --vmc-in, or auto (the Kinect's body frames, else its colour + depth, else VMC, else "
-                   "the webcam).")
+                   "with --vmc-in, auto (the Kinect's body frames, else its colour + depth, else VMC, else "
+                   "the webcam), or none (no body: the fingers and the face only).")
+@click.option("--face", "face", type=click.Choice(["auto", "none"]), default="auto", show_default=True,
+              help="The face from the webcam's frames (auto), or none (a take whose webcam is for the body only).")
 @click.option("--height", type=click.FloatRange(min=0.5, max=2.5), metavar="METRES",
               help="The performer's height, which scales a webcam body (default: the take's, else 1.75).")
 @click.option("--origin/--keep-camera-space", default=True, show_default=True,
@@ -123,7 +126,7 @@ def solve(take_dir: Path, fps=None, offsets=None, calibration=None, hand_model=N
                    "('mocap info REC' lists them).")
 @force_option
 def command(take_dir, target, fps, filter_method, limits, feet, calibration, save_calibration, hand_model, offsets,
-            face_model, body, height, origin, allow_outside, person, force):
+            face_model, body, face, height, origin, allow_outside, person, force):
     """Turn SOURCE into joints of the thesis performer on one timeline. SOURCE is a
     take folder of 'mocap record' or a Kinect v2 body recording of another recorder
     (NTU RGB+D .skeleton, Microsoft KinectReader CSV, Kinectron JSON; known by content).
@@ -167,7 +170,7 @@ def command(take_dir, target, fps, filter_method, limits, feet, calibration, sav
                             "animation files")
         take_only = {"--calibration": calibration, "--save-calibration": save_calibration,
                      "--hand-model": hand_model, "--offset": offsets, "--face-model": face_model, "--height": height,
-                     "--allow-outside": allow_outside, "--body": body != "auto"}
+                     "--allow-outside": allow_outside, "--body": body != "auto", "--face": face != "auto"}
         used = [flag for flag, value in take_only.items() if value]
         if used:
             raise UserError(f"{take_dir}: {', '.join(used)}: for take folders; a body recording holds one "
@@ -184,7 +187,7 @@ def command(take_dir, target, fps, filter_method, limits, feet, calibration, sav
 
         LBFLandmarker(face_model)  # a file that is not a model fails here, before any work
     motion = run(steps, solve(take_dir, fps, offsets, calibration, model, face_model, origin, body, height,
-                              allow_outside, person))
+                              allow_outside, person, face != "none"))
     if save_calibration:
         text = calibration_json(take_calibrations(rawtake.read_take(take_dir, allow_outside)))
         with atomic_open(save_calibration, replace=force) as fh:

@@ -76,7 +76,9 @@ def body_track(stream, times, how: str, device: dict, height: float | None, prog
 def body_source(take, body: str = "auto") -> tuple[str | None, str | None]:
     """(stream name, how) of the take's body: ``sdk`` Kinect body frames, ``rgbd`` Kinect
     colour + depth, ``vmc`` a VMC performer's bones, ``webcam`` video; ``body`` is auto,
-    kinect, webcam or vmc."""
+    kinect, webcam, vmc or none."""
+    if body == "none":
+        return None, None
     have = {kind: [n for n, s in take.streams.items() if s.kind == kind and len(s.payloads)]
             for kind in ("kinect2", "kinect2-raw", "webcam", "vmc")}
     choices = {"kinect": [("kinect2", "sdk"), ("kinect2-raw", "rgbd")], "webcam": [("webcam", "webcam")],

@@ -50,18 +50,37 @@ def clock_fit(host_s: np.ndarray, device: np.ndarray) -> tuple[float, float]:
     return float(slope), float(h[0] + y[i] - slope * x[i] - slope * d[0])
 
 
+STEP_S = 1e-6  # a sample's time after one that went back: just after the one before
+
+
+def increasing(t: np.ndarray) -> np.ndarray:
+    """``t`` with every time that does not come after the one before moved just after it,
+    so no device clock that went back reaches the solver."""
+    t = np.asarray(t, dtype=np.float64).copy()
+    for k in np.flatnonzero(np.diff(t) <= 0) + 1:
+        t[k] = max(t[k], t[k - 1] + STEP_S)
+    return t
+
+
 def stream_times(stream, offset: float = 0.0) -> tuple[np.ndarray, dict]:
     """Host-clock times (s) of a stream's samples from its device clock (falling back to the
-    host stamps when the device time does not advance), plus what the fit found."""
+    host stamps when the device time does not advance), plus what the fit found. A file's
+    clock (``layout["clock"] == "file"``: a video's frame times) is exact: only its offset to
+    the host is found (the earliest arrival; a recorder's lag only delays)."""
     host = stream.times()
+    device = np.asarray(stream.device_time, dtype=np.float64)
+    if stream.layout.get("clock") == "file" and len(device) and np.all(np.isfinite(device)):
+        intercept = float(np.min(host - device))
+        return increasing(device + intercept) + offset, {"clock": "file", "slope": 1.0, "intercept": intercept,
+                                                         "offset_s": offset}
     try:
-        slope, intercept = clock_fit(host, stream.device_time)
+        slope, intercept = clock_fit(host, device)
     except ValueError:
-        return host + offset, {"clock": "host", "offset_s": offset}
-    t = slope * stream.device_time + intercept
+        return increasing(host) + offset, {"clock": "host", "offset_s": offset}
+    t = slope * device + intercept
     jitter = float(np.std(host - t))
-    return t + offset, {"clock": "device", "slope": slope, "intercept": intercept,
-                        "arrival_jitter_ms": 1000 * jitter, "offset_s": offset}
+    return increasing(t) + offset, {"clock": "device", "slope": slope, "intercept": intercept,
+                                    "arrival_jitter_ms": 1000 * jitter, "offset_s": offset}
 
 
 GAP_INTERVALS = 2.5  # a track's samples this many median intervals apart leave a gap between them
