@@ -217,3 +217,26 @@ def test_a_landmark_takes_the_depth_of_the_nearest_surface_under_it():
     assert 0.2 < np.mean(z[idx] < 2000) < 0.5  # the bar is a minority of the landmark's pixels
     points, ok, _ = lift(image_xy, depth)
     assert ok[0] and abs(points[0, 2] - 1.5) < 0.02, points[0]
+
+
+def test_the_lens_given_places_the_body_at_the_depth_it_implies(webcam):
+    """The same video through a wider lens (``--fov``, kept in the take by ``record``): the
+    body is nearer by the ratio of the focal lengths, and the track says which lens it used."""
+    take, assumed = webcam
+    t = rawtake.read_take(take)
+    stream = t.streams["webcam"]
+    times, _ = stream_times(stream, 0.0)
+    wide = body_video.webcam_track(stream, times, height=1.62, fov=body_video.field_of_view("kinect-v2"))
+    assert assumed.meta["fov_deg"] == body_video.FOV_DEG and assumed.meta["fov_source"].startswith("assumed")
+    assert wide.meta["fov_deg"] == 84.1 and wide.meta["fov_source"] == "given"
+    z0 = np.median(assumed.meta["camera_positions"][:, NAMES.index("SpineShoulder"), 2])
+    z1 = np.median(wide.meta["camera_positions"][:, NAMES.index("SpineShoulder"), 2])
+    expected = np.tan(np.radians(body_video.FOV_DEG) / 2) / np.tan(np.radians(84.1) / 2)
+    assert z1 / z0 == pytest.approx(expected, rel=0.02)
+
+
+def test_record_keeps_the_lens_and_solve_refuses_an_impossible_one(tmp_path_factory):
+    take = record(tmp_path_factory, "lens", "--webcam", "0", "--fov", "kinect-v2")
+    assert rawtake.read_take(take).manifest["devices"]["webcam"]["fov_deg"] == 84.1
+    r = CliRunner().invoke(cli, ["solve", str(take), "-o", str(take.parent / "o.bvh"), "--fov", "190"])
+    assert r.exit_code == 2 and "1 to 179 degrees" in r.output

@@ -8,6 +8,7 @@ from pathlib import Path
 import click
 
 from mocap_cli.commands.common import UserError
+from mocap_cli.commands.solve import fov_option
 
 HANDS = ("right", "left")
 
@@ -59,6 +60,9 @@ def webcam_size(size: str) -> tuple[int, int]:
 @click.option("--webcam", metavar="SOURCE", help="Camera index, device path, video file or URL.")
 @click.option("--size", default="640x480", show_default=True, help="Webcam resolution to ask for.")
 @click.option("--duration", type=click.FloatRange(min=0, min_open=True), help="Seconds to record (default: until Ctrl-C).")
+@click.option("--fov", callback=fov_option, metavar="DEG|CAMERA",
+              help="The webcam's horizontal field of view, kept in the take: degrees or a known camera "
+                   "(kinect-v2: 84.1).")
 @click.option("--height", type=click.FloatRange(min=0.5, max=2.5), metavar="METRES",
               help="The performer's height, kept in the take (it scales a body solved from webcam video).")
 @click.option("--vmc-in", "vmc_in", metavar="[HOST:]PORT",
@@ -68,7 +72,7 @@ def webcam_size(size: str) -> tuple[int, int]:
               help="Simulated twins: without device options, two gloves, a Kinect and a webcam.")
 @click.option("--keep-going", is_flag=True,
               help="Record the devices that start when others cannot (default: stop before making the take).")
-def command(take_dir, gloves, kinect, kinect_mode, webcam, size, duration, height, vmc_in, simulate, keep_going):
+def command(take_dir, gloves, kinect, kinect_mode, webcam, size, duration, fov, height, vmc_in, simulate, keep_going):
     """Record every device at its own full rate, each on its own thread, stamped with one
     monotonic clock, into TAKE_DIR: a take.json manifest and one stream per device.
 
@@ -104,6 +108,9 @@ def command(take_dir, gloves, kinect, kinect_mode, webcam, size, duration, heigh
                             note=lambda text: click.echo(text, err=True)) if (specs or kinect or webcam) else []
         if listen:
             streams.append(rig.vmc_stream(*listen))
+        for s in streams:
+            if s.kind == "webcam" and fov is not None:
+                s.info.update(fov_deg=fov, fov_source="given (record --fov)")
         def started(names):
             click.echo(f"recording {', '.join(names)} into {take_dir}"
                        + (f" for {duration:g} s" if duration else "; Ctrl-C ends the take"), err=True)

@@ -55,9 +55,21 @@ def load_hand_model(path: Path | None):
     return model
 
 
+def fov_option(ctx, param, value):
+    """``--fov``: degrees of horizontal field of view, or a known camera's name."""
+    if value is None:
+        return None
+    from mocap_cli.solve.body_video import field_of_view
+
+    try:
+        return field_of_view(value)
+    except ValueError as e:
+        raise click.BadParameter(str(e), ctx, param) from None
+
+
 def solve(take_dir: Path, fps=None, offsets=None, calibration=None, hand_model=None, face_model=None,
           origin: bool = True, body: str = "auto", height: float | None = None, allow_outside: bool = False,
-          person: int = 0, face: bool = True):
+          person: int = 0, face: bool = True, fov: float | None = None):
     """The solved take or Kinect body recording (moved to the origin unless ``origin`` is
     False), engine-ready (``solve.engine.ready``), with a progress bar on long face work,
     its tracking per group and its warnings shown."""
@@ -71,7 +83,7 @@ def solve(take_dir: Path, fps=None, offsets=None, calibration=None, hand_model=N
         cal = Calibration.load(calibration) if calibration else None
         bars = functools.partial(progress, min_items=VIDEO_BAR_FRAMES)  # a bar per long video step, on a terminal
         motion = solve_take(take_dir, fps, offsets, cal, hand_model, face=face, face_model=face_model,
-                            progress=bars, body=body, height=height, allow_outside=allow_outside)
+                            progress=bars, body=body, height=height, allow_outside=allow_outside, fov=fov)
     else:
         from mocap_cli.solve.recording import solve_recording
 
@@ -116,6 +128,9 @@ def solve(take_dir: Path, fps=None, offsets=None, calibration=None, hand_model=N
               help="The face from the webcam's frames (auto), or none (a take whose webcam is for the body only).")
 @click.option("--height", type=click.FloatRange(min=0.5, max=2.5), metavar="METRES",
               help="The performer's height, which scales a webcam body (default: the take's, else 1.75).")
+@click.option("--fov", callback=fov_option, metavar="DEG|CAMERA",
+              help="The webcam's horizontal field of view: degrees or a known camera (kinect-v2: 84.1); default "
+                   "the take's (record --fov), else 65, said so.")
 @click.option("--origin/--keep-camera-space", default=True, show_default=True,
               help="Put the performer's first-frame root above the origin, facing +Z, feet on the floor; or keep "
                    "what the sensor saw.")
@@ -126,7 +141,7 @@ def solve(take_dir: Path, fps=None, offsets=None, calibration=None, hand_model=N
                    "('mocap info REC' lists them).")
 @force_option
 def command(take_dir, target, fps, filter_method, limits, feet, calibration, save_calibration, hand_model, offsets,
-            face_model, body, face, height, origin, allow_outside, person, force):
+            face_model, body, face, height, fov, origin, allow_outside, person, force):
     """Turn SOURCE into joints of the thesis performer on one timeline. SOURCE is a
     take folder of 'mocap record' or a Kinect v2 body recording of another recorder
     (NTU RGB+D .skeleton, Microsoft KinectReader CSV, Kinectron JSON; known by content).
@@ -170,7 +185,8 @@ def command(take_dir, target, fps, filter_method, limits, feet, calibration, sav
                             "animation files")
         take_only = {"--calibration": calibration, "--save-calibration": save_calibration,
                      "--hand-model": hand_model, "--offset": offsets, "--face-model": face_model, "--height": height,
-                     "--allow-outside": allow_outside, "--body": body != "auto", "--face": face != "auto"}
+                     "--allow-outside": allow_outside, "--body": body != "auto", "--face": face != "auto",
+                     "--fov": fov is not None}
         used = [flag for flag, value in take_only.items() if value]
         if used:
             raise UserError(f"{take_dir}: {', '.join(used)}: for take folders; a body recording holds one "
@@ -187,7 +203,7 @@ def command(take_dir, target, fps, filter_method, limits, feet, calibration, sav
 
         LBFLandmarker(face_model)  # a file that is not a model fails here, before any work
     motion = run(steps, solve(take_dir, fps, offsets, calibration, model, face_model, origin, body, height,
-                              allow_outside, person, face != "none"))
+                              allow_outside, person, face != "none", fov))
     if save_calibration:
         text = calibration_json(take_calibrations(rawtake.read_take(take_dir, allow_outside)))
         with atomic_open(save_calibration, replace=force) as fh:

@@ -37,7 +37,23 @@ DEFAULT_HEIGHT = 1.75
 # arms, forearms, trunk sides (shoulder to hip) and hip width
 PROPORTIONS = {(11, 12): 0.259, (11, 13): 0.186, (12, 14): 0.186, (13, 15): 0.146, (14, 16): 0.146,
                (11, 23): 0.288, (12, 24): 0.288, (23, 24): 0.191}
-FOV_DEG = 65.0  # a webcam's horizontal field of view
+FOV_DEG = 65.0  # a webcam's horizontal field of view, when neither the take nor the user gives one
+LENSES = {"kinect-v2": 84.1}  # known cameras' horizontal fields of view, degrees (the Kinect v2's colour camera)
+
+
+def field_of_view(value) -> float:
+    """Degrees of horizontal field of view from a number or a known camera's name (``LENSES``);
+    ValueError saying what was expected."""
+    if isinstance(value, str) and value.strip().lower() in LENSES:
+        return LENSES[value.strip().lower()]
+    try:
+        deg = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{value!r}: expected degrees of horizontal field of view (1 to 179) or a known camera "
+                         f"({', '.join(LENSES)})") from None
+    if not 1.0 <= deg <= 179.0:
+        raise ValueError(f"{value!r}: a horizontal field of view is 1 to 179 degrees")
+    return deg
 BODY_DEPTH = 0.6  # m: how far a landmark's depth may be from the torso's
 FLOOR_MIN_POINTS = 300
 FLOOR_TOLERANCE = 0.02  # m
@@ -163,15 +179,17 @@ def rgbd_track(stream, times, camera: dict, skeleton=None, workers=None, progres
                                          meta)
 
 
-def webcam_track(stream, times, skeleton=None, height: float | None = None, workers=None, progress=None):
+def webcam_track(stream, times, skeleton=None, height: float | None = None, workers=None, progress=None,
+                 fov: float | None = None):
     """The body track of a webcam stream, from MediaPipe's metric world landmarks placed by
-    the image (monocular: the depth is approximate)."""
+    the image (monocular: the depth is approximate); ``fov``: the camera's horizontal field
+    of view in degrees (default ``FOV_DEG``, and the track's meta says it was assumed)."""
     import cv2
 
     poses = pose.estimate(stream.payloads, workers=workers, progress=progress)
     first = next((cv2.imdecode(np.frombuffer(p, np.uint8), cv2.IMREAD_COLOR) for p in stream.payloads[:1]), None)
     h, w = first.shape[:2] if first is not None else (480, 640)
-    f = (w / 2.0) / np.tan(np.radians(FOV_DEG) / 2.0)
+    f = (w / 2.0) / np.tan(np.radians(fov or FOV_DEG) / 2.0)
     pixels = poses.image * np.array([w, h])
     visible = poses.visibility >= TRACKED
     segments = list(PROPORTIONS)
@@ -200,7 +218,8 @@ def webcam_track(stream, times, skeleton=None, height: float | None = None, work
     points = np.stack([-(pixels[..., 0] - w / 2) * z / f, -(pixels[..., 1] - h / 2) * z / f, z], axis=-1)
     joints, state = to_kinect(points, np.repeat(poses.found[:, None], 33, axis=1), poses.visibility)
     meta = {"landmarker": "MediaPipe Pose 0.10.14 (BlazePose full)", "depth": "monocular (approximate)",
-            "height_m": float(height or DEFAULT_HEIGHT), "scale": scale, "fov_deg": FOV_DEG, "floor": "not seen: the camera taken as level",
+            "height_m": float(height or DEFAULT_HEIGHT), "scale": scale, "fov_deg": float(fov or FOV_DEG),
+            "fov_source": "given" if fov else "assumed (no --fov, none in the take)", "floor": "not seen: the camera taken as level",
             "found_fraction": float(poses.found.mean()), "camera_positions": joints, "states": state}
     return kinect_solver.solve_positions(held(joints, state), state, np.zeros((len(joints), 4)), times, skeleton,
                                          "webcam-body", meta)

@@ -53,9 +53,10 @@ def _silent(_label, _total):
     yield lambda done: None
 
 
-def body_track(stream, times, how: str, device: dict, height: float | None, progress=None):
+def body_track(stream, times, how: str, device: dict, height: float | None, progress=None, fov: float | None = None):
     """The body track of ``stream`` solved as ``how`` says (``body_source``); ``progress``
-    hears of the video frames done."""
+    hears of the video frames done; ``fov``: a webcam's horizontal field of view (degrees;
+    default the one the take keeps for it)."""
     if how == "sdk":
         return kinect_solver.solve(stream, times)
     if how == "vmc":
@@ -70,7 +71,7 @@ def body_track(stream, times, how: str, device: dict, height: float | None, prog
             raise InputError(f"{stream.name}: the take holds no camera parameters for its colour + depth frames "
                              "(recorded by an older version?): its body cannot be solved")
         return body_video.rgbd_track(stream, times, device["camera"], progress=progress)
-    return body_video.webcam_track(stream, times, height=height, progress=progress)
+    return body_video.webcam_track(stream, times, height=height, progress=progress, fov=fov or device.get("fov_deg"))
 
 
 def body_source(take, body: str = "auto") -> tuple[str | None, str | None]:
@@ -94,7 +95,7 @@ def body_source(take, body: str = "auto") -> tuple[str | None, str | None]:
 
 def solve_take(path, fps: float | None = None, offsets: dict | None = None, calibration=None,
                hand_model=None, face: bool = True, face_model=None, progress=None, body: str = "auto",
-               height: float | None = None, allow_outside: bool = False):
+               height: float | None = None, allow_outside: bool = False, fov: float | None = None):
     """Solve every stream of the take at ``path`` and merge them on one timeline.
 
     ``fps``: output rate (default: the body stream's measured rate, else 30).
@@ -106,7 +107,8 @@ def solve_take(path, fps: float | None = None, offsets: dict | None = None, cali
     from (``body_source``); ``height``: the performer's, for a webcam body (metres).
     ``progress(label, total)``: a context yielding ``update(done)`` for each long video
     step (``mocap_cli.progress.progress``); None: silent. ``allow_outside``: stream files
-    may lie outside the take directory.
+    may lie outside the take directory. ``fov``: the webcam's horizontal field of view
+    (degrees; default the one ``record --fov`` kept, else ``body_video.FOV_DEG``).
     """
     take = rawtake.read_take(path, allow_outside)
     offsets = offsets or {}
@@ -127,7 +129,7 @@ def solve_take(path, fps: float | None = None, offsets: dict | None = None, cali
         try:
             with bars("solving the body", len(stream.payloads)) as update:
                 track = body_track(stream, times, how, devices.get(body_name, {}),
-                                   height or take.manifest.get("performer", {}).get("height_m"), update)
+                                   height or take.manifest.get("performer", {}).get("height_m"), update, fov)
         except ImportError as e:  # the pose extra is missing: the rest still solves
             if body != "auto":
                 raise InputError(f"{body_name}: {e}") from None
