@@ -222,10 +222,13 @@ def test_a_landmark_takes_the_depth_of_the_nearest_surface_under_it():
 def test_the_lens_given_places_the_body_at_the_depth_it_implies(webcam):
     """The same video through a wider lens (``--fov``, kept in the take by ``record``): the
     body is nearer by the ratio of the focal lengths, and the track says which lens it used."""
-    take, assumed = webcam
+    take, _ = webcam
     t = rawtake.read_take(take)
     stream = t.streams["webcam"]
     times, _ = stream_times(stream, 0.0)
+    # both here: MediaPipe's tracking differs between worker chunks and one process, and which
+    # runs depends on whether this process has run MediaPipe before
+    assumed = body_video.webcam_track(stream, times, height=1.62)
     wide = body_video.webcam_track(stream, times, height=1.62, fov=body_video.field_of_view("kinect-v2"))
     assert assumed.meta["fov_deg"] == body_video.FOV_DEG and assumed.meta["fov_source"].startswith("assumed")
     assert wide.meta["fov_deg"] == 84.1 and wide.meta["fov_source"] == "given"

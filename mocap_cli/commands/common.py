@@ -58,15 +58,26 @@ def read(source: Path, **options):
     return motion
 
 
-def _units(ctx, param, value):
-    if value is None:
-        return None
+def parsed_by(parse):
+    """A click callback giving ``parse(value)`` (None passes), its ValueError as the option's
+    one-line bad value."""
+    def callback(ctx, param, value):
+        if value is None:
+            return None
+        try:
+            return parse(value)
+        except ValueError as e:
+            raise click.BadParameter(str(e), ctx, param) from None
+    return callback
+
+
+def _parse_units(value):
     from formats.units import parse_units
 
-    try:
-        return parse_units(value)
-    except ValueError as e:
-        raise click.BadParameter(str(e), ctx, param) from None
+    return parse_units(value)
+
+
+_units = parsed_by(_parse_units)
 
 
 def input_options(f):

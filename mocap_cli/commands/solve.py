@@ -8,7 +8,7 @@ from pathlib import Path
 
 import click
 
-from mocap_cli.commands.common import UserError, check_output, force_option, output_option, warn, write
+from mocap_cli.commands.common import UserError, check_output, force_option, output_option, parsed_by, warn, write
 from mocap_cli.progress import progress
 
 STREAM_KINDS = ("glove", "glove5dt", "kinect", "kinect2", "kinect2-raw", "webcam")
@@ -55,16 +55,14 @@ def load_hand_model(path: Path | None):
     return model
 
 
-def fov_option(ctx, param, value):
+def _field_of_view(value) -> float:
     """``--fov``: degrees of horizontal field of view, or a known camera's name."""
-    if value is None:
-        return None
     from mocap_cli.solve.body_video import field_of_view
 
-    try:
-        return field_of_view(value)
-    except ValueError as e:
-        raise click.BadParameter(str(e), ctx, param) from None
+    return field_of_view(value)
+
+
+fov_option = parsed_by(_field_of_view)
 
 
 def solve(take_dir: Path, fps=None, offsets=None, calibration=None, hand_model=None, face_model=None,

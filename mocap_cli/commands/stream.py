@@ -8,19 +8,19 @@ import time
 
 import click
 
-from mocap_cli.commands.common import UserError, input_options, read, source_argument
+from mocap_cli.commands.common import UserError, input_options, parsed_by, read, source_argument
 from mocap_cli.terminal import printable
 
 STATUS_S = 0.5  # the status line's refresh
 
 
-def vmc_address(ctx, param, value):
+def _address(value):
     from mocap_cli.vmc import parse_address
 
-    try:
-        return parse_address(value)
-    except ValueError as e:
-        raise click.BadParameter(str(e), ctx, param) from None
+    return parse_address(value)
+
+
+vmc_address = parsed_by(_address)
 
 
 def send_frames(packets, host: str, port: int, speed: float = 1.0, loop: bool = False,
