@@ -57,3 +57,25 @@ def test_a_file_clock_is_not_stretched_by_a_recorder_that_fell_behind(tmp_path):
 def test_a_clock_that_goes_back_never_reaches_the_solver():
     t = increasing(np.array([0.0, 0.033, 0.066, 0.0, 0.0, 0.1]))
     assert np.all(np.diff(t) > 0) and t[3] > 0.066 and t[5] == 0.1
+
+
+def test_a_face_in_a_1080p_frame_is_found_in_a_shrunk_copy_where_it_is():
+    """The face search looks in the frame shrunk to 640 then 1280 wide before the frame
+    itself: a near and a far face are found where they are, boxes in the frame's pixels."""
+    import pytest
+
+    from mocap_cli.solve import face
+    from tests.conftest import DATA
+
+    portrait = cv2.imread(str(DATA / "images" / "astronaut.jpg"), cv2.IMREAD_GRAYSCALE)
+    try:
+        landmarker = face.DlibLandmarker()
+    except ImportError:
+        pytest.skip("the face extra is not installed")
+    own = np.array(landmarker.detect(portrait), dtype=float)  # 512 x 512: as it is
+    for size, at in ((1080, (0, 420)), (256, (400, 800))):
+        frame = np.zeros((1080, 1920), np.uint8)
+        frame[at[0]:at[0] + size, at[1]:at[1] + size] = cv2.resize(portrait, (size, size))
+        box = np.array(landmarker.detect(frame))
+        expected = own * size / 512 + [at[1], at[0], at[1], at[0]]
+        assert np.abs(box - expected).max() < 0.06 * size, (size, box, expected)

@@ -75,10 +75,10 @@ class DlibLandmarker:
         self._hog = None
 
     def detect(self, gray):
-        found = self.cascade.detectMultiScale(gray, 1.1, 5)
-        if len(found):
-            x, y, w, h = max(found, key=lambda r: r[2] * r[3])
-            return (x, y, x + w, y + h)
+        return search_small(gray, lambda g: cascade_box(self.cascade, g), SEARCH_WIDTHS) or \
+            search_small(gray, self._hog_box, SEARCH_WIDTHS[:1])
+
+    def _hog_box(self, gray):
         if self._hog is None:
             self._hog = self._dlib.get_frontal_face_detector()
         found = self._hog(gray, 1)
@@ -112,16 +112,40 @@ class LBFLandmarker:
         self.cascade = cv2.CascadeClassifier(cv2.data.haarcascades + "haarcascade_frontalface_default.xml")
 
     def detect(self, gray):
-        found = self.cascade.detectMultiScale(gray, 1.1, 5)
-        if not len(found):
-            return None
-        x, y, w, h = max(found, key=lambda r: r[2] * r[3])
-        return (x, y, x + w, y + h)
+        return search_small(gray, lambda g: cascade_box(self.cascade, g), SEARCH_WIDTHS)
 
     def fit(self, gray, box) -> np.ndarray:
         x0, y0, x1, y1 = box
         ok, shapes = self.facemark.fit(gray, np.array([[x0, y0, x1 - x0, y1 - y0]], dtype=np.int32))
         return shapes[0][0].astype(np.float64) if ok else None
+
+
+SEARCH_WIDTHS = (640, 1280, None)  # a face is searched for in the frame shrunk to these widths (None: as it is)
+
+
+def cascade_box(cascade, gray) -> tuple | None:
+    """The largest face OpenCV's Haar ``cascade`` finds in ``gray``, as (x0, y0, x1, y1)."""
+    found = cascade.detectMultiScale(gray, 1.1, 5)
+    if not len(found):
+        return None
+    x, y, w, h = max(found, key=lambda r: r[2] * r[3])
+    return (x, y, x + w, y + h)
+
+
+def search_small(gray: np.ndarray, detect, widths) -> tuple | None:
+    """``detect``'s box, searched in the frame shrunk to each of ``widths`` in turn (a near
+    face in a 1080p frame costs what it does in a 640-wide one), scaled back to the frame."""
+    import cv2
+
+    h, w = gray.shape
+    for width in widths:
+        if width is None or w <= width:
+            return detect(gray)
+        scale = width / w
+        box = detect(cv2.resize(gray, (width, max(1, round(h * scale))), interpolation=cv2.INTER_AREA))
+        if box is not None:
+            return tuple(float(v) / scale for v in box)
+    return None
 
 
 def box_around(pts: np.ndarray) -> tuple:
