@@ -212,8 +212,13 @@ class Sender:
 def face_worker(pipe, preset: str) -> None:
     """The face's process: True once its model is loaded (or a sentence why no face can be
     found, and it ends), then for each JPEG frame it is sent the blend shapes of the face in
-    it (a dict), None when no face is found."""
+    it (a dict), None when no face is found. Ctrl-C is the parent's to handle: it closes the
+    pipe, and the worker ends."""
+    import signal
+
     import cv2
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
     from mocap_cli.solve import blends, face
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import shutil
+import socket
 import time
 from pathlib import Path
 
@@ -80,6 +81,22 @@ def test_record_draws_live_lines_and_ctrl_c_keeps_the_take(tmp_path):
     for stream in ("glove-right", "glove-left", "kinect-body", "webcam"):
         assert stream in text
     assert "\x1b[" in text and "samples" in text, "live lines redrawn in place"
+    t = rawtake.read_take(take)
+    assert t.status == "interrupted" and all(len(s.payloads) > 10 for s in t.streams.values())
+
+
+def test_live_draws_its_sender_line_and_ctrl_c_ends_everything_cleanly(tmp_path):
+    """``mocap live`` on a terminal: the devices' lines and the sender's (latency, fingers,
+    faces); Ctrl-C keeps the take, stops the face's process without a traceback, exits 0."""
+    take = tmp_path / "take"
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sink:
+        sink.bind(("127.0.0.1", 0))
+        port = sink.getsockname()[1]
+        code, text = run_on_terminal(["live", "--simulate", "--vmc", f"127.0.0.1:{port}", "--record", take,
+                                      "--duration", "60"], interrupt=lambda o: o.count("latency") > 3)
+    assert code == 0, text
+    assert "vmc" in text and "finger bundles" in text and "\x1b[" in text
+    assert "Traceback" not in text and "KeyboardInterrupt" not in text
     t = rawtake.read_take(take)
     assert t.status == "interrupted" and all(len(s.payloads) > 10 for s in t.streams.values())
 
