@@ -69,10 +69,10 @@ class Leg:
 def legs(motion: Motion) -> list[Leg]:
     """Both legs of a humanoid ``motion``, found as retarget finds them (by the rig's shape,
     its names a prior)."""
-    from mocap_cli.retarget import joint_roles
+    from mocap_cli.retarget import first_pose, joint_roles
 
     sk = motion.skeleton
-    mapping = joint_roles(sk, motion.world()[1][0] if motion.frames else None).mapping
+    mapping = joint_roles(sk, first_pose(motion)).mapping
     index = {name: j for j, name in mapping.items()}
     out = []
     for side in SIDES:

@@ -48,20 +48,12 @@ LIMBS = (("spine", "SpineBase", "SpineShoulder"), ("neck and head", "SpineShould
 END_EFFECTORS = ("WristLeft", "WristRight", "AnkleLeft", "AnkleRight", "Head")
 
 
-def _leg_length(wp: np.ndarray, at: dict) -> float:
-    """Hip to knee to ankle in the first frame, mean of the mapped legs, metres."""
-    legs = [np.linalg.norm(wp[0, at[f"Knee{s}"]] - wp[0, at[f"Hip{s}"]])
-            + np.linalg.norm(wp[0, at[f"Ankle{s}"]] - wp[0, at[f"Knee{s}"]])
-            for s in ("Left", "Right") if all(f"{n}{s}" in at for n in ("Hip", "Knee", "Ankle"))]
-    return float(np.mean(legs)) if legs else 0.0
-
-
 def retarget_report(source, out) -> dict:
     """How ``out`` (``retarget``'s result, its ``meta["retarget"]`` naming each mapped target
     joint's source and role) follows ``source``: per limb both rigs have, the angle between
     its world directions (median and largest over frames, degrees); each end effector's
     distance from where the source puts it after both are measured from the pelvis in leg
-    lengths (median, p95, as a share of the leg); how far standing feet slide in each
+    lengths (``retarget.leg_length``: hip to knee to ankle; median, p95, as a share of the leg); how far standing feet slide in each
     (``feet.measure`` on the source's contacts, cm/s)."""
     info = out.meta["retarget"]
     roles = info["roles"]
@@ -76,8 +68,10 @@ def retarget_report(source, out) -> dict:
             cos = np.sum(d0 * d1, -1) / np.maximum(np.linalg.norm(d0, axis=-1) * np.linalg.norm(d1, axis=-1), 1e-12)
             angle = np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
             limbs[label] = {"median_deg": float(np.median(angle)), "max_deg": float(angle.max())}
+    from mocap_cli.retarget import leg_length
+
     effectors = {}
-    legs = _leg_length(p0, src), _leg_length(p1, tgt)
+    legs = tuple(leg_length(m.skeleton, {j: r for r, j in at.items()}) or 0.0 for m, at in ((source, src), (out, tgt)))
     if "SpineBase" in src and min(legs) > 0:
         for role in END_EFFECTORS:
             if role in src:

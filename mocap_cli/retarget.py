@@ -208,13 +208,20 @@ def root_scale(source: Skeleton, target: Skeleton, ms: dict, mt: dict) -> tuple[
 
 @dataclass
 class Roles:
-    """Each joint's role (a performer name) in a rig, how it was found and how sure it is."""
+    """Each joint's role (a performer name) in a rig and how sure it is."""
 
-    convention: str  # the naming convention matched ("names" for synonyms only)
     mapping: dict[int, str]  # joint index -> performer name
     confidence: dict[int, float]  # in [0, 1]
-    found_by: dict[int, str]  # "names and shape", "shape", "names", "map"
     not_humanoid: str | None = None  # why the shape is no humanoid's, None when it is one
+
+
+def first_pose(motion: Motion) -> np.ndarray | None:
+    """World joint positions (J, 3) of ``motion``'s first frame (the forward kinematics of
+    that frame alone), None for a motion of no frames."""
+    if not motion.frames:
+        return None
+    one = Motion(motion.skeleton, motion.times[:1], motion.rotations[:1], motion.translations[:1])
+    return one.world()[1][0]
 
 
 BRANCHES = {"SpineBase", "SpineShoulder"}  # where the limbs branch: the shape knows them better than names
@@ -232,9 +239,9 @@ def joint_roles(skeleton: Skeleton, pose: np.ndarray | None = None) -> Roles:
     only its rest hides a humanoid's hierarchy and its names give every limb joint)."""
     from mocap_cli.rigshape import NotHumanoid, by_shape, region_of
 
-    convention, named = canonical_names(skeleton)
+    _, named = canonical_names(skeleton)
     if skeletons.is_performer(skeleton):  # our own skeleton (a solved take): its names are the roles
-        return Roles(convention, named, {j: 1.0 for j in named}, {j: "names" for j in named})
+        return Roles(named, {j: 1.0 for j in named})
     shape, why, pose_only = None, None, False
     for pos in (None, pose) if pose is not None else (None,):
         try:
@@ -247,26 +254,25 @@ def joint_roles(skeleton: Skeleton, pose: np.ndarray | None = None) -> Roles:
         # whose names give every limb joint is taken by its names
         if pose_only and set(LIMB_ROLES) <= set(named.values()):
             why = None
-        return Roles(convention, named, {j: 0.5 for j in named}, {j: "names" for j in named}, why)
+        return Roles(named, {j: 0.5 for j in named}, why)
     mapping, confidence = dict(shape.roles), dict(shape.confidence)
-    found_by = {j: "shape" for j in mapping}
     owner = {c: j for j, c in mapping.items()}
 
     def drop(joint):
         if joint in mapping:
-            del owner[mapping.pop(joint)], confidence[joint], found_by[joint]
+            del owner[mapping.pop(joint)], confidence[joint]
 
     regions = set(shape.region.values())
     for j, c in named.items():
         if mapping.get(j) == c:
-            found_by[j], confidence[j] = "names and shape", 1.0
+            confidence[j] = 1.0  # names and shape agree
         elif shape.region.get(j) == region_of(c) and not {c, mapping.get(j)} & BRANCHES:
             drop(owner.get(c))
             drop(j)
-            mapping[j], owner[c], confidence[j], found_by[j] = c, j, 0.9, "names"
+            mapping[j], owner[c], confidence[j] = c, j, 0.9
         elif j not in shape.region and region_of(c) not in regions and c not in owner:
-            mapping[j], owner[c], confidence[j], found_by[j] = c, j, 0.5, "names"  # a limb the shape did not see
-    return Roles(convention, mapping, confidence, found_by)
+            mapping[j], owner[c], confidence[j] = c, j, 0.5  # a limb the shape did not see
+    return Roles(mapping, confidence)
 
 
 def pairs(source: Skeleton, target: Skeleton, user_map: dict[str, str] | None = None,
@@ -473,5 +479,4 @@ def apply(p: Plan, motion: Motion) -> Motion:
 def retarget(motion: Motion, target: Skeleton, user_map: dict[str, str] | None = None,
              target_meta: dict | None = None) -> Motion:
     """``motion`` transferred onto ``target`` (see the module docstring)."""
-    return apply(plan(motion.skeleton, target, user_map, target_meta, motion.world()[1][0] if motion.frames else None),
-                 motion)
+    return apply(plan(motion.skeleton, target, user_map, target_meta, first_pose(motion)), motion)

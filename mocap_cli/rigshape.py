@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from formats.motion import Skeleton
+from formats.skeletons import side as named_side
 from mocap_cli.errors import InputError
 
 PAIR_TOLERANCE = 0.2  # mirrored branches' lengths agree within 20 %
@@ -218,25 +219,30 @@ def _confidence(margin: float) -> float:
     return float(np.clip(0.4 + margin, 0.3, 1.0))
 
 
-def _limb(t: _Tree, origin: int, root: int, side: str, out: Shape, proportions, names) -> tuple:
-    """Three joints of the limb from ``root`` given their roles (``names`` + ``side``) in
-    ``out``: (the limb's chain, the three joints' indices along it, the confidence)."""
+def _pick(t: _Tree, origin: int, root: int, proportions) -> tuple[list[int], tuple[int, int, int], float]:
+    """The limb from ``root``: its chain, its three joints' indices along it (``_best_triple``)
+    and how sure that choice is."""
     chain = t.chain(root)
     picked, margin = _best_triple(t, chain, proportions, origin, t.bone[root] + t.reach[root])
-    conf = _confidence(margin)
+    return chain, picked, _confidence(margin)
+
+
+def _limb(pick, side: str, out: Shape, names) -> None:
+    chain, picked, conf = pick
     for idx, role in zip(picked, names):
         out.roles[chain[idx]], out.confidence[chain[idx]] = f"{role}{side}", conf
-    return chain, picked, conf
 
 
-def _leg(t: _Tree, pelvis: int, root: int, side: str, out: Shape) -> None:
-    chain, (_, _, a), conf = _limb(t, pelvis, root, side, out, LEG, ("Hip", "Knee", "Ankle"))
+def _leg(t: _Tree, pick, side: str, out: Shape) -> None:
+    _limb(pick, side, out, ("Hip", "Knee", "Ankle"))
+    chain, (_, _, a), conf = pick
     if a + 1 < len(chain) and t.bone[chain[a + 1]] > 0:
         out.roles[chain[a + 1]], out.confidence[chain[a + 1]] = f"Foot{side}", conf
 
 
-def _arm(t: _Tree, chest: int, root: int, side: str, out: Shape) -> None:
-    chain, (s, e, w), conf = _limb(t, chest, root, side, out, ARM, ("Shoulder", "Elbow", "Wrist"))
+def _arm(t: _Tree, pick, side: str, out: Shape) -> None:
+    _limb(pick, side, out, ("Shoulder", "Elbow", "Wrist"))
+    chain, (s, e, w), conf = pick
     if s > 0:
         out.roles[chain[0]], out.confidence[chain[0]] = f"Clavicle{side}", conf
     _hand(t, chain[w], chain[e], side, out)
@@ -298,14 +304,14 @@ def _hand(t: _Tree, wrist: int, elbow: int, side: str, out: Shape) -> None:
             out.roles[thumb], out.confidence[thumb] = f"Thumb{side}", conf
 
 
-def _sides(t: _Tree, pelvis: int, chest: int, legs, arms, names) -> tuple[dict[int, str], str, float]:
-    """Which branch of each pair is the left one; how forward was found; its confidence."""
+def _sides(t: _Tree, pelvis: int, chest: int, legs, arms, names, picks) -> tuple[dict[int, str], str, float]:
+    """Which branch of each pair is the left one; how forward was found; its confidence
+    (``picks``: the legs' ``_pick``, whose ankles the toes are measured from)."""
     up = t.pos[chest] - t.pos[pelvis]
     up /= np.linalg.norm(up) or 1.0
     forward = np.zeros(3)
     for b in legs:
-        chain = t.chain(b)
-        (_, _, a), _ = _best_triple(t, chain, LEG, pelvis, t.bone[b] + t.reach[b])
+        chain, (_, _, a), _ = picks[b]
         if a + 1 < len(chain):
             toe = t.pos[chain[-1]] - t.pos[chain[a]]
             forward += toe - (toe @ up) * up
@@ -319,8 +325,6 @@ def _sides(t: _Tree, pelvis: int, chest: int, legs, arms, names) -> tuple[dict[i
         first = [t.chain(x)[min(1, len(t.chain(x)) - 1)] for x in (a, b)]
         a_left = (t.pos[first[0]] - t.pos[first[1]]) @ left > 0
         if conf < 1.0:  # no toes: the names' sides, when they say one, beat a guessed facing
-            from formats.skeletons import side as named_side
-
             said = named_side(names[a])
             if said is not None:
                 a_left = said == "left"
@@ -392,13 +396,14 @@ def by_shape(skeleton: Skeleton, pos: np.ndarray | None = None) -> Shape:
     if t.span <= 0:
         raise NotHumanoid("every joint of its rest pose is at one point")
     pelvis, legs, chest, arms = _body(t, _pairs(t))
-    side, how, side_conf = _sides(t, pelvis, chest, legs, arms, skeleton.names)
+    picks = {**{b: _pick(t, pelvis, b, LEG) for b in legs}, **{b: _pick(t, chest, b, ARM) for b in arms}}
+    side, how, side_conf = _sides(t, pelvis, chest, legs, arms, skeleton.names, picks)
     out = Shape({}, {}, facing=how)
     spine = t.path(pelvis, chest)
     up = t.pos[chest] - t.pos[pelvis]
     up /= np.linalg.norm(up) or 1.0
     for b in legs:
-        _leg(t, pelvis, b, side[b], out)
+        _leg(t, picks[b], side[b], out)
         for j in t.subtree(b):
             out.region[j] = f"leg_{side[b]}"
     at = {r: t.pos[j] for j, r in out.roles.items()}
@@ -406,7 +411,7 @@ def by_shape(skeleton: Skeleton, pos: np.ndarray | None = None) -> Shape:
                         for s in ("Left", "Right")]) / LEG_SHARE if legs
                else STATURE_PER_ARM * np.mean([t.bone[b] + t.reach[b] for b in arms]))
     for b in arms:
-        _arm(t, chest, b, side[b], out)
+        _arm(t, picks[b], side[b], out)
         for j in t.subtree(b):
             out.region[j] = f"arm_{side[b]}"
     shoulders = [t.pos[j] for j, r in out.roles.items() if r.startswith("Shoulder")]

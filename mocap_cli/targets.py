@@ -8,6 +8,7 @@ import formats
 from formats import skeletons
 from formats.motion import Skeleton
 from mocap_cli.errors import InputError
+from mocap_cli.retarget import first_pose
 
 GLTF = (".gltf", ".glb")
 
@@ -28,7 +29,7 @@ def load_target(spec: str, allow_outside: bool = False) -> tuple[Skeleton, dict]
         return gltf_skeleton(path), {"format": "gltf", "source": str(path), "skinned": skinned}
     motion = formats.read(path, allow_outside=allow_outside)
     # a rig whose rest is degenerate (every bone along one axis) shows its shape in its first frame
-    return motion.skeleton, {**motion.meta, "shape_pose": motion.world()[1][0]}
+    return motion.skeleton, {**motion.meta, "shape_pose": first_pose(motion)}
 
 
 def gltf_skeleton(path) -> Skeleton:

@@ -37,7 +37,7 @@ class Sender:
     def __init__(self, host: str, port: int, layouts: dict, hands: dict, blend: str = "vrm0", has_body: bool = True,
                  has_face: bool = False):
         self.address = (host, port)
-        self.layouts, self.hands, self.preset = layouts, hands, blend
+        self.layouts, self.preset = layouts, blend
         self.has_body, self.has_face = has_body, has_face
         self.queues = {"body": queue.Queue(maxsize=QUEUE), "gloves": queue.Queue(maxsize=QUEUE),
                        "face": queue.Queue(maxsize=QUEUE)}
@@ -45,7 +45,7 @@ class Sender:
         self.face_bundles = 0
         self.face_problem: str | None = None
         self.face_at = 0.0
-        self.landmarker = None  # (pipe, process) of the face worker, once a webcam frame came
+        self.landmarker = None  # (pipe, process) of the face worker, started on entering
         self.stop = threading.Event()
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.status = Status(state="sending")
@@ -56,6 +56,7 @@ class Sender:
         self.gloves = {name: causal.Glove(hand) for name, hand in hands.items()}
         self.fingers: dict[int, np.ndarray] = {}
         self.plan = None
+        self.by_source: dict[int, int] = {}
         self.start_ns = time.monotonic_ns()
         # the body and the gloves each on a thread of their own: fingers keep the gloves' rate
         # while a body frame is being solved
@@ -150,10 +151,8 @@ class Sender:
         if self.face_problem or now - self.face_at < 1.0 / FACE_HZ:
             return
         self.face_at = now
-        if self.landmarker is None:
-            self._start_face()
-            if self.face_problem:  # the face extra is missing: the body and fingers still stream
-                return
+        if self.landmarker is None:  # no webcam was announced (``has_face``): no face process
+            return
         pipe, _ = self.landmarker
         pipe.send_bytes(jpeg)
         answer = pipe.recv()
@@ -172,6 +171,7 @@ class Sender:
         sk = self.body.skeleton
         if self.plan is None or self.plan.source is not sk:
             self.plan = plan(sk, self.unity)
+            self.by_source = {j: k for k, j in self.plan.matched.items()}
         rots = rots.copy()
         for j, q in dict(self.fingers).items():  # the gloves' thread's latest
             rots[j] = q
@@ -192,8 +192,7 @@ class Sender:
         self.fingers.update(found)
         if self.plan is None:  # no body yet: the fingers wait for the first body frame's plan
             return
-        pairs = self.plan.info["pairs"]
-        by_source = {self.body.skeleton.index(s): self.unity.index(t) for t, s in pairs.items()}
+        by_source = self.by_source  # the plan's pairs, source joint -> unity joint
         joints = [by_source[j] for j in found if j in by_source]
         rots = np.array([found[j] for j in found if j in by_source])
         self._send([self.unity.names[k] for k in joints], self.unity.offsets[joints], rots)

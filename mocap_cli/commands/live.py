@@ -45,6 +45,7 @@ def command(address, gloves, kinect, webcam, blend, size, take_dir, duration, si
     from mocap_cli import rig
     from mocap_cli.live import LiveStatus
     from mocap_cli.record import record
+    from mocap_cli.solve.glove import GLOVE_KINDS, hand_of
     from mocap_cli.vmc_live import Sender
 
     specs = glove_specs(gloves)
@@ -65,8 +66,7 @@ def command(address, gloves, kinect, webcam, blend, size, take_dir, duration, si
         with tempfile.TemporaryDirectory(prefix="mocap-rig-") as work:
             streams = rig.build(specs, kinect, webcam, simulate, webcam_size(size), work,
                                 kinect_mode="body" if kinect else None, note=lambda text: click.echo(text, err=True))
-            hands = {s.name: s.info.get("drives_hand") or s.info.get("hand") or s.name.split("-")[-1]
-                     for s in streams if s.kind.startswith("glove")}
+            hands = {s.name: hand_of(s, s.info.get("drives_hand")) for s in streams if s.kind in GLOVE_KINDS}
             with Sender(host, port, {s.name: s.layout for s in streams}, hands, blend, kinect,
                         any(s.kind == "webcam" for s in streams)) as sender:
                 draw = LiveStatus()

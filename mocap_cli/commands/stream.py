@@ -23,17 +23,18 @@ def _address(value):
 vmc_address = parsed_by(_address)
 
 
-def send_frames(packets, host: str, port: int, speed: float = 1.0, loop: bool = False,
+def send_frames(frames, times, host: str, port: int, speed: float = 1.0, loop: bool = False,
                 duration: float | None = None, status=None) -> dict:
-    """Send each (time, packet) at its time / ``speed`` after the first, on one clock
-    (``time.perf_counter``: sleep to a millisecond before, then wait the rest); ``loop``
-    starts over one frame after the last. Returns what was sent: bundles, seconds, the
-    rate, how many left more than a frame late and the worst lateness (s)."""
-    packets = list(packets)
-    if not packets:
+    """Send each (time, packet) of ``frames()`` (an iterator made anew for each lap, each
+    packet built as it is sent) at its time / ``speed`` after the first, on one clock
+    (``time.perf_counter``: sleep to a millisecond before, then wait the rest); ``times``:
+    the frames' times (s), ``loop`` starts over one frame after the last. Returns what was
+    sent: bundles, seconds, the rate, how many left more than a frame late and the worst
+    lateness (s)."""
+    if not len(times):
         raise UserError("nothing to stream: the take has no frames")
-    span = packets[-1][0] - packets[0][0]
-    step = span / (len(packets) - 1) if len(packets) > 1 else 1 / 30
+    span = float(times[-1] - times[0])
+    step = span / (len(times) - 1) if len(times) > 1 else 1 / 30
     sent = late = 0
     worst = 0.0
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -42,7 +43,7 @@ def send_frames(packets, host: str, port: int, speed: float = 1.0, loop: bool = 
     lap = 0
     try:
         while True:
-            for t, packet in packets:
+            for t, packet in frames():
                 due = start + (lap * (span + step) + t) / speed
                 if duration is not None and due - start > duration:
                     return _summary(sent, time.perf_counter() - start, late, worst)
@@ -117,7 +118,8 @@ def command(source, address, loop, speed, duration, reading):
     click.echo(printable(f"streaming {source} ({motion.frames} frames, {motion.fps:g} fps) to {host}:{port}"
                          + ("; Ctrl-C ends" if loop else "")), err=True)
     try:
-        done = send_frames(vmc.frames(motion), host, port, speed, loop, duration, show if tty else None)
+        done = send_frames(lambda: vmc.frames(motion), motion.times, host, port, speed, loop, duration,
+                           show if tty else None)
     except KeyboardInterrupt:
         if tty:
             sys.stderr.write("\n")
