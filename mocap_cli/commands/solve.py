@@ -68,13 +68,17 @@ fov_option = parsed_by(_field_of_view)
 def solve(take_dir: Path, fps=None, offsets=None, calibration=None, hand_model=None, face_model=None,
           origin: bool = True, body: str = "auto", height: float | None = None, allow_outside: bool = False,
           person: int = 0, face: bool = True, fov: float | None = None):
-    """The solved take or Kinect body recording (moved to the origin unless ``origin`` is
-    False), engine-ready (``solve.engine.ready``), with a progress bar on long face work,
+    """The solved take or Kinect body recording, or several of them fused (``take_dir`` a list;
+    ``solve.fusion``), moved to the origin unless ``origin`` is False, engine-ready (``solve.engine.ready``), with a progress bar on long face work,
     its tracking per group and its warnings shown."""
     from mocap_cli.solve.engine import ready
     from mocap_cli.solve.take import to_origin
 
-    if take_dir.is_dir():
+    if isinstance(take_dir, (list, tuple)):
+        from mocap_cli.solve.fusion import solve_fused
+
+        motion = solve_fused(take_dir, person, fps, allow_outside)
+    elif take_dir.is_dir():
         from mocap_cli.solve.glove import Calibration
         from mocap_cli.solve.take import solve_take
 
@@ -95,8 +99,26 @@ def solve(take_dir: Path, fps=None, offsets=None, calibration=None, hand_model=N
     return motion
 
 
-@click.command(short_help="Solve a raw take or a Kinect body recording into animation of the thesis performer.")
-@click.argument("take_dir", metavar="SOURCE", type=click.Path(exists=True, path_type=Path))
+def several(sources, given: dict) -> None:
+    """Refuse sources that cannot be fused, and the options of one take's other streams."""
+    from mocap_cli.solve.recording import is_recording
+
+    for source in sources:
+        if not source.is_dir() and not is_recording(source):
+            raise UserError(f"{source}: neither a take folder nor a Kinect body recording this version reads "
+                            "(NTU RGB+D .skeleton, KinectReader CSV, Kinectron JSON); several sources fuse Kinect "
+                            "bodies")
+    single = {"--calibration": "calibration", "--save-calibration": "save_calibration", "--hand-model": "hand_model",
+              "--offset": "offsets", "--face-model": "face_model", "--height": "height", "--fov": "fov"}
+    used = [flag for flag, name in single.items() if given[name]]
+    used += [flag for flag, name, default in (("--body", "body", "auto"), ("--face", "face", "auto"))
+             if given[name] != default]
+    if used:
+        raise UserError(f"{', '.join(used)}: for one take; several sources fuse their Kinect bodies only")
+
+
+@click.command(short_help="Solve a raw take or Kinect body recordings into animation of the thesis performer.")
+@click.argument("sources", metavar="SOURCE...", nargs=-1, required=True, type=click.Path(exists=True, path_type=Path))
 @output_option
 @click.option("--fps", type=click.FloatRange(min=0, min_open=True), help="Output rate (default: the body stream's).")
 @click.option("--filter", "filter_method", type=click.Choice(["one-euro", "holt", "butterworth", "savgol"]),
@@ -137,12 +159,21 @@ def solve(take_dir: Path, fps=None, offsets=None, calibration=None, hand_model=N
 @click.option("--person", type=click.IntRange(min=0), default=0, show_default=True,
               help="Of a recording with several people, the one to solve: 0 is the one in most frames "
                    "('mocap info REC' lists them).")
+@click.option("--report", is_flag=True,
+              help="With several sources, print how they were fused: each one's time offset and drift, its "
+                   "place and residual, left/right repairs and its share of each joint.")
 @force_option
-def command(take_dir, target, fps, filter_method, limits, feet, calibration, save_calibration, hand_model, offsets,
-            face_model, body, face, height, fov, origin, allow_outside, person, force):
+def command(sources, target, fps, filter_method, limits, feet, calibration, save_calibration, hand_model, offsets,
+            face_model, body, face, height, fov, origin, allow_outside, person, report, force):
     """Turn SOURCE into joints of the thesis performer on one timeline. SOURCE is a
     take folder of 'mocap record' or a Kinect v2 body recording of another recorder
     (NTU RGB+D .skeleton, Microsoft KinectReader CSV, Kinectron JSON; known by content).
+
+    Several SOURCEs are Kinects around one performance, each on its own machine and
+    clock: they are aligned in time by the motion itself, placed in the first one's
+    space from the performer (no board, no clapper), their left/right swaps repaired
+    (a sensor the performer turns their back on swaps them) and fused joint by joint
+    (tracked beats inferred, near beats far, a sensor in front beats one behind).
 
     A take's Kinect body frames (or Kinect colour + depth, or webcam video, through
     MediaPipe Pose: the 'pose' extra) drive the body, glove reports the fingers, webcam
@@ -164,6 +195,7 @@ def command(take_dir, target, fps, filter_method, limits, feet, calibration, sav
       mocap solve rgbd01 -o rgbd01.fbx
       mocap solve webcam01 -o webcam01.bvh --body webcam --height 1.68
       mocap solve S001C001P001R001A001.skeleton -o a001.fbx --person 1
+      mocap solve front.csv left.csv right.csv -o fused.bvh --report
     """
     from formats import rawtake
     from formats.atomic import atomic_open
@@ -173,7 +205,20 @@ def command(take_dir, target, fps, filter_method, limits, feet, calibration, sav
     feet = origin if feet is None else feet
     steps = ([Filter(filter_method)] if filter_method else []) + ([Limits()] if limits else []) + \
         ([Feet()] if feet else [])
-    check_output(take_dir, target, force)
+    for source in sources:
+        check_output(source, target, force)
+    if len(sources) > 1:
+        several(sources, locals())
+        motion = run(steps, solve(list(sources), fps, origin=origin, allow_outside=allow_outside, person=person))
+        if report:
+            from mocap_cli.solve.fusion import render_report
+
+            click.echo(render_report(motion.meta["solve"]["body"]["fusion"]))
+        write(target, motion, force)
+        return
+    if report:
+        raise UserError("--report: for several sources (it says how they were fused)")
+    take_dir = sources[0]
     if not take_dir.is_dir():
         from mocap_cli.solve.recording import is_recording
 

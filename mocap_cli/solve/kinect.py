@@ -313,10 +313,12 @@ def solve(stream, times: np.ndarray, skeleton: Skeleton | None = None) -> Track:
 
 def solve_positions(camera: np.ndarray, state: np.ndarray, planes: np.ndarray, times: np.ndarray,
                     skeleton: Skeleton | None = None, name: str = "kinect-body", meta: dict | None = None,
-                    orientations: np.ndarray | None = None) -> Track:
+                    orientations: np.ndarray | None = None, sides: bool = True) -> Track:
     """The body track of Kinect joints in camera space: positions (F, 25, 3) in metres and
     tracking states (F, 25) in the SDK's joint order, floor planes (F, 4) (zeros: none),
-    the SDK's joint orientations (F, 25, 4) w first where the recording kept them."""
+    the SDK's joint orientations (F, 25, 4) w first where the recording kept them.
+    ``sides``: undo left/right swaps by continuity (False: the joints' sides are known,
+    as fused ones' are)."""
     state = np.asarray(state).astype(np.int64)
     planes = np.asarray(planes, dtype=np.float64).reshape(-1, 4)
     floor = "the sensor's floor plane"
@@ -324,7 +326,7 @@ def solve_positions(camera: np.ndarray, state: np.ndarray, planes: np.ndarray, t
         planes, floor = body_floor(np.asarray(camera, dtype=np.float64), state)[None], "from the body (no floor plane kept)"
     m = camera_to_world(planes)
     pos = np.asarray(camera, dtype=np.float64) @ m[:3, :3].T + m[:3, 3]
-    pos, state, swapped = unswap(pos, state)
+    pos, state, swapped = unswap(pos, state) if sides else (pos, state, np.zeros(len(pos), dtype=bool))
     sk, lengths = measured_skeleton(pos, state, skeleton)
     rots = body_rotations(sk, steady_short_bones(pos, np.asarray(times, dtype=np.float64)))
     body = np.array(sk.indices(skeletons.anim_body_order()))

@@ -23,18 +23,24 @@ def solve_recording(path, person: int = 0, fps: float | None = None):
     track = kinect_solver.solve_positions(camera, states, floor, times, skeletons.performer(face=False),
                                           meta={"recorder": rec.meta["recorder"], "person": person, "id": who["id"]},
                                           orientations=orientations)
-    rate = float(fps or nominal_rate(recordings.frame_rate(rec.times)[0]))
-    out = uniform(times[0], times[-1], rate)
-    motion = merge([track], out, track.meta["skeleton"])
     warnings = list(rec.meta.get("warnings", []))
     others = len(rec.ids) - 1
     if others:
         warnings.append(f"{path}: {others + 1} people in the recording; solved person {person} (id {who['id']}, "
                         f"{who['frames']} frames); --person N solves another")
+    rate = float(fps or nominal_rate(recordings.frame_rate(rec.times)[0]))
+    return as_motion(track, times, rate, path, warnings, f"{rec.meta['recorder']} person {person}",
+                     {"clock": rec.meta.get("clock")})
+
+
+def as_motion(track, times, rate: float, source, warnings: list, take: str, body: dict):
+    """A body ``track`` of a recording (samples at ``times``) as the performer at ``rate`` Hz,
+    times from its first sample; ``body``: what the solve's metadata says of it besides the track's."""
+    out = uniform(times[0], times[-1], rate)
+    motion = merge([track], out, track.meta["skeleton"])
     info = {k: v for k, v in track.meta.items() if k not in ("skeleton",)}
-    motion.meta.update({"format": "kinect-bodies", "source": str(path), "fps": rate, "units": "m",
-                        "warnings": warnings, "solve": {"body": {"clock": rec.meta.get("clock"), **info}},
-                        "take": f"{rec.meta['recorder']} person {person}"})
+    motion.meta.update({"format": "kinect-bodies", "source": str(source), "fps": rate, "units": "m",
+                        "warnings": warnings, "solve": {"body": {**body, **info}}, "take": take})
     motion.times = motion.times - times[0]
     return motion
 

@@ -1,0 +1,145 @@
+"""Several Kinects fused into one body (``mocap solve REC1 REC2 ...``), against the truth of
+virtual Kinects around real optical mocap (``tests/kinect_room.py``): every measure from the
+written BVH through the tests' own BVH reader, after one rigid fit over the clip."""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from mocap_cli.cli import cli
+from mocap_cli.solve import fusion
+from tests.conftest import DATA, reference_bvh_positions
+from tests.kinect_room import NAMES, ROOM, VirtualKinect, at, room_recordings
+from tests.test_recordings import kabsch
+
+TAKES = {"cmu_01_01": (DATA / "bvh" / "assimp_01_01.bvh", None),  # 23 s: jumps and turns, 120 fps
+         "bandai_dance": (DATA / "bvh" / "bandai_dataset-1_dance-short_normal_001.bvh", 30.0)}  # a dance, 30 fps
+MIRROR = [NAMES.index(n.replace("Left", "#").replace("Right", "Left").replace("#", "Right")) for n in NAMES]
+SIDED = [j for j, n in enumerate(NAMES) if n.endswith(("Left", "Right"))]
+
+
+@pytest.fixture(scope="module", params=sorted(TAKES))
+def room(request, tmp_path_factory):
+    folder = tmp_path_factory.mktemp(request.param)
+    bvh, seconds = TAKES[request.param]
+    paths, recs, truth = room_recordings(folder, bvh, seconds)
+    return folder, paths, recs, truth
+
+
+def solve(*args):
+    r = CliRunner().invoke(cli, ["solve", *map(str, args)])
+    assert r.exit_code == 0, r.output
+    return r.output
+
+
+def joints(path) -> np.ndarray:
+    """The Kinect joints (F, 25, 3) of a written BVH, in metres, by the tests' own reader."""
+    names, pos, _ = reference_bvh_positions(path)
+    pos = pos[:, [names.index(n) for n in NAMES]]
+    return pos * (0.01 if np.median(pos[..., 1]) > 10 else 1.0)
+
+
+def error(got: np.ndarray, want: np.ndarray) -> tuple[float, int]:
+    """(mean per joint distance after one rigid fit over the clip (m), frames whose sided joints
+    sit nearer the truth's other side)."""
+    r, t = kabsch(got.reshape(-1, 3), want.reshape(-1, 3))
+    fit = got @ r.T + t
+    own = np.linalg.norm(fit[:, SIDED] - want[:, SIDED], axis=-1).mean(axis=1)
+    other = np.linalg.norm(fit[:, MIRROR][:, SIDED] - want[:, SIDED], axis=-1).mean(axis=1)
+    return float(np.linalg.norm(fit - want, axis=-1).mean()), int(np.sum(other < own))
+
+
+def test_fused_beats_every_sensor_alone_and_swaps_no_side(room):
+    folder, paths, recs, (tt, tp) = room
+    singles = []
+    for k, path in enumerate(paths):
+        out = folder / f"single{k}.bvh"
+        solve(path, "-o", out, "--force")
+        got = joints(out)
+        take_t = ROOM[k].start + np.arange(len(got)) / 30.0 / (1 + ROOM[k].drift_ppm * 1e-6)
+        singles.append(error(got, at(tt, tp, take_t)))
+    out = folder / "fused.bvh"
+    text = solve(*paths, "-o", out, "--force", "--report")
+    start = float(re.search(r"first frame at ([-+0-9.]+) s", text).group(1))
+    got = joints(out)
+    fused, swapped = error(got, at(tt, tp, ROOM[0].start + start + np.arange(len(got)) / 30.0))
+    best = min(e for e, _ in singles)
+    assert fused <= 0.7 * best, (fused, singles)
+    assert fused <= 0.050, fused
+    assert swapped == 0
+    assert max(s for _, s in singles) > 0  # alone, a sensor the performer turned from did swap sides
+
+
+def test_offsets_places_and_sides_found_from_the_motion(room):
+    _, paths, recs, _ = room
+    report = fusion.fuse([fusion.load(p) for p in paths]).report
+    rot0, place0 = ROOM[0].camera()
+    for k in (1, 2):
+        s = report["sensors"][k]
+        offset, _ = ROOM[k].offset_to(ROOM[0])
+        assert abs(s["offset_s"] - offset) < 1 / 30.0, (k, s["offset_s"], offset)  # within one frame
+        _, place = ROOM[k].camera()
+        true = np.linalg.norm((place - place0)[[0, 2]])
+        assert abs(np.linalg.norm(np.array(s["position_m"])[[0, 2]]) - true) < 0.1
+        assert abs((s["yaw_deg"] - ROOM[k].angle_deg + 180) % 360 - 180) < 3.0
+        assert s["residual_mm"] < 50
+    for k, s in enumerate(report["sensors"]):  # every swapped frame repaired, no other
+        assert abs(s["swapped_frames"] - int(recs[k]["swapped"].sum())) <= 0.01 * len(recs[k]["swapped"])
+
+
+def test_a_clock_drift_is_found_and_none_is_made_up(tmp_path):
+    sensors = (VirtualKinect(0.0, seed=1), VirtualKinect(120.0, start=1.3, drift_ppm=400.0, seed=2),
+               VirtualKinect(-120.0, start=0.5, drift_ppm=0.0, seed=3))
+    paths, _, _ = room_recordings(tmp_path, TAKES["bandai_dance"][0], None, sensors)  # 63 s
+    report = fusion.fuse([fusion.load(p) for p in paths]).report
+    drift = [s["drift_ppm"] for s in report["sensors"]]
+    _, true = sensors[1].offset_to(sensors[0])
+    assert abs(drift[1] - 1e6 * true) < 150 and drift[1] < -200, drift
+    assert drift[2] == 0.0 or abs(drift[2]) < 3 * report["sensors"][2]["drift_sigma_ppm"]
+    for k in (1, 2):
+        assert abs(report["sensors"][k]["offset_s"] - sensors[k].offset_to(sensors[0])[0]) < 1 / 30.0
+
+
+def test_take_folders_of_the_recorder_fuse(tmp_path):
+    from tests.test_solve import kinect_device
+    from mocap_cli.record import record
+
+    takes = []
+    for k, distance in enumerate((3.0, 2.4)):
+        spec, twin, _ = kinect_device(seed=k)
+        twin.distance = distance
+        twin.origin[2] = distance
+        record(tmp_path / f"take{k}", [spec], duration=5.0)
+        takes.append(tmp_path / f"take{k}")
+    report = fusion.fuse([fusion.load(t) for t in takes]).report
+    s = report["sensors"][1]
+    assert abs(s["offset_s"]) < 0.1  # both twins play the clip from their first frame
+    assert abs(np.linalg.norm(np.array(s["position_m"])[[0, 2]]) - 0.6) < 0.1 and abs(s["yaw_deg"]) < 3
+    out = tmp_path / "fused.bvh"
+    solve(*takes, "-o", out)
+    assert len(joints(out)) > 100
+
+
+def test_sources_that_cannot_be_fused_say_so_in_one_line(tmp_path, room):
+    _, paths, _, _ = room
+    runner = CliRunner()
+    out = tmp_path / "out.bvh"
+    bvh = TAKES["cmu_01_01"][0]
+    cases = [([paths[0], bvh], "neither a take folder nor a Kinect body recording"),
+             ([paths[0], paths[1], "--height", "1.7"], "--height: for one take"),
+             ([paths[0], "--report"], "--report: for several sources")]
+    short = tmp_path / "short.csv"
+    lines = paths[1].read_bytes().split(b"\r\n")
+    short.write_bytes(b"\r\n".join(lines[:60]) + b"\r\n")  # 2 s: less than the overlap a lag needs
+    cases.append(([paths[0], short], "cannot be fused"))
+    before = [p.read_bytes() for p in paths[:2]]
+    for args, says in cases:
+        r = runner.invoke(cli, ["solve", *map(str, args), "-o", str(out)])
+        assert r.exit_code == 2, r.output
+        assert says in r.output and r.output.strip().count("\n") == 0, r.output
+        assert not out.exists()
+    assert [p.read_bytes() for p in paths[:2]] == before
