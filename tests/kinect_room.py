@@ -145,7 +145,7 @@ class VirtualKinect:
         if self.dropout and F > 150:
             first = int(rng.integers(60, F - 60))
             keep[first:first + int(rng.integers(15, 31))] = False
-        keep[0] = True
+        keep[0] = True  # a recording starts at the sensor's first frame, whatever it saw
         clock = self.clock_base + np.arange(F) / kinect2.RATE_HZ
         return {"times": clock[keep], "positions": cam[keep], "states": states[keep], "take_times": T[keep],
                 "swapped": back[keep], "floor": np.array([*(rot @ UP), self.height])}
