@@ -8,7 +8,8 @@ sensor's own solve are compared with the truth after one rigid fit over the clip
     python bench/fusion.py [--seconds 30] [--repeat 3]
 
 Prints, per take: each sensor alone and fused (mean per joint, p95, frames with the sides
-swapped), the offsets' error in frames, the fused / best-single error ratio (goal <= 0.7,
+swapped; over the frames some sensor saw, as no fusion can know the others), the offsets'
+error in frames, the fused / best-single error ratio (goal <= 0.7,
 and <= 50 mm), and the fused solve's time as a ratio of one single-sensor solve measured
 in the same run (goal: three 30 s recordings in <= 10 s).
 """
@@ -30,7 +31,7 @@ from mocap_cli.solve import fusion  # noqa: E402
 from mocap_cli.solve.engine import ready  # noqa: E402
 from mocap_cli.solve.recording import solve_recording  # noqa: E402
 from mocap_cli.solve.take import to_origin  # noqa: E402
-from tests.kinect_room import NAMES, ROOM, at, room_recordings  # noqa: E402
+from tests.kinect_room import NAMES, ROOM, at, room_recordings, seen  # noqa: E402
 from tests.test_fusion import error  # noqa: E402
 from tests.test_recordings import kabsch  # noqa: E402
 
@@ -43,7 +44,8 @@ def joints(motion) -> np.ndarray:
     return wp[:, motion.skeleton.indices(NAMES)]
 
 
-def p95(got, want) -> float:
+def p95(got, want, mask) -> float:
+    got, want = got[mask], want[mask]
     r, t = kabsch(got.reshape(-1, 3), want.reshape(-1, 3))
     return float(np.percentile(np.linalg.norm(got @ r.T + t - want, axis=-1), 95))
 
@@ -71,17 +73,19 @@ def main() -> None:
             singles = []
             for k, path in enumerate(paths):
                 m = ready(to_origin(solve_recording(path)))
-                want = at(tt, tp, ROOM[k].start + m.times / (1 + ROOM[k].drift_ppm * 1e-6))
-                mean, swapped = error(joints(m), want)
+                take_t = ROOM[k].start + m.times / (1 + ROOM[k].drift_ppm * 1e-6)
+                want, mask = at(tt, tp, take_t), seen(recs, take_t)
+                mean, swapped = error(joints(m), want, mask)
                 singles.append(mean)
-                print(f"  sensor {k} alone: mean {1000 * mean:.1f} mm, p95 {1000 * p95(joints(m), want):.0f} mm, "
-                      f"sides swapped in {swapped} of {len(m.times)} frames")
+                print(f"  sensor {k} alone: mean {1000 * mean:.1f} mm, p95 {1000 * p95(joints(m), want, mask):.0f} mm, "
+                      f"sides swapped in {swapped} of {mask.sum()} frames")
             fused = ready(to_origin(fusion.solve_fused(paths)))
             report = fused.meta["solve"]["body"]["fusion"]
-            want = at(tt, tp, ROOM[0].start + report["start_s"] + fused.times)
-            mean, swapped = error(joints(fused), want)
-            print(f"  fused: mean {1000 * mean:.1f} mm, p95 {1000 * p95(joints(fused), want):.0f} mm, sides swapped "
-                  f"in {swapped} of {len(fused.times)} frames; {mean / min(singles):.2f} x the best sensor alone "
+            take_t = ROOM[0].start + report["start_s"] + fused.times
+            want, mask = at(tt, tp, take_t), seen(recs, take_t)
+            mean, swapped = error(joints(fused), want, mask)
+            print(f"  fused: mean {1000 * mean:.1f} mm, p95 {1000 * p95(joints(fused), want, mask):.0f} mm, sides "
+                  f"swapped in {swapped} of {mask.sum()} frames; {mean / min(singles):.2f} x the best sensor alone "
                   f"(goal <= 0.70, <= 50 mm)")
             for k in (1, 2):
                 s = report["sensors"][k]

@@ -5,9 +5,10 @@ skeleton, centred in the room. Each virtual sensor stands at its own place
 (angle around the room's centre, distance, height, tilt), starts at its own
 moment and runs its own clock (``drift_ppm``), and reports what the SDK would:
 
-* noise that grows with depth: the Kinect twin's per-joint jitter times
-  0.5 + 0.5 (z / 2 m)^2, twice that on inferred joints, plus a slow bias
-  (1 cm, 0.5 s) per joint;
+* noise that grows with depth and with the view's turn from the front: the
+  Kinect twin's per-joint jitter times 0.5 + 0.5 (z / 2 m)^2, times 1.5 side-on
+  and 2 from behind (its tracker learnt people facing it), twice that on
+  inferred joints, plus a slow bias (1 cm, 0.5 s) per joint;
 * joints behind the body inferred and pulled: with the body side-on, the far
   side's arm and leg (more than 0.6 of the hip line towards or away from the
   sensor); with the back to it, hands and elbows in front of the chest; each
@@ -37,6 +38,7 @@ from mocap_cli.retarget import retarget
 NAMES = list(kinect2.JOINT_TYPES)
 UP = np.array([0.0, 1.0, 0.0])
 FOV_DEG, RANGE_M = 70.6, 4.5
+VIEW_NOISE = 0.5  # the noise grows by this for each unit the view turns from the front: 1.5x side-on, 2x behind
 FAR_ARM = ("Elbow", "Wrist", "Hand", "HandTip", "Thumb")
 FAR_LEG = ("Knee", "Ankle", "Foot")
 
@@ -129,7 +131,8 @@ class VirtualKinect:
         from scipy.ndimage import gaussian_filter1d
 
         depth = cam[..., 2]
-        scale = (0.5 + 0.5 * (depth / 2.0) ** 2) * np.where(states == kinect2.INFERRED, 2.0, 1.0)
+        scale = (0.5 + 0.5 * (depth / 2.0) ** 2) * np.where(states == kinect2.INFERRED, 2.0, 1.0) \
+            * (1.0 + VIEW_NOISE * (1.0 - facing))[:, None]
         cam = cam + rng.normal(0.0, 1.0, cam.shape) * (joint_sigma_m()[None, :] * scale)[..., None]
         cam = cam + np.where((states == kinect2.INFERRED)[..., None], rng.normal(0.0, 0.03, cam.shape), 0.0)
         bias = gaussian_filter1d(rng.normal(0.0, 1.0, cam.shape), 15.0, axis=0)
@@ -155,6 +158,17 @@ class VirtualKinect:
         its first frame), as ``sync.Timing`` states them."""
         dr, do = 1 + ref.drift_ppm * 1e-6, 1 + self.drift_ppm * 1e-6
         return (self.start - ref.start) * dr, dr / do - 1.0
+
+
+def seen(recs: list[dict], take_times: np.ndarray) -> np.ndarray:
+    """Which take times some sensor recorded a frame within one frame of (F,): frames that no
+    sensor saw cannot be fused, only held."""
+    near = np.zeros(len(take_times), dtype=bool)
+    for rec in recs:
+        t = rec["take_times"]
+        k = np.clip(np.searchsorted(t, take_times), 1, len(t) - 1)
+        near |= np.minimum(np.abs(t[k] - take_times), np.abs(t[k - 1] - take_times)) <= 1.0 / kinect2.RATE_HZ
+    return near
 
 
 def write_kinectreader(path: Path, rec: dict) -> Path:

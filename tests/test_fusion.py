@@ -13,7 +13,7 @@ from click.testing import CliRunner
 from mocap_cli.cli import cli
 from mocap_cli.solve import fusion
 from tests.conftest import DATA, reference_bvh_positions
-from tests.kinect_room import NAMES, ROOM, VirtualKinect, at, room_recordings
+from tests.kinect_room import NAMES, ROOM, VirtualKinect, at, room_recordings, seen
 from tests.test_recordings import kabsch
 
 TAKES = {"cmu_01_01": (DATA / "bvh" / "assimp_01_01.bvh", None),  # 23 s: jumps and turns, 120 fps
@@ -43,14 +43,25 @@ def joints(path) -> np.ndarray:
     return pos * (0.01 if np.median(pos[..., 1]) > 10 else 1.0)
 
 
-def error(got: np.ndarray, want: np.ndarray) -> tuple[float, int]:
+def error(got: np.ndarray, want: np.ndarray, mask: np.ndarray | None = None) -> tuple[float, int]:
     """(mean per joint distance after one rigid fit over the clip (m), frames whose sided joints
-    sit nearer the truth's other side)."""
+    sit nearer the truth's other side), over the frames of ``mask`` (default all)."""
+    if mask is not None:
+        got, want = got[mask], want[mask]
     r, t = kabsch(got.reshape(-1, 3), want.reshape(-1, 3))
     fit = got @ r.T + t
     own = np.linalg.norm(fit[:, SIDED] - want[:, SIDED], axis=-1).mean(axis=1)
     other = np.linalg.norm(fit[:, MIRROR][:, SIDED] - want[:, SIDED], axis=-1).mean(axis=1)
     return float(np.linalg.norm(fit - want, axis=-1).mean()), int(np.sum(other < own))
+
+
+def fused_error(out, text: str, tt, tp, recs, ref: VirtualKinect) -> tuple[float, int]:
+    """``error`` of a fused BVH (its first frame where ``solve --report`` says) over the frames
+    some sensor saw."""
+    start = float(re.search(r"first frame at ([-+0-9.]+) s", text).group(1))
+    got = joints(out)
+    take_t = ref.start + (start + np.arange(len(got)) / 30.0) / (1 + ref.drift_ppm * 1e-6)
+    return error(got, at(tt, tp, take_t), seen(recs, take_t))
 
 
 def test_fused_beats_every_sensor_alone_and_swaps_no_side(room):
@@ -61,12 +72,9 @@ def test_fused_beats_every_sensor_alone_and_swaps_no_side(room):
         solve(path, "-o", out, "--force")
         got = joints(out)
         take_t = ROOM[k].start + np.arange(len(got)) / 30.0 / (1 + ROOM[k].drift_ppm * 1e-6)
-        singles.append(error(got, at(tt, tp, take_t)))
+        singles.append(error(got, at(tt, tp, take_t), seen(recs, take_t)))
     out = folder / "fused.bvh"
-    text = solve(*paths, "-o", out, "--force", "--report")
-    start = float(re.search(r"first frame at ([-+0-9.]+) s", text).group(1))
-    got = joints(out)
-    fused, swapped = error(got, at(tt, tp, ROOM[0].start + start + np.arange(len(got)) / 30.0))
+    fused, swapped = fused_error(out, solve(*paths, "-o", out, "--force", "--report"), tt, tp, recs, ROOM[0])
     best = min(e for e, _ in singles)
     assert fused <= 0.7 * best, (fused, singles)
     assert fused <= 0.050, fused
@@ -99,7 +107,7 @@ def test_a_clock_drift_is_found_and_none_is_made_up(tmp_path):
     drift = [s["drift_ppm"] for s in report["sensors"]]
     _, true = sensors[1].offset_to(sensors[0])
     assert abs(drift[1] - 1e6 * true) < 150 and drift[1] < -200, drift
-    assert drift[2] == 0.0 or abs(drift[2]) < 3 * report["sensors"][2]["drift_sigma_ppm"]
+    assert drift[2] == 0.0  # none made up where the windows' scatter hides any
     for k in (1, 2):
         assert abs(report["sensors"][k]["offset_s"] - sensors[k].offset_to(sensors[0])[0]) < 1 / 30.0
 
@@ -143,3 +151,51 @@ def test_sources_that_cannot_be_fused_say_so_in_one_line(tmp_path, room):
         assert says in r.output and r.output.strip().count("\n") == 0, r.output
         assert not out.exists()
     assert [p.read_bytes() for p in paths[:2]] == before
+
+
+def test_the_first_sensor_may_stand_behind_the_performer(tmp_path):
+    """Where the body faces comes from its feet and knees, not from the first sensor's labels:
+    the reference starts with the performer's back to it."""
+    sensors = (VirtualKinect(180.0, seed=4), VirtualKinect(60.0, distance=2.8, start=0.4, seed=5),
+               VirtualKinect(-60.0, distance=3.2, start=0.8, seed=6))
+    paths, recs, (tt, tp) = room_recordings(tmp_path, TAKES["cmu_01_01"][0], None, sensors)
+    assert recs[0]["swapped"][:30].all()  # the SDK has the sides of the first frames swapped
+    out = tmp_path / "fused.bvh"
+    fused, swapped = fused_error(out, solve(*paths, "-o", out, "--report"), tt, tp, recs, sensors[0])
+    assert swapped == 0 and fused <= 0.050, (fused, swapped)
+
+
+def test_weights_follow_state_depth_and_view():
+    """One joint seen by sensors in front of and behind the performer, near and far, tracked and
+    inferred: the weights the fusion documents."""
+    pos = np.zeros((4, 1, 25, 3))
+    centres = np.array([[0, 1, 2.0], [0, 1, -2.0], [0, 1, 4.0], [0, 1, 2.0]])  # front, behind, front far, front
+    states = np.full((4, 1, 25), 2)
+    states[3] = 1
+    w = fusion.weights(pos, states, centres, np.array([[0.0, 0.0, 1.0]]), np.array([0.0, 1.0, 0.0]))[:, 0, 0]
+    assert w[0] == pytest.approx(1.0) and w[1] == pytest.approx(0.1)  # in front beats behind
+    assert w[2] == pytest.approx(((2.5 / np.hypot(4.0, 1.0)) ** 2) ** 2)  # 4.1 m away: (2.5 / 4.1)^4
+    assert w[3] == pytest.approx(0.05 * w[0])
+
+
+def test_a_sensor_far_from_the_others_is_outvoted():
+    rng = np.random.default_rng(0)
+    truth = rng.normal(0, 0.3, (10, 25, 3))
+    pos = np.stack([truth, truth + 0.005, truth - 0.005])
+    pos[2, :, 7] += [0.0, 0.3, 0.0]  # one sensor's hand 30 cm off, as tracked
+    fused, w = fusion.fuse_positions(pos, np.ones((3, 10, 25)))
+    assert np.abs(fused - truth).max() < 0.02
+    assert np.all(w[2, :, 7] < 0.1)
+
+
+def test_a_timing_maps_both_ways_and_a_fit_never_mirrors():
+    from mocap_cli.solve.calibrate import kabsch
+    from mocap_cli.solve.sync import Timing
+
+    t = Timing(0.5, 4e-4, 1.0)
+    x = np.linspace(0, 60, 7)
+    np.testing.assert_allclose(t.to_reference(x), 0.5 + x * (1 + 4e-4))
+    np.testing.assert_allclose(t.from_reference(t.to_reference(x)), x)
+    pts = np.random.default_rng(1).normal(size=(20, 3))
+    r, _ = kabsch(pts * [-1, 1, 1], pts, np.ones(20))  # the best fit of a mirror image is a reflection
+    assert np.linalg.det(r) == pytest.approx(1.0)

@@ -4,8 +4,10 @@ body can, a root under the hips.
 ``hold_untracked``: where a joint is untracked (confidence 0: the sensor lost it, or
 guessed it from nothing), its local rotation is not what the sensor guessed but the
 last tracked one, eased towards the rest pose over ``HOLD_S`` and, before the joint is
-tracked again, eased into its next tracked rotation over ``EASE_S``; SpineBase's
-translation (the whole body lost) is held where it was last seen. Confidence stays 0
+tracked again, eased into its next tracked rotation over ``EASE_S``. The joints that
+carry the body's place and heading (the top roots and SpineBase) never ease to rest:
+lost between two tracked frames they go from the one to the other (a smoothstep in
+time), lost at an end they stay where they were seen. Confidence stays 0
 there, so formats that keep it still say the joint was untracked.
 
 ``root_under_hips``: the top ``Root`` joint (a carrier at the sensor, metres from the
@@ -53,6 +55,17 @@ def hold_untracked(motion: Motion) -> Motion:
     for j in np.flatnonzero(lost.any(axis=0) & ~lost.all(axis=0)):
         for a, b in runs_of(lost[:, j]):
             span = t[a:b]
+            if (j == base or sk.parents[j] < 0) and 0 < a and b < len(t):
+                # the body's place and heading carry the take: from the last to the next, never to rest
+                u = _smoothstep((span - t[a - 1]) / (t[b] - t[a - 1]))
+                rots[a:b, j] = rot.slerp(np.broadcast_to(rots[a - 1, j], (b - a, 4)),
+                                         np.broadcast_to(rots[b, j], (b - a, 4)), u)
+                trans[a:b, j] = trans[a - 1, j] + u[:, None] * (trans[b, j] - trans[a - 1, j])
+                continue
+            if j == base or sk.parents[j] < 0:
+                rots[a:b, j] = rots[b if a == 0 else a - 1, j]
+                trans[a:b, j] = trans[b if a == 0 else a - 1, j]
+                continue
             if a > 0:
                 held = rot.slerp(np.broadcast_to(rots[a - 1, j], (b - a, 4)), np.broadcast_to(sk.rest[j], (b - a, 4)),
                                  _smoothstep((span - t[a - 1]) / HOLD_S))
@@ -62,8 +75,6 @@ def hold_untracked(motion: Motion) -> Motion:
                 into = _smoothstep(1.0 - (t[b] - span) / EASE_S)
                 held = rot.slerp(held, np.broadcast_to(rots[b, j], held.shape), into)
             rots[a:b, j] = held
-            if j == base:
-                trans[a:b, j] = trans[a - 1 if a > 0 else b, j]
     for j in np.flatnonzero(lost.all(axis=0) & (sk.parents >= 0)):  # never seen: at rest (roots carry the take)
         rots[:, j] = sk.rest[j]
     return motion.replace(rotations=rot.continuous(rots), translations=trans)

@@ -15,7 +15,8 @@ person's 25 joints on its own clock, in its own camera space. Then:
 4. **fusion**: each joint the weighted mean of the sensors that have it
    (tracking state, depth, and the view: a sensor in front of the performer
    beats one behind), the outliers against the others down-weighted, one
-   sensor's gaps filled by the others;
+   sensor's gaps filled by the others, then estimated over time as well
+   (``smoother.smooth``);
 5. the single-sensor solve (``kinect.solve_positions``: bone lengths, floor,
    rotations) on the fused joints, in the first sensor's camera space.
 
@@ -35,14 +36,15 @@ from formats.errors import FormatError
 from mocap_cli.solve import calibrate as calibration
 from mocap_cli.solve import sync
 from mocap_cli.solve.kinect import body_floor
+from mocap_cli.solve.smoother import noise_per_weight, smooth
 
 NAMES = list(kinect2.JOINT_TYPES)
 STATE_WEIGHT = {kinect2.NOT_TRACKED: 0.0, kinect2.INFERRED: 0.05, kinect2.TRACKED: 1.0}
 DEPTH_REF_M = 2.5  # a joint's noise grows with the square of its depth past this
 TURN_DEG = 60.0  # a body's hip line turns less than this between two frames (a stretch ends where it seems to)
 SIDE_HYSTERESIS = 0.15  # a sensor's sides flip when its labels' facing crosses this agreement
-OUTLIER_M = 0.12  # a sensor's joint this far from the others' weighted mean is an outlier
-OUTLIER_WEIGHT = 0.02
+OUTLIER_M = 0.12  # a sensor's joint this far from the fused one keeps half its weight, twice as far 6 %
+ROBUST_STEPS = 5
 MIRROR = np.array([NAMES.index(n.replace("Left", "#").replace("Right", "Left").replace("#", "Right")) for n in NAMES])
 
 
@@ -215,34 +217,33 @@ def unswap(sensor: Sensor, ahead: np.ndarray, up: np.ndarray) -> tuple[Sensor, n
     return replace(sensor, positions=pos, states=states), swapped
 
 
-def weights(pos: np.ndarray, states: np.ndarray, centres: np.ndarray, facing: np.ndarray) -> np.ndarray:
+def weights(pos: np.ndarray, states: np.ndarray, centres: np.ndarray, facing: np.ndarray,
+            up: np.ndarray) -> np.ndarray:
     """Each sensor's weight for each joint (S, G, 25): its tracking state, its depth (noise
-    grows with its square past ``DEPTH_REF_M``) and its view (a sensor in front of the performer
-    1, one behind 0.1); ``centres`` (S, 3): each sensor's place in the common camera space."""
+    grows with its square past ``DEPTH_REF_M``) and its view about ``up`` (a sensor in front of
+    the performer 1, one behind 0.1); ``centres`` (S, 3): each sensor's place in the common
+    camera space; ``facing`` (G, 3) where the performer faces."""
     state = np.vectorize(STATE_WEIGHT.get)(states).astype(np.float64) if states.size else np.zeros(states.shape)
     depth = np.linalg.norm(pos - centres[:, None, None], axis=-1)
     noise = np.maximum(1.0, (depth / DEPTH_REF_M) ** 2)
-    to_sensor = _unit(centres[:, None] - pos[:, :, NAMES.index("SpineMid")])
+    to_sensor = _unit(_horizontal(centres[:, None] - pos[:, :, NAMES.index("SpineMid")], up))
     view = 0.1 + 0.9 * (0.5 * (1.0 + np.sum(to_sensor * facing[None], axis=-1))) ** 2
     return state / noise ** 2 * view[..., None]
 
 
 def fuse_positions(pos: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(fused joints (G, 25, 3), each sensor's final weights (S, G, 25)): the weighted mean,
-    then again with each sensor's joints far from the others' mean down-weighted."""
+    """(fused joints (G, 25, 3), each sensor's final weights (S, G, 25)): the weighted mean of
+    the sensors' joints (S, G, 25, 3), reweighted ``ROBUST_STEPS`` times: a joint ``d`` from the
+    mean keeps 1 / (1 + (d / ``OUTLIER_M``)^4) of its weight (a Kinect's gross errors come
+    marked tracked)."""
     def mean(wt):
-        total = wt.sum(axis=0)
-        return np.einsum("sgj,sgjc->gjc", wt, pos) / np.maximum(total, 1e-12)[..., None], total
+        return np.einsum("sgj,sgjc->gjc", wt, pos) / np.maximum(wt.sum(axis=0), 1e-12)[..., None]
 
-    fused, _ = mean(w)
-    if len(pos) > 1:
-        others = w.sum(axis=0)[None] - w
-        others_mean = (np.einsum("sgj,sgjc->gjc", w, pos)[None] - w[..., None] * pos) / \
-            np.maximum(others, 1e-12)[..., None]
-        far = (np.linalg.norm(pos - others_mean, axis=-1) > OUTLIER_M) & (others > 0.5 * w)
-        w = np.where(far, w * OUTLIER_WEIGHT, w)
-        fused, _ = mean(w)
-    return fused, w
+    eff = w
+    for _ in range(ROBUST_STEPS if len(pos) > 1 else 0):
+        d = np.linalg.norm(pos - mean(eff)[None], axis=-1)
+        eff = w / (1.0 + (d / OUTLIER_M) ** 4)
+    return mean(eff), eff
 
 
 @dataclass
@@ -287,13 +288,12 @@ def fuse(sensors: list[Sensor], rate: float | None = None) -> Fused:
     end = max(t.to_reference(s.times[-1]) for s, t in zip(sensors, timings))
     start = np.floor(start * rate + 1e-6) / rate  # on the first sensor's own frames (its times are k / rate)
     grid = start + np.arange(int(np.floor((end - start) * rate + 1e-6)) + 1) / rate
+
     def on_grid(group):
         both = [resample(s, t, p, grid) for s, t, p in zip(group, timings, poses)]
         return np.stack([b[0] for b in both]), np.stack([b[1] for b in both])
 
     pos, states = on_grid(sensors)
-    seen = (states > 0).any(axis=(0, 2))
-    grid, pos, states = grid[seen], pos[:, seen], states[:, seen]
     up = up_axis(ref)
     ahead = facing(pos, states, up, grid)
     repaired, swapped = [], []
@@ -304,10 +304,15 @@ def fuse(sensors: list[Sensor], rate: float | None = None) -> Fused:
         swapped.append(flags)
     pos, states = on_grid(repaired)
     centres = np.stack([p.translation for p in poses])
-    w0 = weights(pos, states, centres, ahead)
-    fused, w = fuse_positions(pos, w0)
+    w0 = weights(pos, states, centres, ahead, up)
+    mean, w = fuse_positions(pos, w0)
+    total = w.sum(axis=0)
+    var = np.where(total > 1e-9, noise_per_weight(pos, w, mean)[None] / np.maximum(total, 1e-9), np.inf)
+    fused = smooth(mean, var, rate)  # over time too, bridging a frame no sensor has
     strong = (w > 0.5 * w0) & (w0 > 0)
     fused_states = np.where(strong, states, np.minimum(states, kinect2.INFERRED)).max(axis=0)
+    seen = (states > 0).any(axis=(0, 2))  # frames no sensor saw are left out (held by the solve)
+    grid, fused, fused_states, w = grid[seen], fused[seen], fused_states[seen], w[:, seen]
     floor = ref.floor[np.linalg.norm(ref.floor[:, :3], axis=1) > 0.5]
     floor = np.median(floor, axis=0)[None] if len(floor) else np.zeros((1, 4))
     to_world = camera_to_world(floor if len(floor) and np.any(floor) else body_floor(fused, fused_states)[None])
@@ -362,6 +367,6 @@ def solve_fused(paths, person: int = 0, fps: float | None = None, allow_outside:
     sensors = [load(p, person, allow_outside) for p in paths]
     fused = fuse(sensors, fps)
     track = solve_positions(fused.positions, fused.states, fused.floor, fused.times, skeletons.performer(face=False),
-                            meta={"recorder": "fused", "person": person}, sides=False)
+                            meta={"recorder": "fused", "person": person}, repair=False)
     return as_motion(track, fused.times, fused.report["rate"], ", ".join(str(p) for p in paths), [],
                      f"{len(paths)} Kinects fused", {"fusion": fused.report})

@@ -313,12 +313,13 @@ def solve(stream, times: np.ndarray, skeleton: Skeleton | None = None) -> Track:
 
 def solve_positions(camera: np.ndarray, state: np.ndarray, planes: np.ndarray, times: np.ndarray,
                     skeleton: Skeleton | None = None, name: str = "kinect-body", meta: dict | None = None,
-                    orientations: np.ndarray | None = None, sides: bool = True) -> Track:
+                    orientations: np.ndarray | None = None, repair: bool = True) -> Track:
     """The body track of Kinect joints in camera space: positions (F, 25, 3) in metres and
     tracking states (F, 25) in the SDK's joint order, floor planes (F, 4) (zeros: none),
     the SDK's joint orientations (F, 25, 4) w first where the recording kept them.
-    ``sides``: undo left/right swaps by continuity (False: the joints' sides are known,
-    as fused ones' are)."""
+    ``repair``: undo one sensor's faults, left/right swaps by continuity and one-frame
+    rotation glitches held (False: joints fused from several sensors, whose sides are
+    known and whose outliers are already outvoted)."""
     state = np.asarray(state).astype(np.int64)
     planes = np.asarray(planes, dtype=np.float64).reshape(-1, 4)
     floor = "the sensor's floor plane"
@@ -326,7 +327,7 @@ def solve_positions(camera: np.ndarray, state: np.ndarray, planes: np.ndarray, t
         planes, floor = body_floor(np.asarray(camera, dtype=np.float64), state)[None], "from the body (no floor plane kept)"
     m = camera_to_world(planes)
     pos = np.asarray(camera, dtype=np.float64) @ m[:3, :3].T + m[:3, 3]
-    pos, state, swapped = unswap(pos, state) if sides else (pos, state, np.zeros(len(pos), dtype=bool))
+    pos, state, swapped = unswap(pos, state) if repair else (pos, state, np.zeros(len(pos), dtype=bool))
     sk, lengths = measured_skeleton(pos, state, skeleton)
     rots = body_rotations(sk, steady_short_bones(pos, np.asarray(times, dtype=np.float64)))
     body = np.array(sk.indices(skeletons.anim_body_order()))
@@ -345,7 +346,7 @@ def solve_positions(camera: np.ndarray, state: np.ndarray, planes: np.ndarray, t
             used += [aim[0], *(aim[1] or ())]
         conf[:, j] = conf_joint[:, [names.index(n) for n in used]].min(axis=1) if used else \
             conf_joint[:, names.index("SpineBase")]
-    glitch = glitches(rots[:, body])
+    glitch = glitches(rots[:, body]) if repair else np.zeros((F, len(body)), dtype=bool)
     conf[:, body] = np.where(glitch, 0.0, conf[:, body])
     # untracked and glitching rotations held before the twist moves to the anatomy's joints, so
     # a wrist's flip is never handed on to the forearm
