@@ -137,6 +137,29 @@ def performer_groups(skeleton: Skeleton) -> dict[str, np.ndarray]:
             if any(n in present for n in names)}
 
 
+def stature(skeleton: Skeleton, rest_positions=None) -> float | None:
+    """The standing height (m, Y up) of a rest that stands straight (``units.standing_height``),
+    to the top of the head: a performer with face landmarks and no ``HeadTop`` ends at its
+    brows, so its stature is its Head joint's height over the share of the stature at which
+    the performer's proportions put the Head. None as ``standing_height`` gives."""
+    from formats.units import standing_height
+
+    rest = skeleton.rest_world()[1] if rest_positions is None else np.asarray(rest_positions)
+    tall = standing_height(skeleton.names, skeleton.parents, rest)
+    has_face = any(n.startswith("Face") for n in skeleton.names)
+    if tall is None or "HeadTop" in skeleton.names or not has_face or "Head" not in skeleton.names:
+        return tall
+    body = np.asarray(skeleton.parents) >= 0  # from the lowest joint of the body, not a carrier root
+    return float((rest[skeleton.index("Head"), 1] - rest[body, 1].min()) / _head_share())
+
+
+def _head_share() -> float:
+    """The Head joint's height as a share of the performer's stature."""
+    sk = performer(face=False)
+    rest = sk.rest_world()[1]
+    return float((rest[sk.index("Head"), 1] - rest[:, 1].min()) / (rest[:, 1].max() - rest[:, 1].min()))
+
+
 def is_performer(skeleton: Skeleton) -> bool:
     """True when ``skeleton`` has every body joint of the thesis performer."""
     return set(anim_body_order()) <= set(skeleton.names)

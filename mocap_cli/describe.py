@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from formats.motion import GRID_TOLERANCE, Motion
-from formats.units import standing_height, stature
+from formats import skeletons
+from formats.units import stature
 
 TRACKED = 0.999  # confidence at or above this counts as tracked (1 = tracked, 0.5 = inferred)
 
@@ -61,7 +62,7 @@ def describe(motion: Motion) -> dict:
         "scale": meta.get("scale", 1.0),
         "unit_reason": meta.get("unit_reason"),
         "size_m": sk.height(),
-        "stature_m": standing_height(sk.names, sk.parents, sk.rest_world()[1]) or stature(sk.parents, sk.offsets),
+        "stature_m": skeletons.stature(sk) or stature(sk.parents, sk.offsets),
         "groups": groups,
         "takes": list(meta.get("takes", [])),
         "take": meta.get("take"),

@@ -243,3 +243,45 @@ def test_record_keeps_the_lens_and_solve_refuses_an_impossible_one(tmp_path_fact
     assert rawtake.read_take(take).manifest["devices"]["webcam"]["fov_deg"] == 84.1
     r = CliRunner().invoke(cli, ["solve", str(take), "-o", str(take.parent / "o.bvh"), "--fov", "190"])
     assert r.exit_code == 2 and "1 to 179 degrees" in r.output
+
+
+@pytest.mark.parametrize("height", [1.5, 1.85])
+def test_the_height_given_is_the_stature_written(webcam, tmp_path, height):
+    """A portrait (no legs seen): what 'mocap info' measures of the written file is --height,
+    and the arms keep the length the video shows."""
+    import json
+
+    take, _ = webcam
+    out = tmp_path / f"w{height}.bvh"
+    r = CliRunner().invoke(cli, ["solve", str(take), "-o", str(out), "--body", "webcam", "--height", str(height)])
+    assert r.exit_code == 0, r.output
+    info = json.loads(CliRunner().invoke(cli, ["info", str(out), "--json"]).output)
+    assert abs(info["stature_m"] - height) < 0.03
+
+
+def test_a_whole_body_seen_is_scaled_as_one_to_the_height():
+    """Legs seen: every joint scaled about the lens, so the proportions the video shows stay."""
+    from formats import skeletons
+
+    sk = skeletons.kinect_v2(1.7)
+    _, rest = sk.rest_world()
+    cam = (rest[sk.indices(NAMES)] * np.array([-1.0, 1.0, -1.0]) + [0.0, -0.9, 3.0])[None].repeat(20, axis=0)
+    state = np.full((20, 25), kinect2.TRACKED)
+    scale, out = body_video.fit_stature(cam * 1.3, state, skeletons.performer(1.6), 1.6)
+    assert out is not None and abs(skeletons.stature(body_video.kinect_solver.measured_skeleton(
+        body_video.held(cam * 1.3 * scale, state), state, out)[0]) - 1.6) < 0.002
+    measured = body_video.kinect_solver.measured_skeleton(body_video.held(cam * 1.3 * scale, state), state, out)[1]
+    ratio = measured["ShoulderLeft-ElbowLeft"] / measured["HipLeft-KneeLeft"]  # the proportions the video shows
+    truth = np.linalg.norm(rest[sk.index("ElbowLeft")] - rest[sk.index("ShoulderLeft")]) / \
+        np.linalg.norm(rest[sk.index("KneeLeft")] - rest[sk.index("HipLeft")])
+    assert ratio == pytest.approx(truth, rel=1e-6)
+
+
+@pytest.mark.parametrize("face", [True, False])
+def test_a_performer_made_h_tall_measures_h_to_the_top_of_its_head(face):
+    """The performer table puts the top of the head at the height asked; with face landmarks
+    (which end at the brows, 6 % lower) the stature still reaches it."""
+    from formats import skeletons
+
+    for height in (1.5, 1.75, 1.95):
+        assert skeletons.stature(skeletons.performer(height, face=face)) == pytest.approx(height, abs=1e-3)

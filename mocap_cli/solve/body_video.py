@@ -100,6 +100,47 @@ def to_kinect(points: np.ndarray, ok: np.ndarray, visibility: np.ndarray) -> tup
     return joints, state
 
 
+LEGS = tuple(f"{j}{side}" for side in ("Left", "Right") for j in ("Knee", "Ankle", "Foot"))
+
+
+def fit_stature(joints: np.ndarray, state: np.ndarray, skeleton, height: float):
+    """(scale, skeleton) that make the skeleton the solver measures of ``joints`` (camera
+    space, (F, 25, 3)) ``height`` tall. Legs seen (a knee and its ankle tracked in half the
+    frames): every joint scaled about the lens (what the image shows is unchanged). Legs
+    unseen (a portrait, where MediaPipe guesses them): the measured body kept and the
+    legs, which only the height gives, made as long as the rest of the height. Found by
+    secant steps to within a millimetre (the stature is nearly linear in either)."""
+    names = list(kinect2.JOINT_TYPES)
+    legs_seen = any(np.mean(np.all(state[:, [names.index(f"Knee{side}"), names.index(f"Ankle{side}")]]
+                                   == kinect2.TRACKED, axis=1)) >= 0.5 for side in ("Left", "Right"))
+    legs = np.array([skeleton.index(n) for n in LEGS if n in skeleton.names])
+
+    def shaped(x):
+        if legs_seen:
+            return joints * x, skeleton
+        offsets = skeleton.offsets.copy()
+        offsets[legs] *= x
+        return joints, skeleton.replace(offsets=offsets)
+
+    def tall(x):
+        j, sk = shaped(x)
+        return skeletons.stature(kinect_solver.measured_skeleton(held(j, state), state, sk)[0])
+
+    x0, s0 = 1.0, tall(1.0)
+    if not s0:
+        return 1.0, skeleton
+    x1, s1 = x0 * height / s0, None
+    for _ in range(8):
+        s1 = tall(x1)
+        if not s1 or abs(s1 - height) < 1e-3 or abs(s1 - s0) < 1e-9:
+            break
+        x0, s0, x1 = x1, s1, x1 + (height - s1) * (x1 - x0) / (s1 - s0)
+    if not s1 or x1 <= 0:
+        return 1.0, skeleton
+    j, sk = shaped(x1)
+    return (float(x1) if legs_seen else 1.0), sk
+
+
 def held(joints: np.ndarray, state: np.ndarray) -> np.ndarray:
     """Positions for every joint: where untracked, the last tracked one (the first, before
     it); never tracked, hung from its parent along the Kinect skeleton's rest pose, in
@@ -217,8 +258,12 @@ def webcam_track(stream, times, skeleton=None, height: float | None = None, work
     z = np.maximum(z, 0.2)  # never behind the lens, whatever the relative depths say
     points = np.stack([-(pixels[..., 0] - w / 2) * z / f, -(pixels[..., 1] - h / 2) * z / f, z], axis=-1)
     joints, state = to_kinect(points, np.repeat(poses.found[:, None], 33, axis=1), poses.visibility)
+    tall = float(height or DEFAULT_HEIGHT)
+    skeleton = skeleton or skeletons.performer(tall)
+    fit, skeleton = fit_stature(joints, state, skeleton, tall)
+    joints = joints * fit
     meta = {"landmarker": "MediaPipe Pose 0.10.14 (BlazePose full)", "depth": "monocular (approximate)",
-            "height_m": float(height or DEFAULT_HEIGHT), "scale": scale, "fov_deg": float(fov or FOV_DEG),
+            "height_m": tall, "scale": scale * fit, "fov_deg": float(fov or FOV_DEG),
             "fov_source": "given" if fov else "assumed (no --fov, none in the take)", "floor": "not seen: the camera taken as level",
             "found_fraction": float(poses.found.mean()), "camera_positions": joints, "states": state}
     return kinect_solver.solve_positions(held(joints, state), state, np.zeros((len(joints), 4)), times, skeleton,
