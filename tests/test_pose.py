@@ -285,3 +285,16 @@ def test_a_performer_made_h_tall_measures_h_to_the_top_of_its_head(face):
 
     for height in (1.5, 1.75, 1.95):
         assert skeletons.stature(skeletons.performer(height, face=face)) == pytest.approx(height, abs=1e-3)
+
+
+def test_the_depth_from_the_image_is_one_steady_trajectory():
+    """Per-frame depths from a 2-D skeleton's size jump by its pixels' noise; a person walking
+    towards the camera does not."""
+    t = np.arange(0.0, 8.0, 1 / 30)
+    truth = 3.0 - 0.25 * t + 0.1 * np.sin(t)  # walking in at 0.25 m/s, swaying
+    noisy = truth + np.random.default_rng(4).normal(0.0, 0.05, len(t))
+    noisy[100:110] = np.nan  # frames whose skeleton gave no depth
+    out = body_video.steady_depth(noisy, t)
+    assert np.sqrt(np.mean((out - truth) ** 2)) < 0.025  # under half the 5 cm noise
+    assert np.abs(np.diff(out)).max() < 0.03  # no 86 cm jump in 33 ms
+    assert np.isfinite(out).all()

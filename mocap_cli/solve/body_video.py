@@ -103,6 +103,25 @@ def to_kinect(points: np.ndarray, ok: np.ndarray, visibility: np.ndarray) -> tup
 LEGS = tuple(f"{j}{side}" for side in ("Left", "Right") for j in ("Knee", "Ankle", "Foot"))
 
 
+def steady_depth(depth: np.ndarray, times: np.ndarray) -> np.ndarray:
+    """Per-frame depths (m; nan where the image gave none) as one trajectory: a person does not
+    jump tens of centimetres between frames, so each frame's depth (from the 2-D skeleton's size,
+    noisy by its pixels) is one measurement of a moving point (``smoother.smooth``), its noise
+    the spread of the depths' second differences (a body's own acceleration is far less at
+    these rates); 2.5 m when no frame gives one."""
+    from mocap_cli.solve.smoother import smooth
+
+    good = np.isfinite(depth)
+    if good.sum() < 3:
+        return np.where(good, depth, depth[good][0] if good.any() else 2.5) if len(depth) else depth
+    d2 = np.diff(depth[good], 2)
+    var = (1.4826 * np.median(np.abs(d2 - np.median(d2)))) ** 2 / 6.0 + 1e-6
+    rate = 1.0 / float(np.median(np.diff(times))) if len(times) > 1 else 30.0
+    out = smooth(np.where(good, depth, 0.0)[:, None, None].repeat(3, axis=2),
+                 np.where(good, var, np.inf)[:, None], rate)
+    return out[:, 0, 0]
+
+
 def fit_stature(joints: np.ndarray, state: np.ndarray, skeleton, height: float):
     """(scale, skeleton) that make the skeleton the solver measures of ``joints`` (camera
     space, (F, 25, 3)) ``height`` tall. Legs seen (a knee and its ankle tracked in half the
@@ -246,9 +265,7 @@ def webcam_track(stream, times, skeleton=None, height: float | None = None, work
                 for a, b in segments)
     with np.errstate(divide="ignore", invalid="ignore"):
         depth = np.where(image > 1, f * metric / image, np.nan)
-    good = np.isfinite(depth)
-    depth = np.interp(np.arange(len(depth)), np.flatnonzero(good), depth[good]) if good.any() else \
-        np.full(len(depth), 2.5)
+    depth = steady_depth(depth, times)
     inside = np.all((poses.image >= 0.0) & (poses.image <= 1.0), axis=-1)  # MediaPipe guesses landmarks off the image too
     hips = visible[:, 23] & visible[:, 24] & inside[:, 23] & inside[:, 24]
     anchor_world = np.where(hips[:, None], (world[:, 23] + world[:, 24]) / 2, (world[:, 11] + world[:, 12]) / 2)
