@@ -100,15 +100,16 @@ def to_kinect(points: np.ndarray, ok: np.ndarray, visibility: np.ndarray) -> tup
     return joints, state
 
 
+BODY_ACCEL = 3.0  # m/s^2: how a body's centre accelerates (walking, turning; a jump's take-off is more)
 LEGS = tuple(f"{j}{side}" for side in ("Left", "Right") for j in ("Knee", "Ankle", "Foot"))
 
 
 def steady_depth(depth: np.ndarray, times: np.ndarray) -> np.ndarray:
     """Per-frame depths (m; nan where the image gave none) as one trajectory: a person does not
     jump tens of centimetres between frames, so each frame's depth (from the 2-D skeleton's size,
-    noisy by its pixels) is one measurement of a moving point (``smoother.smooth``), its noise
-    the spread of the depths' second differences (a body's own acceleration is far less at
-    these rates); 2.5 m when no frame gives one."""
+    noisy by its pixels) is one measurement of a point moving with ``BODY_ACCEL``
+    (``smoother.smooth``), its noise the spread of the depths' second differences (a body's
+    own acceleration is far less at these rates); 2.5 m when no frame gives one."""
     from mocap_cli.solve.smoother import smooth
 
     good = np.isfinite(depth)
@@ -118,7 +119,7 @@ def steady_depth(depth: np.ndarray, times: np.ndarray) -> np.ndarray:
     var = (1.4826 * np.median(np.abs(d2 - np.median(d2)))) ** 2 / 6.0 + 1e-6
     rate = 1.0 / float(np.median(np.diff(times))) if len(times) > 1 else 30.0
     out = smooth(np.where(good, depth, 0.0)[:, None, None].repeat(3, axis=2),
-                 np.where(good, var, np.inf)[:, None], rate)
+                 np.where(good, var, np.inf)[:, None], rate, accel=BODY_ACCEL)
     return out[:, 0, 0]
 
 

@@ -5,8 +5,9 @@ acceleration; each frame gives one measurement, the sensors' weighted mean, whos
 variance is the sensors' noise over their summed weight (no measurement where no
 sensor has the joint: the smoother bridges the gap). Both noises come from the data:
 the measurement noise of a unit weight from how far the sensors' joints lie from
-their mean (``noise_per_weight``), the acceleration's from the measurements' second
-differences less what their noise puts there. Offline, so the estimate at a frame
+their mean (``noise_per_weight``), the acceleration's from the robust spread of the
+measurements' second differences less what their noise puts there (or given, where a
+motion's is known). Offline, so the estimate at a frame
 uses the frames after it too: no lag.
 """
 
@@ -29,9 +30,10 @@ def noise_per_weight(pos: np.ndarray, w: np.ndarray, mean: np.ndarray) -> np.nda
     return np.where(den > 0, num / np.maximum(den, 1), 0.04 ** 2)
 
 
-def smooth(mean: np.ndarray, var: np.ndarray, rate: float) -> np.ndarray:
+def smooth(mean: np.ndarray, var: np.ndarray, rate: float, accel: float | None = None) -> np.ndarray:
     """Positions (G, J, 3) estimated from measurements ``mean`` (G, J, 3) of variance ``var``
-    (G, J; per axis, m^2; inf or nan where there is none) at ``rate`` Hz."""
+    (G, J; per axis, m^2; inf or nan where there is none) at ``rate`` Hz; ``accel``: the
+    acceleration's standard deviation (m/s^2) when known, else estimated from the data."""
     G, J, _ = mean.shape
     dt = 1.0 / rate
     z = mean.transpose(1, 2, 0).reshape(J * 3, G)  # (N, G)
@@ -41,9 +43,13 @@ def smooth(mean: np.ndarray, var: np.ndarray, rate: float) -> np.ndarray:
     d2 = z[:, 2:] - 2 * z[:, 1:-1] + z[:, :-2]
     both = have[:, 2:] & have[:, 1:-1] & have[:, :-2]
     noise = np.where(both, r[:, 2:] + 4 * r[:, 1:-1] + r[:, :-2], 0.0)
-    n = np.maximum(both.sum(axis=1), 1)
-    acc_var = np.maximum((np.sum(np.where(both, d2 ** 2, 0.0), axis=1) - noise.sum(axis=1)) / n / dt ** 4,
-                         MIN_ACCEL ** 2)
+    if accel is not None:
+        acc_var = np.full(len(z), float(accel) ** 2)
+    else:  # robust spreads: a take's few fast moves must not make its stillness noisy
+        spread = np.array([(1.4826 * np.median(np.abs(row[ok] - np.median(row[ok])))) ** 2 if ok.any() else 0.0
+                           for row, ok in zip(d2, both)])
+        typical = np.array([np.median(row[ok]) if ok.any() else 0.0 for row, ok in zip(noise, both)])
+        acc_var = np.maximum((spread - typical) / dt ** 4, MIN_ACCEL ** 2)
     F = np.array([[1.0, dt], [0.0, 1.0]])
     Q = acc_var[:, None, None] * np.array([[dt ** 4 / 4, dt ** 3 / 2], [dt ** 3 / 2, dt ** 2]])
     N = len(z)
