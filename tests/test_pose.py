@@ -298,3 +298,11 @@ def test_the_depth_from_the_image_is_one_steady_trajectory():
     assert np.sqrt(np.mean((out - truth) ** 2)) < 0.025  # under half the 5 cm noise
     assert np.abs(np.diff(out)).max() < 0.03  # no 86 cm jump in 33 ms
     assert np.isfinite(out).all()
+
+
+def test_known_webcams_by_name_and_every_name_in_the_help():
+    from mocap_cli.commands.common import LENS_NAMES
+
+    assert body_video.field_of_view("Logitech-C920") == pytest.approx(70.4, abs=0.05)  # 78 deg diagonal, 16:9
+    assert body_video.field_of_view("kinect-v2") == 84.1
+    assert set(LENS_NAMES.split(", ")) == set(body_video.LENSES)

@@ -16,6 +16,10 @@ from mocap_cli.terminal import printable
 
 EXIT_BAD_INPUT = 2
 
+# the known cameras of --fov (body_video.LENSES), named here so that --help need not import it
+LENS_NAMES = ("kinect-v2, logitech-c920, logitech-c922, logitech-c270, logitech-brio, lifecam-hd-3000, "
+              "razer-kiyo")
+
 
 class UserError(click.ClickException):
     """A problem the user can fix; printed as one ``error:`` line, exit 2."""

@@ -7,7 +7,8 @@ from pathlib import Path
 
 import click
 
-from mocap_cli.commands.common import UserError
+
+from mocap_cli.commands.common import LENS_NAMES, UserError
 from mocap_cli.commands.solve import fov_option
 
 HANDS = ("right", "left")
@@ -62,7 +63,7 @@ def webcam_size(size: str) -> tuple[int, int]:
 @click.option("--duration", type=click.FloatRange(min=0, min_open=True), help="Seconds to record (default: until Ctrl-C).")
 @click.option("--fov", callback=fov_option, metavar="DEG|CAMERA",
               help="The webcam's horizontal field of view, kept in the take: degrees or a known camera "
-                   "(kinect-v2: 84.1).")
+                   f"({LENS_NAMES}).")
 @click.option("--height", type=click.FloatRange(min=0.5, max=2.5), metavar="METRES",
               help="The performer's height, kept in the take (it scales a body solved from webcam video).")
 @click.option("--vmc-in", "vmc_in", metavar="[HOST:]PORT",

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import click
 
-from mocap_cli.commands.common import UserError, check_output, force_option, output_option, parsed_by, warn, write
+from mocap_cli.commands.common import LENS_NAMES, UserError, check_output, force_option, output_option, parsed_by, warn, write
 from mocap_cli.progress import progress
 
 STREAM_KINDS = ("glove", "glove5dt", "kinect", "kinect2", "kinect2-raw", "webcam")
@@ -149,7 +149,7 @@ def several(sources, given: dict) -> None:
 @click.option("--height", type=click.FloatRange(min=0.5, max=2.5), metavar="METRES",
               help="The performer's height, which scales a webcam body (default: the take's, else 1.75).")
 @click.option("--fov", callback=fov_option, metavar="DEG|CAMERA",
-              help="The webcam's horizontal field of view: degrees or a known camera (kinect-v2: 84.1); default "
+              help=f"The webcam's horizontal field of view: degrees or a known camera ({LENS_NAMES}); default "
                    "the take's (record --fov), else 65, said so.")
 @click.option("--origin/--keep-camera-space", default=True, show_default=True,
               help="Put the performer's first-frame root above the origin, facing +Z, feet on the floor; or keep "

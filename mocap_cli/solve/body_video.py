@@ -38,7 +38,19 @@ DEFAULT_HEIGHT = 1.75
 PROPORTIONS = {(11, 12): 0.259, (11, 13): 0.186, (12, 14): 0.186, (13, 15): 0.146, (14, 16): 0.146,
                (11, 23): 0.288, (12, 24): 0.288, (23, 24): 0.191}
 FOV_DEG = 65.0  # a webcam's horizontal field of view, when neither the take nor the user gives one
-LENSES = {"kinect-v2": 84.1}  # known cameras' horizontal fields of view, degrees (the Kinect v2's colour camera)
+WIDE = 16.0 / np.hypot(16.0, 9.0)  # a 16:9 frame's width over its diagonal
+
+
+def _horizontal(diagonal_deg: float) -> float:
+    """A 16:9 camera's horizontal field of view (degrees) from its diagonal one (vendors quote that)."""
+    return round(float(np.degrees(2 * np.arctan(np.tan(np.radians(diagonal_deg) / 2) * WIDE))), 1)
+
+
+# known cameras' horizontal fields of view, degrees: the Kinect v2's colour camera, and webcams
+# from their makers' diagonal figures at 16:9 (a Brio at its widest setting)
+LENSES = {"kinect-v2": 84.1, "logitech-c920": _horizontal(78.0), "logitech-c922": _horizontal(78.0),
+          "logitech-c270": _horizontal(55.0), "logitech-brio": _horizontal(90.0),
+          "lifecam-hd-3000": _horizontal(68.5), "razer-kiyo": _horizontal(81.6)}
 
 
 def field_of_view(value) -> float:
