@@ -19,7 +19,6 @@ from __future__ import annotations
 import argparse
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
@@ -34,6 +33,7 @@ from mocap_cli.solve.take import to_origin  # noqa: E402
 from tests.kinect_room import NAMES, ROOM, at, room_recordings, seen  # noqa: E402
 from tests.test_fusion import error  # noqa: E402
 from tests.test_recordings import kabsch  # noqa: E402
+from timing import interleaved  # noqa: E402  (bench/timing.py)
 
 TAKES = {"CMU 01_01 (jumps, turns)": ROOT / "tests/data/bvh/assimp_01_01.bvh",
          "Bandai-Namco dance": ROOT / "tests/data/bvh/bandai_dataset-1_dance-short_normal_001.bvh"}
@@ -48,15 +48,6 @@ def p95(got, want, mask) -> float:
     got, want = got[mask], want[mask]
     r, t = kabsch(got.reshape(-1, 3), want.reshape(-1, 3))
     return float(np.percentile(np.linalg.norm(got @ r.T + t - want, axis=-1), 95))
-
-
-def best_time(fn, repeat: int) -> float:
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
 
 
 def main() -> None:
@@ -91,8 +82,9 @@ def main() -> None:
                 s = report["sensors"][k]
                 print(f"  sensor {k}: offset error {(s['offset_s'] - ROOM[k].offset_to(ROOM[0])[0]) * 30:+.3f} frames, "
                       f"residual {s['residual_mm']:.1f} mm")
-            one = best_time(lambda: solve_recording(paths[0]), args.repeat)
-            three = best_time(lambda: fusion.solve_fused(paths), args.repeat)
+            best = interleaved({"one": lambda: solve_recording(paths[0]), "three": lambda: fusion.solve_fused(paths)},
+                               args.repeat)
+            one, three = best["one"], best["three"]
             print(f"  time: fused {three:.2f} s = {three / one:.1f} x one sensor's solve ({one:.2f} s) in this run "
                   f"(goal: three {args.seconds:g} s recordings in <= 10 s)")
 
