@@ -95,7 +95,7 @@ def load(path, person: int = 0, allow_outside: bool = False) -> Sensor:
         raise FormatError(path, f"the performer is in {len(times)} frame; fusing needs more")
     times = np.asarray(times, dtype=np.float64)
     return Sensor(str(path), times - times[0], np.asarray(pos, dtype=np.float64), np.asarray(states).astype(np.int64),
-                  np.asarray(floor, dtype=np.float64).reshape(-1, 4), {"source": what})
+                  np.asarray(floor, dtype=np.float64).reshape(-1, 4), {"recorder": what})
 
 
 def up_axis(sensor: Sensor) -> np.ndarray:
@@ -147,14 +147,19 @@ def facing_cue(pos: np.ndarray, states: np.ndarray, up: np.ndarray) -> np.ndarra
     return cue
 
 
+def _left(pos: np.ndarray) -> np.ndarray:
+    """The labels' left side of each body (S, G, 3): right hip to left hip plus right shoulder
+    to left shoulder."""
+    return sum(pos[:, :, NAMES.index(f"{j}Left")] - pos[:, :, NAMES.index(f"{j}Right")] for j in ("Hip", "Shoulder"))
+
+
 def claimed_forward(pos: np.ndarray, up: np.ndarray) -> np.ndarray:
     """Where each sensor's labels say the body faces (S, G, 3; unit, horizontal): the left
     hip and shoulder's side crossed with up (the performer's left is +X facing +Z)."""
-    left = sum(pos[:, :, NAMES.index(f"{j}Left")] - pos[:, :, NAMES.index(f"{j}Right")] for j in ("Hip", "Shoulder"))
-    return _unit(np.cross(_horizontal(left, up), up))
+    return _unit(np.cross(_horizontal(_left(pos), up), up))
 
 
-def facing(pos: np.ndarray, states: np.ndarray, up: np.ndarray, times: np.ndarray) -> np.ndarray:
+def facing(pos: np.ndarray, states: np.ndarray, up: np.ndarray) -> np.ndarray:
     """Where the performer faces (G, 3; unit, horizontal) from every sensor's joints on one grid
     (positions (S, G, 25, 3), states (S, G, 25) in one camera space).
 
@@ -162,10 +167,9 @@ def facing(pos: np.ndarray, states: np.ndarray, up: np.ndarray, times: np.ndarra
     sides swapped): the sensors' lines are averaged as lines, oriented frame to frame by
     continuity (a body turns less than ``TURN_DEG`` in a frame), and each stretch so joined
     faces the way most of its ``facing_cue`` (feet, knees) says, summed over the stretch."""
-    left = sum(pos[:, :, NAMES.index(f"{j}Left")] - pos[:, :, NAMES.index(f"{j}Right")] for j in ("Hip", "Shoulder"))
     seen = np.all(states[:, :, [NAMES.index(f"{j}{s}") for j in ("Hip", "Shoulder") for s in ("Left", "Right")]] > 0,
                   axis=-1)
-    lines = _unit(_horizontal(left, up)) * seen[..., None]
+    lines = _unit(_horizontal(_left(pos), up)) * seen[..., None]
     # as lines: each sensor's turned to agree with the first sensor that has one in that frame
     first = lines[np.argmax(seen, axis=0), np.arange(lines.shape[1])]
     sign = np.where(np.sum(lines * first[None], axis=-1) < 0, -1.0, 1.0)
@@ -182,23 +186,22 @@ def facing(pos: np.ndarray, states: np.ndarray, up: np.ndarray, times: np.ndarra
         dot = float(axis[f] @ axis[prev])
         joined = f - prev <= 3 and abs(dot) >= np.cos(np.radians(TURN_DEG))
         if not joined:
-            _orient(out, axis, cue, up, stretch)
+            out[stretch] = _oriented(axis[stretch], cue[stretch], up)
             stretch = [f]
             continue
         axis[f] = axis[f] if dot >= 0 else -axis[f]
         stretch.append(f)
-    _orient(out, axis, cue, up, stretch)
+    out[stretch] = _oriented(axis[stretch], cue[stretch], up)
     # frames without a line take the nearest frame's facing
     near = frames[np.clip(np.searchsorted(frames, np.arange(len(axis))), 0, len(frames) - 1)]
     return _unit(np.where(have[:, None], out, out[near]))
 
 
-def _orient(out, axis, cue, up, stretch):
-    """Facing over one stretch of continuously oriented lines: ``cross(line, up)`` turned the way
-    the stretch's summed cue points."""
-    forward = np.cross(axis[stretch], up)
-    sign = 1.0 if np.sum(forward * cue[stretch]) >= 0 else -1.0
-    out[stretch] = sign * forward
+def _oriented(lines: np.ndarray, cue: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """Facing over one stretch of continuously oriented left-side lines (N, 3): ``cross(line,
+    up)``, turned the way the stretch's summed cue (N, 3) points."""
+    forward = np.cross(lines, up)
+    return forward if np.sum(forward * cue) >= 0 else -forward
 
 
 def unswap(sensor: Sensor, ahead: np.ndarray, up: np.ndarray) -> tuple[Sensor, np.ndarray]:
@@ -223,7 +226,8 @@ def weights(pos: np.ndarray, states: np.ndarray, centres: np.ndarray, facing: np
     grows with its square past ``DEPTH_REF_M``) and its view about ``up`` (a sensor in front of
     the performer 1, one behind 0.1); ``centres`` (S, 3): each sensor's place in the common
     camera space; ``facing`` (G, 3) where the performer faces."""
-    state = np.vectorize(STATE_WEIGHT.get)(states).astype(np.float64) if states.size else np.zeros(states.shape)
+    table = np.array([STATE_WEIGHT[k] for k in (kinect2.NOT_TRACKED, kinect2.INFERRED, kinect2.TRACKED)])
+    state = table[np.clip(states, 0, 2)]
     depth = np.linalg.norm(pos - centres[:, None, None], axis=-1)
     noise = np.maximum(1.0, (depth / DEPTH_REF_M) ** 2)
     to_sensor = _unit(_horizontal(centres[:, None] - pos[:, :, NAMES.index("SpineMid")], up))
@@ -295,7 +299,7 @@ def fuse(sensors: list[Sensor], rate: float | None = None) -> Fused:
 
     pos, states = on_grid(sensors)
     up = up_axis(ref)
-    ahead = facing(pos, states, up, grid)
+    ahead = facing(pos, states, up)
     repaired, swapped = [], []
     for s, t, p in zip(sensors, timings, poses):  # each sensor's sides at its own frames, before any blend
         own = np.stack([np.interp(t.to_reference(s.times), grid, ahead[:, c]) for c in range(3)], axis=1)
@@ -316,18 +320,24 @@ def fuse(sensors: list[Sensor], rate: float | None = None) -> Fused:
     floor = ref.floor[np.linalg.norm(ref.floor[:, :3], axis=1) > 0.5]
     floor = np.median(floor, axis=0)[None] if len(floor) else np.zeros((1, 4))
     to_world = camera_to_world(floor if len(floor) and np.any(floor) else body_floor(fused, fused_states)[None])
+    report = _report(sensors, timings, poses, swapped, w, to_world, rate, grid)
+    return Fused(grid - grid[0], fused, fused_states.astype(np.int64), floor, report)
+
+
+def _report(sensors, timings, poses, swapped, w, to_world, rate: float, grid) -> dict:
+    """What ``render_report`` prints (and the solve's metadata keeps) of a fusion."""
     share = w / np.maximum(w.sum(axis=0, keepdims=True), 1e-12)
-    report = {"reference": ref.name, "rate": rate, "frames": int(len(grid)), "start_s": float(grid[0]),
+    report = {"reference": sensors[0].name, "rate": rate, "frames": int(len(grid)), "start_s": float(grid[0]),
               "sensors": []}
     for k, (s, t, p) in enumerate(zip(sensors, timings, poses)):
         place, yaw = _world_place(p, to_world)
         report["sensors"].append({
-            "name": s.name, "recorder": s.meta.get("source"), "frames": int(len(s.times)),
+            "name": s.name, "recorder": s.meta.get("recorder"), "frames": int(len(s.times)),
             "offset_s": t.offset, "offset_frames": t.offset * rate, "drift_ppm": 1e6 * t.drift,
             "drift_sigma_ppm": 1e6 * t.drift_sigma, "correlation": t.score, "position_m": place, "yaw_deg": yaw,
             "residual_mm": 1000 * p.residual, "fit_points": p.points, "swapped_frames": int(swapped[k].sum()),
             "share": {n: float(share[k, :, j].mean()) for j, n in enumerate(NAMES)}})
-    return Fused(grid - grid[0], fused, fused_states.astype(np.int64), floor, report)
+    return report
 
 
 def render_report(report: dict) -> str:
