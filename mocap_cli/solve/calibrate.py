@@ -19,7 +19,8 @@ from mocap_cli.solve.sync import Timing, invariant_points
 
 FRAME_GAP = 1.5  # another sensor's frames this many median intervals apart are not interpolated across
 REFINE_S = 1.0 / 30.0  # the offset is refined within one Kinect frame of the correlation's
-WINDOW_S, HOP_S = 6.0, 3.0  # the drift's windows along the reference
+WINDOW_S = 6.0  # the drift's windows along the reference, apart (so their errors are too)
+DRIFT_CONFIDENCE = 0.995  # a drift is kept when its slope stands out of the windows' scatter at this level
 SMOOTH_FRAMES = 2.0  # the points' Gaussian smoothing (sigma, frames) for timing and fitting
 INLIER_M = 0.1  # a point farther off than this after the fit counts as this far when timing a window
 MAX_DRIFT = 1e-3  # a clock's drift is parts per million; more is no drift but a bad fit
@@ -36,11 +37,6 @@ class Pose:
 
     def apply(self, x: np.ndarray) -> np.ndarray:
         return x @ self.rotation.T + self.translation
-
-    def matrix(self) -> np.ndarray:
-        m = np.eye(4)
-        m[:3, :3], m[:3, 3] = self.rotation, self.translation
-        return m
 
 
 def kabsch(target: np.ndarray, source: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -113,10 +109,11 @@ def _best_offset(cost, around: float) -> float:
 def _drift(ref: tuple, other: tuple, pose: "Pose", timing: Timing) -> Timing:
     """``timing`` with the drift of ``other``'s clock: each window's offset (by the residual,
     the pose fixed) fitted by a line over the windows' times; kept when it stands out of the
-    windows' scatter by three standard errors and is a clock's (within ``MAX_DRIFT``)."""
+    windows' scatter (Student's t at ``DRIFT_CONFIDENCE``) and is a clock's (within
+    ``MAX_DRIFT``)."""
     end = float(ref[0][-1])
     centres, found = [], []
-    for start in np.arange(0.0, end - WINDOW_S + 1e-9, HOP_S):
+    for start in np.arange(0.0, end - WINDOW_S + 1e-9, WINDOW_S):
         span = (start, start + WINDOW_S)
 
         def cost(o, span=span):  # the mean square of the points within 10 cm: smooth in the offset
@@ -139,11 +136,15 @@ def _drift(ref: tuple, other: tuple, pose: "Pose", timing: Timing) -> Timing:
     coef, cov = np.polyfit(x[keep], y[keep], 1, cov="unscaled") if keep.sum() >= 4 else (coef, None)
     if cov is None:
         return replace(timing, windows=len(found))
+    from scipy.stats import t as student
+
     resid = y[keep] - np.polyval(coef, x[keep])
-    sigma = float(np.sqrt(cov[0, 0] * np.sum(resid ** 2) / max(keep.sum() - 2, 1)))
-    if abs(coef[0]) > 3 * sigma and abs(coef[0]) <= MAX_DRIFT:
-        return replace(timing, offset=float(coef[1]), drift=float(coef[0]), drift_sigma=sigma, windows=len(found))
-    return replace(timing, drift_sigma=sigma, windows=len(found))
+    dof = int(keep.sum()) - 2
+    sigma = float(np.sqrt(cov[0, 0] * np.sum(resid ** 2) / dof))
+    bound = float(student.ppf(DRIFT_CONFIDENCE, dof)) * sigma  # the least drift the windows can tell from none
+    if abs(coef[0]) > bound and abs(coef[0]) <= MAX_DRIFT:
+        return replace(timing, offset=float(coef[1]), drift=float(coef[0]), drift_bound=bound, windows=len(found))
+    return replace(timing, drift_bound=bound, windows=len(found))
 
 
 def calibrate(ref: tuple, other: tuple, timing: Timing) -> tuple[Pose, Timing]:

@@ -334,7 +334,7 @@ def _report(sensors, timings, poses, swapped, w, to_world, rate: float, grid) ->
         report["sensors"].append({
             "name": s.name, "recorder": s.meta.get("recorder"), "frames": int(len(s.times)),
             "offset_s": t.offset, "offset_frames": t.offset * rate, "drift_ppm": 1e6 * t.drift,
-            "drift_sigma_ppm": 1e6 * t.drift_sigma, "correlation": t.score, "position_m": place, "yaw_deg": yaw,
+            "drift_bound_ppm": 1e6 * t.drift_bound, "drift_windows": t.windows, "correlation": t.score, "position_m": place, "yaw_deg": yaw,
             "residual_mm": 1000 * p.residual, "fit_points": p.points, "swapped_frames": int(swapped[k].sum()),
             "share": {n: float(share[k, :, j].mean()) for j, n in enumerate(NAMES)}})
     return report
@@ -348,11 +348,12 @@ def render_report(report: dict) -> str:
     for k, s in enumerate(report["sensors"]):
         if not k:
             drift = "reference clock"
+        elif s["drift_windows"] < 4:
+            drift = "drift not measured (too short for four windows)"
         elif s["drift_ppm"]:
-            drift = f"drift {s['drift_ppm']:+.0f} ppm (+/- {s['drift_sigma_ppm']:.0f})"
+            drift = f"drift {s['drift_ppm']:+.0f} ppm ({s['drift_windows']} windows tell {s['drift_bound_ppm']:.0f} from none)"
         else:
-            drift = f"no drift beyond +/- {3 * s['drift_sigma_ppm']:.0f} ppm" if s["drift_sigma_ppm"] else \
-                "drift not measured (too short)"
+            drift = f"no drift beyond +/- {s['drift_bound_ppm']:.0f} ppm ({s['drift_windows']} windows)"
         x, y, z = s["position_m"]
         lines.append(f"sensor {k}: {s['name']}: {s['frames']} frames; offset {s['offset_s']:+.4f} s "
                      f"({s['offset_frames']:+.2f} frames), {drift}, correlation {s['correlation']:.2f}; "

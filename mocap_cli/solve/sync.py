@@ -35,7 +35,7 @@ class Timing:
     offset: float  # s: the other's first frame on the reference's clock
     drift: float  # the other's clock runs (1 + drift) times as fast as the reference's seconds
     score: float  # the peak's normalised correlation, 0..1
-    drift_sigma: float = 0.0  # the drift's standard error (the windows' scatter)
+    drift_bound: float = 0.0  # the least drift the windows could tell from none
     windows: int = 0
 
     def to_reference(self, t: np.ndarray) -> np.ndarray:
