@@ -15,9 +15,10 @@ Kinect colour + depth: each landmark lifted with the registered depth
 visible feet. Webcam: MediaPipe's world landmarks scaled so that the visible segments have the
 lengths human proportions give the performer's height (``--height``, ``PROPORTIONS``),
 placed where the image shows the hips (else the shoulders) at the distance at which
-the visible segments' image lengths match their metric lengths, for a camera of
-``FOV_DEG`` horizontal field of view. That depth is approximate; no floor is seen, so
-the camera is taken as level.
+the visible segments' image lengths match their metric lengths, for a camera of the
+given horizontal field of view, else the one the person shows (``lens_from_person``),
+else ``FOV_DEG``. That depth is approximate; no floor is seen, so the camera is taken
+as level.
 """
 
 from __future__ import annotations
@@ -66,6 +67,65 @@ def field_of_view(value) -> float:
     if not 1.0 <= deg <= 179.0:
         raise ValueError(f"{value!r}: a horizontal field of view is 1 to 179 degrees")
     return deg
+FOV_SEARCH = np.arange(20.0, 141.0, 1.0)  # degrees of horizontal field of view the person is tried under
+FOV_SPREAD = 20.0  # degrees: the widest 90 % range of an estimate that is used
+LENS_FRAMES = 300  # frames an estimate looks at, spread over the take
+STANDING = [11, 12, 23, 24, 25, 26]  # the shoulders', hips' and knees' landmarks
+BLOCK_S = 0.5  # seconds of frames resampled together (neighbouring frames' errors are alike)
+
+
+def _fit_errors(f: float, u: np.ndarray, world: np.ndarray, use: np.ndarray) -> np.ndarray:
+    """(K,) summed squared pixel errors of each frame's landmarks ``world`` (K, 33, 3), moved by
+    the translation that best fits (linear least squares on the projection equations), through
+    a lens of focal length ``f`` pixels onto ``u`` (K, 33, 2, from the image centre; weights ``use``)."""
+    ux, uy = u[..., 0], u[..., 1]
+    bx, by = ux * world[..., 2] - f * world[..., 0], uy * world[..., 2] - f * world[..., 1]
+    n, sx, sy = use.sum(1), (use * ux).sum(1), (use * uy).sum(1)
+    a = np.zeros((len(u), 3, 3))
+    a[:, 0, 0] = a[:, 1, 1] = f * f * n
+    a[:, 0, 2] = a[:, 2, 0] = -f * sx
+    a[:, 1, 2] = a[:, 2, 1] = -f * sy
+    a[:, 2, 2] = (use * (ux ** 2 + uy ** 2)).sum(1)
+    b = np.stack([f * (use * bx).sum(1), f * (use * by).sum(1), -(use * (ux * bx + uy * by)).sum(1)], -1)
+    p = world + np.linalg.solve(a, b[..., None])[..., 0][:, None]
+    return (np.sum((f * p[..., :2] / np.maximum(p[..., 2:], 1e-3) - u) ** 2, -1) * use).sum(1)
+
+
+def lens_from_person(poses, size, rate: float = 30.0) -> tuple[float, float, float] | None:
+    """(degrees, low, high): the horizontal field of view of the camera that filmed ``poses``
+    (frames ``size`` = (width, height) pixels), from the person. Each frame's metric world
+    landmarks, placed where they fit best, are projected onto its image landmarks through
+    each lens of ``FOV_SEARCH``; the perspective within the body (a near shoulder looks
+    larger than a far hip by their depths' ratio) fixes the focal length, which the body's
+    size cannot (so the performer's height plays no part). low-high: the 90 % range over
+    resampled ``BLOCK_S`` blocks of frames. None when the take cannot tell: fewer than ten
+    frames that show the body to the knees (shoulders, hips and knees) and twelve landmarks (a
+    portrait's depths are MediaPipe's prior of a head, not a perspective), the best lens at the search's edge (a flat picture
+    of a person fits any telephoto) or a range wider than ``FOV_SPREAD``."""
+    w, h = size
+    inside = np.all((poses.image >= 0.0) & (poses.image <= 1.0), axis=-1)
+    use = ((poses.visibility >= TRACKED) & inside & poses.found[:, None]).astype(np.float64)
+    frames = np.flatnonzero((use.sum(1) >= 12) & np.all(use[:, STANDING] > 0, axis=1))
+    if len(frames) < 10:
+        return None
+    frames = frames[np.unique(np.linspace(0, len(frames) - 1, min(LENS_FRAMES, len(frames))).round().astype(int))]
+    u = poses.image[frames] * np.array([w, h]) - np.array([w / 2.0, h / 2.0])
+    focal = (w / 2.0) / np.tan(np.radians(FOV_SEARCH) / 2.0)
+    errors = np.array([_fit_errors(f, u, poses.world[frames], use[frames]) for f in focal])  # (lenses, K)
+    best = int(np.argmin(errors.sum(1)))
+    if best in (0, len(FOV_SEARCH) - 1):
+        return None
+    block = frames // max(int(round(BLOCK_S * rate)), 1)
+    blocks = [np.flatnonzero(block == b) for b in np.unique(block)]
+    rng = np.random.default_rng(0)
+    picks = [np.concatenate([blocks[i] for i in rng.integers(0, len(blocks), len(blocks))]) for _ in range(200)]
+    spread = FOV_SEARCH[[int(np.argmin(errors[:, p].sum(1))) for p in picks]]
+    low, high = np.percentile(spread, [5, 95])
+    if high - low > FOV_SPREAD:
+        return None
+    return float(FOV_SEARCH[best]), float(low), float(high)
+
+
 BODY_DEPTH = 0.6  # m: how far a landmark's depth may be from the torso's
 FLOOR_MIN_POINTS = 300
 FLOOR_TOLERANCE = 0.02  # m
@@ -116,6 +176,11 @@ BODY_ACCEL = 3.0  # m/s^2: how a body's centre accelerates (walking, turning; a 
 LEGS = tuple(f"{j}{side}" for side in ("Left", "Right") for j in ("Knee", "Ankle", "Foot"))
 
 
+def _rate(times: np.ndarray) -> float:
+    """Frames per second of ``times`` (30 for a single frame)."""
+    return 1.0 / float(np.median(np.diff(times))) if len(times) > 1 else 30.0
+
+
 def steady_depth(depth: np.ndarray, times: np.ndarray) -> np.ndarray:
     """Per-frame depths (m; nan where the image gave none) as one trajectory: a person does not
     jump tens of centimetres between frames, so each frame's depth (from the 2-D skeleton's size,
@@ -129,9 +194,8 @@ def steady_depth(depth: np.ndarray, times: np.ndarray) -> np.ndarray:
         return np.where(good, depth, depth[good][0] if good.any() else 2.5) if len(depth) else depth
     d2 = np.diff(depth[good], 2)
     var = (1.4826 * np.median(np.abs(d2 - np.median(d2)))) ** 2 / 6.0 + 1e-6
-    rate = 1.0 / float(np.median(np.diff(times))) if len(times) > 1 else 30.0
     out = smooth(np.where(good, depth, 0.0)[:, None, None].repeat(3, axis=2),
-                 np.where(good, var, np.inf)[:, None], rate, accel=BODY_ACCEL)
+                 np.where(good, var, np.inf)[:, None], _rate(times), accel=BODY_ACCEL)
     return out[:, 0, 0]
 
 
@@ -256,13 +320,21 @@ def webcam_track(stream, times, skeleton=None, height: float | None = None, work
                  fov: float | None = None):
     """The body track of a webcam stream, from MediaPipe's metric world landmarks placed by
     the image (monocular: the depth is approximate); ``fov``: the camera's horizontal field
-    of view in degrees (default ``FOV_DEG``, and the track's meta says it was assumed)."""
+    of view in degrees (default: estimated from the person, else ``FOV_DEG``; the track's meta
+    says which)."""
     import cv2
 
     poses = pose.estimate(stream.payloads, workers=workers, progress=progress)
     first = next((cv2.imdecode(np.frombuffer(p, np.uint8), cv2.IMREAD_COLOR) for p in stream.payloads[:1]), None)
     h, w = first.shape[:2] if first is not None else (480, 640)
-    f = (w / 2.0) / np.tan(np.radians(fov or FOV_DEG) / 2.0)
+    lens = None if fov else lens_from_person(poses, (w, h), _rate(times))
+    if fov:
+        source = "given"
+    elif lens:
+        fov, source = lens[0], f"estimated from the person ({lens[1]:.0f}-{lens[2]:.0f} degrees)"
+    else:
+        fov, source = FOV_DEG, "assumed (no --fov, none in the take, and the person did not show it)"
+    f = (w / 2.0) / np.tan(np.radians(fov) / 2.0)
     pixels = poses.image * np.array([w, h])
     visible = poses.visibility >= TRACKED
     segments = list(PROPORTIONS)
@@ -293,8 +365,8 @@ def webcam_track(stream, times, skeleton=None, height: float | None = None, work
     fit, skeleton = fit_stature(joints, state, skeleton, tall)
     joints = joints * fit
     meta = {"landmarker": "MediaPipe Pose 0.10.14 (BlazePose full)", "depth": "monocular (approximate)",
-            "height_m": tall, "scale": scale * fit, "fov_deg": float(fov or FOV_DEG),
-            "fov_source": "given" if fov else "assumed (no --fov, none in the take)", "floor": "not seen: the camera taken as level",
+            "height_m": tall, "scale": scale * fit, "fov_deg": float(fov),
+            "fov_source": source, "floor": "not seen: the camera taken as level",
             "found_fraction": float(poses.found.mean()), "camera_positions": joints, "states": state}
     return kinect_solver.solve_positions(held(joints, state), state, np.zeros((len(joints), 4)), times, skeleton,
                                          "webcam-body", meta)

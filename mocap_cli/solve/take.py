@@ -136,6 +136,9 @@ def solve_take(path, fps: float | None = None, offsets: dict | None = None, cali
             warnings.append(f"{body_name}: no body: {e}")
         else:
             skeleton = track.meta["skeleton"]
+            if how == "webcam" and track.meta["fov_source"] != "given":  # the depth hangs on the lens: say whose
+                warnings.append(f"{body_name}: the lens taken as {track.meta['fov_deg']:.0f} degrees horizontal, "
+                                f"{track.meta['fov_source']}; --fov DEG|CAMERA sets it")
             body_span = (track.times[0], track.times[-1], len(track.times))
             tracks.append(track)
             info[body_name + ("-body" if how == "webcam" else "")] = {
