@@ -84,6 +84,26 @@ def face_names() -> tuple[str, ...]:
     return tuple(f"Face{i:02d}" for i in range(FACE_LANDMARKS))
 
 
+IMAGE_ROOT, IMAGE_LANDMARKS = "Image", 33
+
+
+def image_names() -> tuple[str, ...]:
+    """The camera's 2-D landmarks of a video body (MediaPipe Pose's 33, in its order)."""
+    return tuple(f"Image{i:02d}" for i in range(IMAGE_LANDMARKS))
+
+
+def with_image(skeleton: Skeleton, parent: str = "SpineBase") -> Skeleton:
+    """``skeleton`` and, under ``parent``, an ``Image`` carrier with the 33 translation-only
+    joints of ``image_names`` (every rest offset zero: they stand nowhere until a frame
+    places them), group ``image`` of ``performer_groups``."""
+    names = (*skeleton.names, IMAGE_ROOT, *image_names())
+    J = len(skeleton)
+    parents = np.concatenate([skeleton.parents, [skeleton.index(parent)], np.full(IMAGE_LANDMARKS, J)])
+    offsets = np.concatenate([skeleton.offsets, np.zeros((IMAGE_LANDMARKS + 1, 3))])
+    rest = np.concatenate([skeleton.rest, rot.identity(IMAGE_LANDMARKS + 1)])
+    return Skeleton(names, parents, offsets, rest)
+
+
 @functools.cache
 def _performer_rows(height: float):
     t = _table()["performer"]
@@ -129,9 +149,16 @@ def performer(height: float | None = None, face: bool = True) -> Skeleton:
     return _build(rows, height)
 
 
-def performer_groups(skeleton: Skeleton) -> dict[str, np.ndarray]:
-    """Groups ``body``, ``hand_left``, ``hand_right``, ``face`` as indices of ``skeleton``."""
+def _group_names() -> dict[str, list[str]]:
+    """The performer's groups by joint name, a video body's ``image`` too."""
     _, groups = _performer_rows(float(_table()["height"]))
+    return {**groups, "image": [IMAGE_ROOT, *image_names()]}
+
+
+def performer_groups(skeleton: Skeleton) -> dict[str, np.ndarray]:
+    """Groups ``body``, ``hand_left``, ``hand_right``, ``face`` (and a video body's ``image``)
+    as indices of ``skeleton``."""
+    groups = _group_names()
     present = set(skeleton.names)
     return {g: skeleton.indices([n for n in names if n in present]) for g, names in groups.items()
             if any(n in present for n in names)}
@@ -287,12 +314,12 @@ def numbered(names) -> list[str]:
 
 def guess_groups(names) -> dict[str, list[int]]:
     """Groups for a skeleton whose file holds none, from its joint names: the thesis
-    performer's own names in the performer's groups (so its face and hands come back
+    performer's own names in the performer's groups (so its face, hands and a video body's
+    image landmarks come back
     whatever format carried them; an End Site ``X_End`` goes with ``X``), other fingers
     of each hand in ``hand_left``/``hand_right``, everything else in ``body``."""
-    _, performer = _performer_rows(float(_table()["height"]))
-    known = {n: g for g, members in performer.items() for n in members}
-    groups: dict[str, list[int]] = {"body": [], "hand_left": [], "hand_right": [], "face": []}
+    known = {n: g for g, members in _group_names().items() for n in members}
+    groups: dict[str, list[int]] = {"body": [], "hand_left": [], "hand_right": [], "face": [], "image": []}
     for j, name in enumerate(names):
         own = known.get(name[:-4] if name.endswith("_End") else name)
         which = side(name) if own is None and _FINGER.search(name) else None

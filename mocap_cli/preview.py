@@ -4,7 +4,8 @@ The view is from the front (the performer facing the viewer, its left on
 the viewer's right), orthographic, framed on every drawn joint of the whole
 take. Bones are lines (left side blue, right side red, trunk white: the side
 from the joint's name, for any rig), joints dots scaled by confidence, face
-landmarks small green dots with an enlarged inset of the face in the corner.
+landmarks small green dots with an enlarged inset of the face in the corner, a video
+body's 2-D landmarks (group ``image``) yellow dots where the camera saw them.
 """
 
 from __future__ import annotations
@@ -14,13 +15,15 @@ from pathlib import Path
 
 import numpy as np
 
+from formats import skeletons
 from formats.atomic import atomic_open, atomic_path, quiet_native_output
 from formats.errors import FormatError
 from formats.motion import Motion
 from mocap_cli import figure
 
 BACKGROUND = (32, 32, 32)
-COLOURS = {"left": (230, 150, 60), "right": (70, 80, 230), "centre": (235, 235, 235), "face": (90, 220, 120)}
+COLOURS = {"left": (230, 150, 60), "right": (70, 80, 230), "centre": (235, 235, 235), "face": (90, 220, 120),
+           "image": (60, 205, 255)}
 TILE = (360, 480)  # width, height of one figure
 
 
@@ -38,9 +41,11 @@ class Painter:
         sk = motion.skeleton
         face = set(motion.groups.get("face", []))
         self.face = np.array(sorted(j for j in face if sk.names[j].startswith("Face")), dtype=int)
+        image = set(motion.groups.get("image", []))
+        self.image = np.array(sorted(j for j in image if sk.names[j] != skeletons.IMAGE_ROOT), dtype=int)
         carried = figure.carriers(motion)
         self.bones = [(j, int(sk.parents[j]), figure.side(sk.names[j])) for j in range(len(sk))
-                      if sk.parents[j] >= 0 and j not in face and int(sk.parents[j]) not in carried]
+                      if sk.parents[j] >= 0 and j not in face | image and int(sk.parents[j]) not in carried]
         drawn = sorted({j for b in self.bones for j in b[:2]} or set(range(len(sk))) - carried or {0})
         self.joints = [j for j in drawn if j not in face]
         lo, hi = figure.bounds(self.world, drawn)
@@ -68,6 +73,8 @@ class Painter:
         for j in self.joints:
             cv2.circle(img, tuple(map(int, xy[j])), 2 + int(2 * conf[j]),
                        COLOURS[figure.side(self.motion.skeleton.names[j])], -1, cv2.LINE_AA)
+        for j in self.image[conf[self.image] > 0] if len(self.image) else ():
+            cv2.circle(img, tuple(map(int, xy[j])), 2, COLOURS["image"], -1, cv2.LINE_AA)
         if len(self.face) and conf[self.face].max() > 0:
             for j in self.face:
                 cv2.circle(img, tuple(map(int, xy[j])), 1, COLOURS["face"], -1, cv2.LINE_AA)

@@ -2,7 +2,8 @@
 
 The take's world joint positions (float32, base64), parents, sides and tracked
 flags are embedded in the page; a small Canvas 2D renderer written here (no
-third-party script) draws bones and face points with an orbit camera, play and
+third-party script) draws bones, face points and a video body's 2-D landmarks (group
+``image``, yellow: each on its pixel's ray, where the camera saw it) with an orbit camera, play and
 pause, a scrubber with frame (1 to N) and time, and keys: space plays and pauses,
 the arrows step a frame, F, S and R look from the front, the side and the start.
 The figure is framed on every drawn joint of the take (carrier roots left out),
@@ -34,11 +35,11 @@ PAGE = """<!DOCTYPE html>
         padding: 8px 12px; background: rgba(0,0,0,.55); }}
  #scrub {{ flex: 1; }} button {{ width: 70px; }}
  #legend {{ position: fixed; top: 8px; left: 12px; opacity: .8; }}
- .l {{ color: #4aa3ff; }} .r {{ color: #ff6b5b; }}
+ .l {{ color: #4aa3ff; }} .r {{ color: #ff6b5b; }} .i {{ color: #ffcd3c; }}
 </style></head>
 <body data-state="loading">
 <canvas id="view"></canvas>
-<div id="legend">{title} &middot; <span class="l">left</span> / <span class="r">right</span> &middot;
+<div id="legend">{title} &middot; <span class="l">left</span> / <span class="r">right</span>{image} &middot;
  drag to orbit, wheel to zoom; faint: untracked &middot; keys: space play/pause, &larr; &rarr; step,
  F front, S side, R reset</div>
 <div id="bar"><button id="play">pause</button><input id="scrub" type="range" min="0" value="0">
@@ -76,7 +77,7 @@ PAGE = """<!DOCTYPE html>
     }}
     function colour(j, alpha) {{
       const side = take.sides[j];
-      const rgb = side === "l" ? "74,163,255" : side === "r" ? "255,107,91" : "230,230,230";
+      const rgb = side === "l" ? "74,163,255" : side === "r" ? "255,107,91" : side === "i" ? "255,205,60" : "230,230,230";
       return "rgba(" + rgb + "," + alpha + ")";
     }}
     function draw() {{
@@ -163,10 +164,12 @@ def page(motion: Motion, title: str) -> str:
     has_children = np.zeros(len(sk), dtype=bool)
     has_children[sk.parents[sk.parents >= 0]] = True
     face = set(int(i) for i in motion.groups.get("face", []))
+    image = set(int(i) for i in motion.groups.get("image", []))
     data = {
         "parents": [-1 if p in carried else int(p) for p in sk.parents],  # a carrier root's bone is not drawn
-        "sides": [{"left": "l", "right": "r"}.get(figure.side(n), "") for n in sk.names],
-        "point": [bool(j in face and not has_children[j]) for j in range(len(sk))],
+        "sides": ["i" if j in image else {"left": "l", "right": "r"}.get(figure.side(n), "")
+                  for j, n in enumerate(sk.names)],
+        "point": [bool(j in face | image and not has_children[j]) for j in range(len(sk))],
         "times": motion.times.tolist(),
         "center": ((lo + hi) / 2).tolist(),
         "size": float(max(np.max(hi - lo), 0.5)),
@@ -175,4 +178,5 @@ def page(motion: Motion, title: str) -> str:
     }
     text = json.dumps(data, separators=(",", ":"))
     text = re.sub(r"</", r"<\\/", text)  # never closes the script element
-    return PAGE.format(title=html.escape(title), data=text)
+    said = ' / <span class="i">the camera\'s 2-D landmarks</span>' if image else ""
+    return PAGE.format(title=html.escape(title), data=text, image=said)

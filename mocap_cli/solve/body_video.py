@@ -28,9 +28,12 @@ import warnings
 import numpy as np
 
 from devices import kinect2
+from formats import rotations as rot
 from formats import skeletons
+from formats.motion import Motion
 from mocap_cli.solve import kinect as kinect_solver
 from mocap_cli.solve import pose
+from mocap_cli.solve.track import Track
 
 TRACKED, INFERRED = 0.65, 0.4  # MediaPipe visibility
 DEFAULT_HEIGHT = 1.75
@@ -364,9 +367,37 @@ def webcam_track(stream, times, skeleton=None, height: float | None = None, work
     skeleton = skeleton or skeletons.performer(tall)
     fit, skeleton = fit_stature(joints, state, skeleton, tall)
     joints = joints * fit
+    seen = np.where(poses.visibility >= TRACKED, kinect2.TRACKED,
+                    np.where(poses.visibility >= INFERRED, kinect2.INFERRED, kinect2.NOT_TRACKED))
+    seen = np.where(inside & poses.found[:, None], seen, kinect2.NOT_TRACKED)
     meta = {"landmarker": "MediaPipe Pose 0.10.14 (BlazePose full)", "depth": "monocular (approximate)",
             "height_m": tall, "scale": scale * fit, "fov_deg": float(fov),
             "fov_source": source, "floor": "not seen: the camera taken as level",
-            "found_fraction": float(poses.found.mean()), "camera_positions": joints, "states": state}
+            "found_fraction": float(poses.found.mean()), "camera_positions": joints, "states": state,
+            "image_positions": points * fit, "image_states": seen, "image_size": [int(w), int(h)]}
     return kinect_solver.solve_positions(held(joints, state), state, np.zeros((len(joints), 4)), times, skeleton,
                                          "webcam-body", meta)
+
+
+def image_track(body, skeleton) -> Track:
+    """The camera's 2-D landmarks of the webcam body track ``body`` as the joints of
+    ``skeletons.with_image`` in ``skeleton``: each landmark on its own pixel's ray at the depth
+    the body was placed at (projected through the lens, exactly where the image showed it),
+    relative to the pelvis in world axes (the ``Image`` carrier undoes SpineBase's turn);
+    confidence from MediaPipe's visibility (off the image: untracked)."""
+    m = np.asarray(body.meta["camera_to_world"], dtype=np.float64)
+    world = body.meta["image_positions"] @ m[:3, :3].T + m[:3, 3]
+    sb = skeleton.index("SpineBase")
+    partial = Motion(skeleton, body.times, np.broadcast_to(skeleton.rest, (len(body.times), len(skeleton), 4)).copy())
+    partial.rotations[:, body.joints] = body.rotations
+    partial.translations[:, body.joints] = body.translations
+    wr, wp = partial.world([sb])
+    carrier = skeleton.index(skeletons.IMAGE_ROOT)
+    points = skeleton.indices(skeletons.image_names())
+    F = len(body.times)
+    rots = np.concatenate([rot.conjugate(wr[:, :1]), np.broadcast_to(rot.IDENTITY, (F, len(points), 4))], axis=1)
+    trans = np.concatenate([np.zeros((F, 1, 3)), world - wp[:, :1]], axis=1)
+    conf = np.concatenate([np.ones((F, 1)), np.vectorize(kinect_solver.CONFIDENCE.get)(body.meta["image_states"])],
+                          axis=1).astype(np.float32)
+    return Track("webcam-image", body.times, np.array([carrier, *points]), rots, conf, trans,
+                 {"image_size": body.meta["image_size"]})

@@ -14,7 +14,8 @@ from mocap_cli.solve import kinect as kinect_solver
 from mocap_cli.errors import InputError
 from mocap_cli.solve.timeline import merge, stream_times, uniform
 
-PER_SAMPLE = ("skeleton", "gestures", "pixels", "found", "camera_positions", "states")  # too big for metadata
+PER_SAMPLE = ("skeleton", "gestures", "pixels", "found", "camera_positions", "states", "image_positions",
+              "image_states")  # too big for metadata
 
 
 NOMINAL_TOLERANCE = 0.01  # a measured rate this close to a whole number of Hz is that rate (30.003 -> 30)
@@ -136,6 +137,11 @@ def solve_take(path, fps: float | None = None, offsets: dict | None = None, cali
             warnings.append(f"{body_name}: no body: {e}")
         else:
             skeleton = track.meta["skeleton"]
+            if "image_positions" in track.meta:  # what the camera saw, kept beside the body solved from it
+                from mocap_cli.solve import body_video
+
+                skeleton = skeletons.with_image(skeleton)
+                tracks.append(body_video.image_track(track, skeleton))
             if how == "webcam" and track.meta["fov_source"] != "given":  # the depth hangs on the lens: say whose
                 warnings.append(f"{body_name}: the lens taken as {track.meta['fov_deg']:.0f} degrees horizontal, "
                                 f"{track.meta['fov_source']}; --fov DEG|CAMERA sets it")
