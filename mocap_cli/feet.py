@@ -48,6 +48,7 @@ SOFT_REACH = 0.02  # share of the leg's length over which the reach is softened
 TOE_HEIGHT = 0.01  # m: a standing toe joint's height above the floor, at most
 GROUND_TOLERANCE = 0.01  # m: a contact landing higher above the joint's standing height is brought down
 REACH_SMOOTH_S = 0.1  # s: a straight leg's own reach smoothed over a Gaussian of this sigma
+REACH_JITTER_S = 0.04  # s: what a lock adds to a leg's reach, smoothed over a Gaussian of this sigma
 POLE_SMOOTH_S = 0.1  # s: the knee's plane averaged over a Gaussian of this sigma
 POLE_BENT_DEG = 5.0  # a knee bent less than this shows no plane of its own...
 POLE_SURE_DEG = 20.0  # ...and one bent this much or more shows its own
@@ -261,6 +262,18 @@ def _two_bone(hip, knee, ankle, target, start, pole):
     return new_knee, hip + u * d[:, None]
 
 
+def _steady_reach(hip, ankle, goal, rate: float):
+    """``goal`` (F, 3) moved along its line from ``hip`` so that what the lock adds to the leg's
+    reach (the hip-to-goal distance less the take's own hip-to-ankle one) is smoothed over
+    ``REACH_JITTER_S``: with the foot held, the hips' own jitter would reach the knee's angle
+    undamped (a near-straight knee turns by degrees for a millimetre of reach), where the
+    take's ankle moved with the hips."""
+    to = goal - hip
+    d = np.linalg.norm(to, axis=-1)
+    added = _smooth((d - np.linalg.norm(ankle - hip, axis=-1))[:, None], REACH_JITTER_S * rate)[:, 0]
+    return hip + to * ((np.linalg.norm(ankle - hip, axis=-1) + added) / np.maximum(d, 1e-9))[:, None]
+
+
 def _foot_direction(ankle, toe_goal, length):
     """Unit directions (F, 3) from the ankle towards its toe's goal, pitched up where a foot of
     ``length`` that way would put the toe under the floor (the goal nearer than the foot)."""
@@ -339,6 +352,7 @@ def lock(motion: Motion, feet: list[Leg], found: dict) -> Motion:
     facing = np.cross(across, np.array([0.0, 1.0, 0.0]))
     for leg, ankle_goal, toe_goal, start in plan:
         hip, knee, ankle, toe = (wp[:, col[j]] + down for j in (leg.hip, leg.knee, leg.ankle, leg.toe))
+        ankle_goal = _steady_reach(hip, ankle, ankle_goal, rate)
         pole = _knee_pole(hip, knee, ankle, wr[:, col[leg.hip]], facing, rate)
         new_knee, new_ankle = _two_bone(hip, knee, ankle, ankle_goal, start, pole)
         r1 = rot.between(knee - hip, new_knee - hip)  # the thigh turned, then the shin

@@ -54,16 +54,15 @@ def slide_cm_s(names, world, rate, legs=LEGS) -> float:
 
 
 def knee_acceleration(names, world, rate, legs=LEGS) -> float:
-    """The 99th percentile of |d2 knee angle / dt2| (rad/s2) over both knees, the take
-    sampled at 30 fps as an engine plays it (at 120 fps the second difference of a locked
-    foot's knee is the hips' sub-millimetre jitter times 14,400)."""
-    step = max(1, int(round(rate / 30)))
+    """The 99th percentile of |d2 knee angle / dt2| (rad/s2) over both knees, at the take's
+    own rate (at 120 fps a locked foot's knee takes up the hips' sub-millimetre jitter,
+    which the second difference multiplies by 14,400: the lock must not pass it on)."""
     out = []
     for hip, knee, ankle, _ in legs.values():
-        a = world[::step, names.index(knee)] - world[::step, names.index(hip)]
-        b = world[::step, names.index(ankle)] - world[::step, names.index(knee)]
+        a = world[:, names.index(knee)] - world[:, names.index(hip)]
+        b = world[:, names.index(ankle)] - world[:, names.index(knee)]
         angle = np.arccos(np.clip(np.sum(a * b, -1) / np.linalg.norm(a, axis=-1) / np.linalg.norm(b, axis=-1), -1, 1))
-        out.append(np.abs(np.diff(angle, 2)) * (rate / step) ** 2)
+        out.append(np.abs(np.diff(angle, 2)) * rate ** 2)
     return float(np.percentile(np.concatenate(out), 99))
 
 

@@ -332,22 +332,22 @@ def test_the_camera_s_2d_landmarks_are_kept_where_the_video_shows_them(webcam, t
     assert [sk.names[j] for j in image] == [skeletons.IMAGE_ROOT, *skeletons.image_names()]
     m = np.asarray(body.meta["camera_to_world"])
     _, wp = motion.world()
-    cam = (wp - m[:3, 3]) @ m[:3, :3]  # world to camera space (m is a rotation and a translation)
+    points = [sk.index(n) for n in skeletons.image_names()]
+    cam = (wp[:, points] - m[:3, 3]) @ m[:3, :3]  # world to camera space (m is a rotation and a translation)
     f = 320 / np.tan(np.radians(body.meta["fov_deg"]) / 2)
     seen = np.stack([320 - f * cam[..., 0] / cam[..., 2], 240 - f * cam[..., 1] / cam[..., 2]], axis=-1)
-    points = [sk.index(n) for n in skeletons.image_names()]
     on = (motion.confidence[:, points] > 0) & own.found[:, None]
     assert on.mean() > 0.3
-    error = np.linalg.norm(seen[:, points] - own.image * np.array([640, 480]), axis=-1)
+    error = np.linalg.norm(seen - own.image * np.array([640, 480]), axis=-1)
     assert error[on].max() < 1e-6  # pixels: each landmark is on its own pixel's ray
     L = {n: i for i, n in enumerate(pose.LANDMARKS)}
-    shoulders = [sk.index(f"Image{L[n]:02d}") for n in ("left_shoulder", "right_shoulder")]
+    shoulders = [L[n] for n in ("left_shoulder", "right_shoulder")]  # columns of seen: MediaPipe's order
     still = cv2.resize(cv2.imread(str(simulate.data_path(simulate.FACE_IMAGE))), (640, 480))
     lm = pose._estimate([cv2.imencode(".jpg", still)[1].tobytes()], None, None).image[0]
     p0 = np.array([(lm[11, 0] + lm[12, 0]) / 2 * 640, (lm[11, 1] + lm[12, 1]) / 2 * 480, 1.0])
     truth = head_motion(motion.frames, 30.0, (640, 480)) @ p0
     assert np.median(np.linalg.norm(seen[:, shoulders].mean(axis=1) - truth[:, :2], axis=-1)) < 12  # MediaPipe's lag
-    assert np.mean(motion.confidence[:, shoulders] == 1.0) > 0.95
+    assert np.mean(motion.confidence[:, [points[i] for i in shoulders]] == 1.0) > 0.95
     assert np.mean(motion.confidence[:, sk.index(f"Image{L['left_ankle']:02d}")] == 0.0) > 0.8  # out of the picture
     out = tmp_path / "w.usda"
     r = CliRunner().invoke(cli, ["solve", str(take), "-o", str(out), "--body", "webcam", "--face", "none"])

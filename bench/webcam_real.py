@@ -1,0 +1,100 @@
+"""A body from one camera on real video: the NTU RGB+D clip in ``tests/data/video``.
+
+The clip was filmed by a Kinect v2's colour camera (84.1 degrees horizontal, a known
+lens) and its matching skeleton is not public (the NTU skeleton in ``tests/data/kinect``
+is another clip of the same room), so what is measured is what needs no skeleton:
+
+1. the lens ``mocap solve`` estimates from the person without ``--fov`` (its 90 % range),
+   against 84.1, and the error of depth that lens gives against the known one;
+2. root jitter: the median size of the pelvis's second difference (mm/frame^2) and the
+   largest step of its depth between frames, of the BVH written;
+3. the stature ``mocap info`` measures of the file against ``--height``;
+4. CPU seconds per video second of ``record`` + ``solve``, against MediaPipe Pose alone on
+   the same frames measured in the same run (the solve's own work is the rest).
+
+Run: ``python bench/webcam_real.py [--height 1.70] [--repeat 2]`` (needs the ``pose`` extra).
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import resource
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from tests.conftest import reference_bvh_positions  # noqa: E402
+
+CLIP = ROOT / "tests" / "data" / "video" / "ntu_sample.avi"
+TRUE_FOV = 84.1
+MOCAP = [sys.executable, "-m", "mocap_cli.cli"]
+MEDIAPIPE_ALONE = """
+import sys
+from formats import rawtake
+from mocap_cli.solve import pose
+pose.estimate(rawtake.read_take(sys.argv[1]).streams["webcam"].payloads)
+"""
+
+
+def child_cpu(cmd: list) -> tuple[float, str]:
+    """(CPU seconds of ``cmd`` and its children, its stderr)."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    r = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    if r.returncode != 0:
+        raise SystemExit(f"{' '.join(map(str, cmd))} failed:\n{r.stderr}")
+    return (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime), r.stderr + r.stdout
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--height", type=float, default=1.70)
+    ap.add_argument("--repeat", type=int, default=2)
+    args = ap.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "o.bvh"
+        cpu = {"record + solve": np.inf, "MediaPipe alone": np.inf}
+        for k in range(args.repeat):  # interleaved rounds, the best of each
+            take = Path(tmp) / f"take{k}"
+            rec, _ = child_cpu([*MOCAP, "record", "-o", str(take), "--webcam", str(CLIP)])
+            sol, said = child_cpu([*MOCAP, "solve", str(take), "-o", str(out), "--body", "webcam", "--face", "none",
+                                   "--force", "--height", str(args.height)])
+            cpu["record + solve"] = min(cpu["record + solve"], rec + sol)
+            cpu["MediaPipe alone"] = min(cpu["MediaPipe alone"],
+                                         child_cpu([sys.executable, "-c", MEDIAPIPE_ALONE, str(take)])[0])
+        lens = re.search(r"lens taken as (\d+) degrees horizontal, estimated from the person \((\d+)-(\d+)", said)
+        names, pos, _ = reference_bvh_positions(out)
+        pos = pos * 0.01 if np.ptp(pos[0, :, 1]) > 10 else pos  # centimetres to metres
+        pelvis = pos[:, names.index("SpineBase")]
+        frames = len(pelvis)
+        jitter = 1000 * np.median(np.linalg.norm(np.diff(pelvis, 2, axis=0), axis=1))
+        step = 100 * np.abs(np.diff(pelvis[:, 2])).max()
+        info = subprocess.run([*MOCAP, "info", str(out)], capture_output=True, text=True, cwd=ROOT).stdout
+        tall = float(re.search(r"size:\s+([\d.]+) m tall", info).group(1))
+    seconds = frames / 30.0
+    print(f"clip: {CLIP.name}, {frames} frames ({seconds:.2f} s), filmed by a Kinect v2 colour camera "
+          f"({TRUE_FOV} degrees)")
+    if lens:
+        best, low, high = map(float, lens.groups())
+        depth = np.tan(np.radians(TRUE_FOV) / 2) / np.tan(np.radians(best) / 2)
+        print(f"lens from the person: {best:.0f} degrees (90 %: {low:.0f}-{high:.0f}); the depth it gives is "
+              f"{100 * (depth - 1):+.1f} % of the true lens's (65 degrees assumed: "
+              f"{100 * (np.tan(np.radians(TRUE_FOV) / 2) / np.tan(np.radians(65.0) / 2) - 1):+.1f} %)")
+    else:
+        print("lens from the person: none estimated (assumed)")
+    print(f"root jitter: {jitter:.1f} mm/frame^2 (median), largest depth step {step:.1f} cm between frames")
+    print(f"stature written: {tall:.3f} m for --height {args.height:.2f} ({100 * (tall - args.height):+.1f} cm)")
+    total, alone = cpu["record + solve"], cpu["MediaPipe alone"]
+    print(f"CPU: {total / seconds:.2f} s per video second for record + solve (goal <= 1 on 2 cores), "
+          f"{total / alone:.2f}x MediaPipe alone on the same frames ({alone / seconds:.2f} s per video second)")
+
+
+if __name__ == "__main__":
+    main()
