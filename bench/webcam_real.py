@@ -10,9 +10,12 @@ is another clip of the same room), so what is measured is what needs no skeleton
    largest step of its depth between frames, of the BVH written;
 3. the stature ``mocap info`` measures of the file against ``--height``;
 4. CPU seconds per video second of ``record`` + ``solve``, against MediaPipe Pose alone on
-   the same frames measured in the same run (the solve's own work is the rest).
+   the same frames measured in the same run (the solve's own work is the rest): on the clip
+   itself and on a ``--loops`` times longer one (the clip forwards and backwards, Motion-JPEG),
+   whose difference is the cost per video second without the start-up (importing MediaPipe
+   alone costs about 2 s of CPU, most of a 2.4 s clip's budget).
 
-Run: ``python bench/webcam_real.py [--height 1.70] [--repeat 2]`` (needs the ``pose`` extra).
+Run: ``python bench/webcam_real.py [--height 1.70] [--repeat 2] [--loops 10]`` (needs the ``pose`` extra).
 """
 
 from __future__ import annotations
@@ -53,22 +56,56 @@ def child_cpu(cmd: list) -> tuple[float, str]:
     return (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime), r.stderr + r.stdout
 
 
+def longer(path: Path, loops: int) -> int:
+    """The clip ``loops`` times, forwards and backwards (no jump), as Motion-JPEG at ``path``;
+    its frame count."""
+    import cv2
+
+    cap = cv2.VideoCapture(str(CLIP))
+    frames = []
+    while True:
+        ok, frame = cap.read()
+        if not ok:
+            break
+        frames.append(frame)
+    cap.release()
+    h, w = frames[0].shape[:2]
+    out = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 30.0, (w, h))
+    for k in range(loops):
+        for frame in frames if k % 2 == 0 else frames[::-1]:
+            out.write(frame)
+    out.release()
+    return loops * len(frames)
+
+
+def costs(clip: Path, out: Path, height: float, repeat: int, tmp: Path) -> tuple[dict, str]:
+    """Best CPU seconds of record + solve and of MediaPipe alone on ``clip`` (interleaved
+    rounds), and what the last solve said."""
+    cpu = {"record + solve": np.inf, "MediaPipe alone": np.inf}
+    said = ""
+    for k in range(repeat):
+        take = tmp / f"{clip.stem}-take{k}"
+        rec, _ = child_cpu([*MOCAP, "record", "-o", str(take), "--webcam", str(clip)])
+        sol, said = child_cpu([*MOCAP, "solve", str(take), "-o", str(out), "--body", "webcam", "--face", "none",
+                               "--force", "--height", str(height)])
+        cpu["record + solve"] = min(cpu["record + solve"], rec + sol)
+        cpu["MediaPipe alone"] = min(cpu["MediaPipe alone"],
+                                     child_cpu([sys.executable, "-c", MEDIAPIPE_ALONE, str(take)])[0])
+    return cpu, said
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--height", type=float, default=1.70)
     ap.add_argument("--repeat", type=int, default=2)
+    ap.add_argument("--loops", type=int, default=10)
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
-        out = Path(tmp) / "o.bvh"
-        cpu = {"record + solve": np.inf, "MediaPipe alone": np.inf}
-        for k in range(args.repeat):  # interleaved rounds, the best of each
-            take = Path(tmp) / f"take{k}"
-            rec, _ = child_cpu([*MOCAP, "record", "-o", str(take), "--webcam", str(CLIP)])
-            sol, said = child_cpu([*MOCAP, "solve", str(take), "-o", str(out), "--body", "webcam", "--face", "none",
-                                   "--force", "--height", str(args.height)])
-            cpu["record + solve"] = min(cpu["record + solve"], rec + sol)
-            cpu["MediaPipe alone"] = min(cpu["MediaPipe alone"],
-                                         child_cpu([sys.executable, "-c", MEDIAPIPE_ALONE, str(take)])[0])
+        tmp = Path(tmp)
+        out = tmp / "o.bvh"
+        long_frames = longer(tmp / "long.avi", args.loops)
+        cpu_long, _ = costs(tmp / "long.avi", tmp / "long.bvh", args.height, args.repeat, tmp)
+        cpu, said = costs(CLIP, out, args.height, args.repeat, tmp)
         lens = re.search(r"lens taken as (\d+) degrees horizontal, estimated from the person \((\d+)-(\d+)", said)
         names, pos, _ = reference_bvh_positions(out)
         pos = pos * 0.01 if np.ptp(pos[0, :, 1]) > 10 else pos  # centimetres to metres
@@ -91,9 +128,14 @@ def main():
         print("lens from the person: none estimated (assumed)")
     print(f"root jitter: {jitter:.1f} mm/frame^2 (median), largest depth step {step:.1f} cm between frames")
     print(f"stature written: {tall:.3f} m for --height {args.height:.2f} ({100 * (tall - args.height):+.1f} cm)")
-    total, alone = cpu["record + solve"], cpu["MediaPipe alone"]
-    print(f"CPU: {total / seconds:.2f} s per video second for record + solve (goal <= 1 on 2 cores), "
-          f"{total / alone:.2f}x MediaPipe alone on the same frames ({alone / seconds:.2f} s per video second)")
+    extra = (long_frames - frames) / 30.0
+    for name, total in cpu.items():
+        per = (cpu_long[name] - total) / extra
+        print(f"CPU of {name}: {total / seconds:.2f} s per video second on the clip, {per:.2f} s per further video "
+              f"second ({args.loops}x longer clip; start-up {total - per * seconds:.1f} s)")
+    ratio = (cpu_long["record + solve"] - cpu["record + solve"]) / (cpu_long["MediaPipe alone"] - cpu["MediaPipe alone"])
+    print(f"record + solve per further video second: {ratio:.2f}x MediaPipe alone (goal: <= 1 s of CPU per video "
+          "second on 2 cores)")
 
 
 if __name__ == "__main__":
