@@ -111,6 +111,9 @@ def input_options(f):
 
 def write(target: Path, motion, force: bool = False, **options) -> None:
     """Write ``target`` atomically; an existing one only with ``force``."""
+    if target.suffix.lower() == ".anim" and len(motion.groups.get("image", ())):
+        click.echo(f"warning: {printable(target.name)}: .anim holds the thesis's sections only: the camera's 2-D "
+                   "landmarks (group image) are not written", err=True)
     with progress(f"writing {target.name}", motion.frames) as update:
         formats.write(target, motion, progress=update, replace=force, **options)
     from mocap_cli.describe import counted
