@@ -44,6 +44,12 @@ bench: $(STAMP)
 	$(BIN)/python bench/exchange.py $(if $(BLENDER_PYTHON),--blender $(BLENDER_PYTHON))
 	$(BIN)/python bench/pose.py
 	$(BIN)/python bench/hostile.py
+	$(BIN)/python bench/real_kinect.py
+	$(BIN)/python bench/fusion.py
+	$(BIN)/python bench/feet.py
+	$(BIN)/python bench/rigmap.py
+	$(BIN)/python bench/live.py
+	$(BIN)/python bench/webcam_real.py
 
 # Mutation testing of the core modules (slow: about an hour on 2 cores); scores with `mutmut results`.
 mutate: $(STAMP)
