@@ -287,13 +287,14 @@ def write_manifest(path, manifest: dict) -> None:
 def stream_stats(stream: Stream, counts: dict | None = None) -> dict:
     """samples, rate (Hz), duration (s), gaps, drops, errors of one stream.
 
-    gaps: host intervals over ``GAP_FACTOR`` x the median; drops: missing
+    gaps: host intervals (a video file's own) over ``GAP_FACTOR`` x the median; drops: missing
     sequence numbers plus the recorder's own count; errors: the recorder's
     count plus a dropped torn or corrupt record.
     """
     counts = counts or {}
     n = len(stream.host_ns)
-    t = stream.times()
+    # a video file's frames carry its own times; when the recorder read them says nothing of its rate
+    t = np.asarray(stream.device_time, dtype=np.float64) if stream.layout.get("clock") == "file" else stream.times()
     duration = float(t[-1] - t[0]) if n > 1 else 0.0
     dt = np.diff(t)
     gaps = int(np.sum(dt > GAP_FACTOR * np.median(dt))) if n > 2 else 0

@@ -1,10 +1,12 @@
 """Video files as takes: every frame at the file's own times, whatever the recorder's lag."""
 
+import re
 import subprocess
 import sys
 
 import cv2
 import numpy as np
+import pytest
 from click.testing import CliRunner
 
 from formats import rawtake
@@ -28,6 +30,8 @@ def test_a_recorded_video_keeps_every_frame_at_its_own_times_and_solves_to_as_ma
     r = subprocess.run([sys.executable, "-m", "mocap_cli.cli", "record", "-o", str(tmp_path / "take"), "--webcam",
                         str(clip)], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
+    said = r.stdout + r.stderr  # the summary gives the file's rate, whatever pace the recorder read it at
+    assert re.search(r"^webcam\s+webcam\s+90\s+30\.00\s+0\s", said, re.M), said
     stream = rawtake.read_take(tmp_path / "take").streams["webcam"]
     assert len(stream.payloads) == 90 and stream.layout["clock"] == "file"
     np.testing.assert_allclose(stream.device_time, np.arange(90) / 30.0, atol=1e-12)
@@ -52,6 +56,8 @@ def test_a_file_clock_is_not_stretched_by_a_recorder_that_fell_behind(tmp_path):
     times, _ = stream_times(stream)
     np.testing.assert_allclose(np.diff(times), 1 / 30.0, atol=1e-9)
     assert abs(times[0] - 100.0) < 0.005
+    stats = rawtake.stream_stats(stream)  # what record and info print: the file's rate, no gaps
+    assert stats["rate"] == pytest.approx(30.0, abs=1e-9) and stats["gaps"] == 0
 
 
 def test_a_clock_that_goes_back_never_reaches_the_solver():
