@@ -48,7 +48,8 @@ SOFT_REACH = 0.02  # share of the leg's length over which the reach is softened
 TOE_HEIGHT = 0.01  # m: a standing toe joint's height above the floor, at most
 GROUND_TOLERANCE = 0.01  # m: a contact landing higher above the joint's standing height is brought down
 REACH_SMOOTH_S = 0.1  # s: a straight leg's own reach smoothed over a Gaussian of this sigma
-REACH_JITTER_S = 0.04  # s: what a lock adds to a leg's reach, smoothed over a Gaussian of this sigma
+REACH_JITTER_S = 0.12  # s: what a lock adds to a leg's reach, smoothed over a Gaussian of this sigma
+# (the hips' jitter, and a long stance's stretch, would otherwise reach the knee's angle at once)
 POLE_SMOOTH_S = 0.1  # s: the knee's plane averaged over a Gaussian of this sigma
 POLE_BENT_DEG = 5.0  # a knee bent less than this shows no plane of its own...
 POLE_SURE_DEG = 20.0  # ...and one bent this much or more shows its own
@@ -179,13 +180,18 @@ def contacts(pos: np.ndarray, times: np.ndarray) -> tuple[list[tuple[int, int]],
     return [(s, e) for s, e in runs if (e - s) / rate >= MIN_CONTACT_S], stand
 
 
-def _lock_offsets(pos: np.ndarray, runs, ground: float, rate: float) -> tuple[np.ndarray, np.ndarray]:
+def _lock_offsets(pos: np.ndarray, runs, ground: float, rate: float,
+                  stand: float | None = None) -> tuple[np.ndarray, np.ndarray]:
     """What to add (F, 3) to one joint's positions ``pos`` (F, 3) to lock it where each
-    contact [start, end) of ``runs`` landed, no higher than ``GROUND_TOLERANCE`` above its
-    standing height ``ground`` (m), and how locked it is (F,: 1 in a contact). A lowering
-    is eased in over ``EASE_S`` before the contact; after it the offset eases out along a
-    cubic Hermite curve that starts at rest (the joint leaves the spot with no jump in
-    speed) and ends on the original path with the original's speed."""
+    contact [start, end) of ``runs`` landed, no higher than ``GROUND_TOLERANCE`` above
+    ``ground`` (m), and how locked it is (F,: 1 in a contact). Across the floor the lock is
+    whole; upwards the joint still rises as it rose above the contact's band
+    (``ON_HEIGHT`` over its own standing height ``stand``, default ``ground``): a heel
+    lifting before the toe leaves is no slide, and holding it down would straighten the
+    knee only to let it snap back. A lowering is eased in over ``EASE_S`` before the
+    contact; after it the offset eases out along a cubic Hermite curve that starts at rest
+    (the joint leaves the spot with no jump in speed) and ends on the original path with
+    the original's speed."""
     disp, weight = np.zeros_like(pos), np.zeros(len(pos))
     ease = max(2, int(round(EASE_S * rate)))
     path = _smooth(pos, SPEED_SMOOTH_S * rate)
@@ -197,6 +203,7 @@ def _lock_offsets(pos: np.ndarray, runs, ground: float, rate: float) -> tuple[np
         disp[lo:s, 1] += (t * t * (3 - 2 * t)) * (height - landed[1])
         landed[1] = height
         disp[s:e] = landed - pos[s:e]
+        disp[s:e, 1] += np.maximum(0.0, pos[s:e, 1] - (ground if stand is None else stand) - ON_HEIGHT)
         weight[s:e] = 1.0
         hi = min(len(pos), e + ease)
         if hi <= e:
@@ -267,7 +274,8 @@ def _steady_reach(hip, ankle, goal, rate: float):
     reach (the hip-to-goal distance less the take's own hip-to-ankle one) is smoothed over
     ``REACH_JITTER_S``: with the foot held, the hips' own jitter would reach the knee's angle
     undamped (a near-straight knee turns by degrees for a millimetre of reach), where the
-    take's ankle moved with the hips."""
+    take's ankle moved with the hips, and the stretch a long stance built up would be let go
+    at once when the foot leaves."""
     to = goal - hip
     d = np.linalg.norm(to, axis=-1)
     added = _smooth((d - np.linalg.norm(ankle - hip, axis=-1))[:, None], REACH_JITTER_S * rate)[:, 0]
@@ -324,7 +332,8 @@ def lock(motion: Motion, feet: list[Leg], found: dict) -> Motion:
     for leg in feet:
         d_heel, wh = _lock_offsets(wp[:, col[leg.ankle]], *found[leg.side]["heel"], rate=rate)
         toe_runs, toe_ground = found[leg.side]["toe"]  # a toe stands on the floor, whatever the sensor's bias
-        d_toe, wt = _lock_offsets(wp[:, col[leg.toe]], toe_runs, min(toe_ground, TOE_HEIGHT), rate=rate)
+        d_toe, wt = _lock_offsets(wp[:, col[leg.toe]], toe_runs, min(toe_ground, TOE_HEIGHT), rate=rate,
+                                  stand=toe_ground)
         ankle_goal = wp[:, col[leg.ankle]] + d_heel + (1 - wh)[:, None] * d_toe
         toe_goal = wp[:, col[leg.toe]] + d_toe + (1 - wt)[:, None] * d_heel
         foot = np.linalg.norm(wp[:, col[leg.toe]] - wp[:, col[leg.ankle]], axis=-1, keepdims=True)

@@ -24,7 +24,10 @@ BANDAI_LEGS = {"Left": ("UpperLeg_L", "LowerLeg_L", "Foot_L", "Toes_L"),
                "Right": ("UpperLeg_R", "LowerLeg_R", "Foot_R", "Toes_R")}
 UPPER = {"cmu": (("LeftHand", "RightHand"), ("Hips", "LeftUpLeg", "RightUpLeg", "Head")),
          "bandai": (("Hand_L", "Hand_R"), ("Hips", "UpperLeg_L", "UpperLeg_R", "Head"))}
-TAKES = {WALK: "cmu", JUMPS: "cmu", BANDAI_WALK: "bandai", BANDAI_DANCE: "bandai"}  # the rig's names
+OPTI_WALK = DATA / "bvh" / "optitrack_slow_walk.bvh"  # OptiTrack Motive export: a slow walk, 100 fps
+OPTI_RUN = DATA / "bvh" / "optitrack_run.bvh"  # OptiTrack: a run (both feet off the floor at times), 100 fps
+TAKES = {WALK: "cmu", JUMPS: "cmu", BANDAI_WALK: "bandai", BANDAI_DANCE: "bandai", OPTI_WALK: "cmu",
+         OPTI_RUN: "cmu"}  # the rig's names (Motive's MotionBuilder names are CMU's)
 
 
 def world_m(path):
