@@ -36,7 +36,8 @@ from tests.test_recordings import kabsch  # noqa: E402
 from timing import interleaved  # noqa: E402  (bench/timing.py)
 
 TAKES = {"CMU 01_01 (jumps, turns)": ROOT / "tests/data/bvh/assimp_01_01.bvh",
-         "Bandai-Namco dance": ROOT / "tests/data/bvh/bandai_dataset-1_dance-short_normal_001.bvh"}
+         "Bandai-Namco dance": ROOT / "tests/data/bvh/bandai_dataset-1_dance-short_normal_001.bvh",
+         "OptiTrack walk, 180 turn": ROOT / "tests/data/bvh/optitrack_turning_right_180.bvh"}
 
 
 def joints(motion) -> np.ndarray:

@@ -17,7 +17,8 @@ from tests.kinect_room import NAMES, ROOM, VirtualKinect, at, room_recordings, s
 from tests.test_recordings import kabsch
 
 TAKES = {"cmu_01_01": (DATA / "bvh" / "assimp_01_01.bvh", None),  # 23 s: jumps and turns, 120 fps
-         "bandai_dance": (DATA / "bvh" / "bandai_dataset-1_dance-short_normal_001.bvh", 30.0)}  # a dance, 30 fps
+         "bandai_dance": (DATA / "bvh" / "bandai_dataset-1_dance-short_normal_001.bvh", 30.0),  # a dance, 30 fps
+         "optitrack_turn": (DATA / "bvh" / "optitrack_turning_right_180.bvh", None)}  # 4.6 s: walks, turns back, 100 fps
 MIRROR = [NAMES.index(n.replace("Left", "#").replace("Right", "Left").replace("#", "Right")) for n in NAMES]
 SIDED = [j for j, n in enumerate(NAMES) if n.endswith(("Left", "Right"))]
 

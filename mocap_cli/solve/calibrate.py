@@ -18,7 +18,9 @@ import numpy as np
 from mocap_cli.solve.sync import Timing, invariant_points
 
 FRAME_GAP = 1.5  # another sensor's frames this many median intervals apart are not interpolated across
-REFINE_S = 1.0 / 30.0  # the offset is refined within one Kinect frame of the correlation's
+REFINE_S = 1.0 / 30.0  # a window's offset is refined within one Kinect frame of the whole's
+SEARCH_S = 0.2  # the whole's offset is looked for this far either side of the correlation's (a short
+# walk's speeds correlate almost as well a few frames off; where its points meet does not)
 WINDOW_S = 6.0  # the drift's windows along the reference, apart (so their errors are too)
 DRIFT_CONFIDENCE = 0.995  # a drift is kept when its slope stands out of the windows' scatter at this level
 SMOOTH_FRAMES = 2.0  # the points' Gaussian smoothing (sigma, frames) for timing and fitting
@@ -96,13 +98,15 @@ def _fit(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, i
     return r, t, float(np.median(d[keep])), int(keep.sum())
 
 
-def _best_offset(cost, around: float) -> float:
-    """The offset within ``REFINE_S`` of ``around`` that minimises ``cost`` (``around`` if none
-    is better)."""
+def _best_offset(cost, around: float, reach: float = REFINE_S) -> float:
+    """The offset within ``reach`` of ``around`` that minimises ``cost`` (``around`` if none is
+    better): the best of a scan in steps of half a Kinect frame, refined within a step."""
     from scipy.optimize import minimize_scalar
 
-    found = minimize_scalar(cost, bounds=(around - REFINE_S, around + REFINE_S), method="bounded",
-                            options={"xatol": 2e-4})
+    step = REFINE_S / 2
+    scan = around + np.arange(-np.floor(reach / step), np.floor(reach / step) + 1) * step
+    start = float(scan[int(np.argmin([cost(o) for o in scan]))])
+    found = minimize_scalar(cost, bounds=(start - step, start + step), method="bounded", options={"xatol": 2e-4})
     return float(found.x) if np.isfinite(found.fun) and found.fun <= cost(around) else around
 
 
@@ -160,7 +164,8 @@ def calibrate(ref: tuple, other: tuple, timing: Timing) -> tuple[Pose, Timing]:
         r, tr, res, n = _fit(a, b)
         return res, (r, tr, n)
 
-    timing = replace(timing, offset=_best_offset(lambda o: residual(replace(timing, offset=o))[0], timing.offset))
+    timing = replace(timing, offset=_best_offset(lambda o: residual(replace(timing, offset=o))[0], timing.offset,
+                                                 SEARCH_S))
     res, fit = residual(timing)
     if fit is None:
         raise ValueError("the recordings share too few tracked frames to place one sensor against the other")
