@@ -72,7 +72,7 @@ def per_format(motion, d: Path, repeat: int) -> None:
         size = paths[ext].stat().st_size
         print(f"   {ext:6s} {reads[ext]:8.3f}s {writes[ext]:8.3f}s {reads[ext] / reads['bvh']:8.2f}x "
               f"{writes[ext] / writes['bvh']:8.2f}x {size / 1e6:7.1f} {size / payload:8.2f}x")
-    print(f"   goals: .anim read and write <= 1.5x BVH's; .usdc <= 1.3x the payload")
+    print("   goals: .anim read and write <= 1.5x BVH's; .usdc <= 1.3x the payload")
 
 
 def long_anim(motion, frames: int, path: Path) -> int:

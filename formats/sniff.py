@@ -4,7 +4,6 @@ none) is read as what it is, and the message names it."""
 from __future__ import annotations
 
 import zipfile
-from pathlib import Path
 
 HEAD = 1 << 16  # bytes looked at
 

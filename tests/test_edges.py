@@ -7,7 +7,6 @@ import stat
 import subprocess
 import sys
 import uuid
-from pathlib import Path
 
 import numpy as np
 import pytest

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mocap_cli.solve import body_video
+from mocap_cli.solve import lens
 from mocap_cli.solve.pose import Poses
 from tests.conftest import reference_bvh_positions
 
@@ -39,16 +39,16 @@ def filmed(fov: float, depth: float = 3.0, frames: int = 120, pixel_noise: float
 
 @pytest.mark.parametrize("fov", [50.0, 84.1, 110.0])
 def test_the_lens_of_a_filmed_body_is_found_within_five_degrees(fov):
-    found = body_video.lens_from_person(filmed(fov), SIZE)
+    found = lens.lens_from_person(filmed(fov), SIZE)
     assert found is not None
     best, low, high = found
     assert abs(best - fov) <= 5.0, found
-    assert low <= best <= high and high - low <= body_video.FOV_SPREAD
+    assert low <= best <= high and high - low <= lens.FOV_SPREAD
 
 
 def test_a_body_far_beyond_its_own_depth_shows_no_lens():
     """At 40 m a body's depth is no perspective: any telephoto fits, and none is claimed."""
-    assert body_video.lens_from_person(filmed(60.0, depth=40.0), SIZE) is None
+    assert lens.lens_from_person(filmed(60.0, depth=40.0), SIZE) is None
 
 
 def test_a_real_kinect_video_shows_its_colour_lens(tmp_path):

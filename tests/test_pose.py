@@ -13,7 +13,7 @@ from formats import rawtake
 from mocap_cli import simulate
 from mocap_cli.cli import cli
 from mocap_cli.errors import InputError
-from mocap_cli.solve import body_video
+from mocap_cli.solve import body_video, lens
 from mocap_cli.solve.take import solve_take
 from mocap_cli.solve.timeline import stream_times
 
@@ -229,12 +229,12 @@ def test_the_lens_given_places_the_body_at_the_depth_it_implies(webcam):
     # both here: MediaPipe's tracking differs between worker chunks and one process, and which
     # runs depends on whether this process has run MediaPipe before
     assumed = body_video.webcam_track(stream, times, height=1.62)
-    wide = body_video.webcam_track(stream, times, height=1.62, fov=body_video.field_of_view("kinect-v2"))
-    assert assumed.meta["fov_deg"] == body_video.FOV_DEG and assumed.meta["fov_source"].startswith("assumed")
+    wide = body_video.webcam_track(stream, times, height=1.62, fov=lens.field_of_view("kinect-v2"))
+    assert assumed.meta["fov_deg"] == lens.FOV_DEG and assumed.meta["fov_source"].startswith("assumed")
     assert wide.meta["fov_deg"] == 84.1 and wide.meta["fov_source"] == "given"
     z0 = np.median(assumed.meta["camera_positions"][:, NAMES.index("SpineShoulder"), 2])
     z1 = np.median(wide.meta["camera_positions"][:, NAMES.index("SpineShoulder"), 2])
-    expected = np.tan(np.radians(body_video.FOV_DEG) / 2) / np.tan(np.radians(84.1) / 2)
+    expected = np.tan(np.radians(lens.FOV_DEG) / 2) / np.tan(np.radians(84.1) / 2)
     assert z1 / z0 == pytest.approx(expected, rel=0.02)
 
 
@@ -303,9 +303,9 @@ def test_the_depth_from_the_image_is_one_steady_trajectory():
 def test_known_webcams_by_name_and_every_name_in_the_help():
     from mocap_cli.commands.common import LENS_NAMES
 
-    assert body_video.field_of_view("Logitech-C920") == pytest.approx(70.4, abs=0.05)  # 78 deg diagonal, 16:9
-    assert body_video.field_of_view("kinect-v2") == 84.1
-    assert set(LENS_NAMES.split(", ")) == set(body_video.LENSES)
+    assert lens.field_of_view("Logitech-C920") == pytest.approx(70.4, abs=0.05)  # 78 deg diagonal, 16:9
+    assert lens.field_of_view("kinect-v2") == 84.1
+    assert set(LENS_NAMES.split(", ")) == set(lens.LENSES)
 
 
 def test_the_camera_s_2d_landmarks_are_kept_where_the_video_shows_them(webcam, tmp_path):

@@ -9,7 +9,6 @@ import pytest
 from devices import glove5dt
 from formats import rawtake, skeletons
 from formats import rotations as rot
-from formats.motion import Motion
 from mocap_cli import filters
 from mocap_cli import limits as lim
 from mocap_cli.solve import glove as glove_solver

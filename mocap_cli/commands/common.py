@@ -16,7 +16,7 @@ from mocap_cli.terminal import printable
 
 EXIT_BAD_INPUT = 2
 
-# the known cameras of --fov (body_video.LENSES), named here so that --help need not import it
+# the known cameras of --fov (lens.LENSES), named here so that --help need not import it
 LENS_NAMES = ("kinect-v2, logitech-c920, logitech-c922, logitech-c270, logitech-brio, lifecam-hd-3000, "
               "razer-kiyo")
 

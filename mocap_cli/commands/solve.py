@@ -57,7 +57,7 @@ def load_hand_model(path: Path | None):
 
 def _field_of_view(value) -> float:
     """``--fov``: degrees of horizontal field of view, or a known camera's name."""
-    from mocap_cli.solve.body_video import field_of_view
+    from mocap_cli.solve.lens import field_of_view
 
     return field_of_view(value)
 

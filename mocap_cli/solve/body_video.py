@@ -33,102 +33,15 @@ from formats import skeletons
 from formats.motion import Motion
 from mocap_cli.solve import kinect as kinect_solver
 from mocap_cli.solve import pose
+from mocap_cli.solve.lens import FOV_DEG, lens_from_person
+from mocap_cli.solve.pose import INFERRED, TRACKED
 from mocap_cli.solve.track import Track
 
-TRACKED, INFERRED = 0.65, 0.4  # MediaPipe visibility
 DEFAULT_HEIGHT = 1.75
 # segment -> its length in statures (Drillis and Contini's proportions): shoulder width, upper
 # arms, forearms, trunk sides (shoulder to hip) and hip width
 PROPORTIONS = {(11, 12): 0.259, (11, 13): 0.186, (12, 14): 0.186, (13, 15): 0.146, (14, 16): 0.146,
                (11, 23): 0.288, (12, 24): 0.288, (23, 24): 0.191}
-FOV_DEG = 65.0  # a webcam's horizontal field of view, when neither the take nor the user gives one
-WIDE = 16.0 / np.hypot(16.0, 9.0)  # a 16:9 frame's width over its diagonal
-
-
-def _horizontal(diagonal_deg: float) -> float:
-    """A 16:9 camera's horizontal field of view (degrees) from its diagonal one (vendors quote that)."""
-    return round(float(np.degrees(2 * np.arctan(np.tan(np.radians(diagonal_deg) / 2) * WIDE))), 1)
-
-
-# known cameras' horizontal fields of view, degrees: the Kinect v2's colour camera, and webcams
-# from their makers' diagonal figures at 16:9 (a Brio at its widest setting)
-LENSES = {"kinect-v2": 84.1, "logitech-c920": _horizontal(78.0), "logitech-c922": _horizontal(78.0),
-          "logitech-c270": _horizontal(55.0), "logitech-brio": _horizontal(90.0),
-          "lifecam-hd-3000": _horizontal(68.5), "razer-kiyo": _horizontal(81.6)}
-
-
-def field_of_view(value) -> float:
-    """Degrees of horizontal field of view from a number or a known camera's name (``LENSES``);
-    ValueError saying what was expected."""
-    if isinstance(value, str) and value.strip().lower() in LENSES:
-        return LENSES[value.strip().lower()]
-    try:
-        deg = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{value!r}: expected degrees of horizontal field of view (1 to 179) or a known camera "
-                         f"({', '.join(LENSES)})") from None
-    if not 1.0 <= deg <= 179.0:
-        raise ValueError(f"{value!r}: a horizontal field of view is 1 to 179 degrees")
-    return deg
-FOV_SEARCH = np.arange(20.0, 141.0, 1.0)  # degrees of horizontal field of view the person is tried under
-FOV_SPREAD = 20.0  # degrees: the widest 90 % range of an estimate that is used
-LENS_FRAMES = 300  # frames an estimate looks at, spread over the take
-STANDING = [11, 12, 23, 24, 25, 26]  # the shoulders', hips' and knees' landmarks
-BLOCK_S = 0.5  # seconds of frames resampled together (neighbouring frames' errors are alike)
-
-
-def _fit_errors(f: float, u: np.ndarray, world: np.ndarray, use: np.ndarray) -> np.ndarray:
-    """(K,) summed squared pixel errors of each frame's landmarks ``world`` (K, 33, 3), moved by
-    the translation that best fits (linear least squares on the projection equations), through
-    a lens of focal length ``f`` pixels onto ``u`` (K, 33, 2, from the image centre; weights ``use``)."""
-    ux, uy = u[..., 0], u[..., 1]
-    bx, by = ux * world[..., 2] - f * world[..., 0], uy * world[..., 2] - f * world[..., 1]
-    n, sx, sy = use.sum(1), (use * ux).sum(1), (use * uy).sum(1)
-    a = np.zeros((len(u), 3, 3))
-    a[:, 0, 0] = a[:, 1, 1] = f * f * n
-    a[:, 0, 2] = a[:, 2, 0] = -f * sx
-    a[:, 1, 2] = a[:, 2, 1] = -f * sy
-    a[:, 2, 2] = (use * (ux ** 2 + uy ** 2)).sum(1)
-    b = np.stack([f * (use * bx).sum(1), f * (use * by).sum(1), -(use * (ux * bx + uy * by)).sum(1)], -1)
-    p = world + np.linalg.solve(a, b[..., None])[..., 0][:, None]
-    return (np.sum((f * p[..., :2] / np.maximum(p[..., 2:], 1e-3) - u) ** 2, -1) * use).sum(1)
-
-
-def lens_from_person(poses, size, rate: float = 30.0) -> tuple[float, float, float] | None:
-    """(degrees, low, high): the horizontal field of view of the camera that filmed ``poses``
-    (frames ``size`` = (width, height) pixels), from the person. Each frame's metric world
-    landmarks, placed where they fit best, are projected onto its image landmarks through
-    each lens of ``FOV_SEARCH``; the perspective within the body (a near shoulder looks
-    larger than a far hip by their depths' ratio) fixes the focal length, which the body's
-    size cannot (so the performer's height plays no part). low-high: the 90 % range over
-    resampled ``BLOCK_S`` blocks of frames. None when the take cannot tell: fewer than ten
-    frames that show the body to the knees (shoulders, hips and knees) and twelve landmarks (a
-    portrait's depths are MediaPipe's prior of a head, not a perspective), the best lens at the search's edge (a flat picture
-    of a person fits any telephoto) or a range wider than ``FOV_SPREAD``."""
-    w, h = size
-    inside = np.all((poses.image >= 0.0) & (poses.image <= 1.0), axis=-1)
-    use = ((poses.visibility >= TRACKED) & inside & poses.found[:, None]).astype(np.float64)
-    frames = np.flatnonzero((use.sum(1) >= 12) & np.all(use[:, STANDING] > 0, axis=1))
-    if len(frames) < 10:
-        return None
-    frames = frames[np.unique(np.linspace(0, len(frames) - 1, min(LENS_FRAMES, len(frames))).round().astype(int))]
-    u = poses.image[frames] * np.array([w, h]) - np.array([w / 2.0, h / 2.0])
-    focal = (w / 2.0) / np.tan(np.radians(FOV_SEARCH) / 2.0)
-    errors = np.array([_fit_errors(f, u, poses.world[frames], use[frames]) for f in focal])  # (lenses, K)
-    best = int(np.argmin(errors.sum(1)))
-    if best in (0, len(FOV_SEARCH) - 1):
-        return None
-    block = frames // max(int(round(BLOCK_S * rate)), 1)
-    blocks = [np.flatnonzero(block == b) for b in np.unique(block)]
-    rng = np.random.default_rng(0)
-    picks = [np.concatenate([blocks[i] for i in rng.integers(0, len(blocks), len(blocks))]) for _ in range(200)]
-    spread = FOV_SEARCH[[int(np.argmin(errors[:, p].sum(1))) for p in picks]]
-    low, high = np.percentile(spread, [5, 95])
-    if high - low > FOV_SPREAD:
-        return None
-    return float(FOV_SEARCH[best]), float(low), float(high)
-
-
 BODY_DEPTH = 0.6  # m: how far a landmark's depth may be from the torso's
 FLOOR_MIN_POINTS = 300
 FLOOR_TOLERANCE = 0.02  # m
@@ -162,14 +75,20 @@ def weights() -> np.ndarray:
     return w
 
 
+def landmark_states(visibility: np.ndarray, ok: np.ndarray) -> np.ndarray:
+    """Kinect tracking states (F, 33) of landmarks from MediaPipe's ``visibility`` (F, 33);
+    not tracked where ``ok`` (F, 33) is False."""
+    return np.where(~ok, kinect2.NOT_TRACKED, np.where(visibility >= TRACKED, kinect2.TRACKED,
+                                                       np.where(visibility >= INFERRED, kinect2.INFERRED,
+                                                                kinect2.NOT_TRACKED)))
+
+
 def to_kinect(points: np.ndarray, ok: np.ndarray, visibility: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Kinect joints (F, 25, 3) and states (F, 25) from landmarks (F, 33, 3), which of
     them have a position (F, 33) and their visibility (F, 33)."""
     w = weights()
     joints = np.einsum("jl,fld->fjd", w, points)
-    lm_state = np.where(~ok, kinect2.NOT_TRACKED, np.where(visibility >= TRACKED, kinect2.TRACKED,
-                                                            np.where(visibility >= INFERRED, kinect2.INFERRED,
-                                                                     kinect2.NOT_TRACKED)))
+    lm_state = landmark_states(visibility, ok)
     used = w > 0
     state = np.stack([lm_state[:, used[j]].min(axis=1) for j in range(kinect2.JOINTS)], axis=1)
     return joints, state
@@ -367,9 +286,7 @@ def webcam_track(stream, times, skeleton=None, height: float | None = None, work
     skeleton = skeleton or skeletons.performer(tall)
     fit, skeleton = fit_stature(joints, state, skeleton, tall)
     joints = joints * fit
-    seen = np.where(poses.visibility >= TRACKED, kinect2.TRACKED,
-                    np.where(poses.visibility >= INFERRED, kinect2.INFERRED, kinect2.NOT_TRACKED))
-    seen = np.where(inside & poses.found[:, None], seen, kinect2.NOT_TRACKED)
+    seen = landmark_states(poses.visibility, inside & poses.found[:, None])
     meta = {"landmarker": "MediaPipe Pose 0.10.14 (BlazePose full)", "depth": "monocular (approximate)",
             "height_m": tall, "scale": scale * fit, "fov_deg": float(fov),
             "fov_source": source, "floor": "not seen: the camera taken as level",

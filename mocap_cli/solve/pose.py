@@ -28,6 +28,7 @@ LANDMARKS = ("nose", "left_eye_inner", "left_eye", "left_eye_outer", "right_eye_
              "right_pinky", "left_index", "right_index", "left_thumb", "right_thumb", "left_hip", "right_hip",
              "left_knee", "right_knee", "left_ankle", "right_ankle", "left_heel", "right_heel",
              "left_foot_index", "right_foot_index")
+TRACKED, INFERRED = 0.65, 0.4  # MediaPipe visibility from which a landmark counts as tracked, as inferred
 PATCH = 14  # colour pixels (1920 x 1080) around a landmark whose depth pixels count
 CELL = 8  # colour pixels per cell of the depth pixels' index
 CLUSTER = 80.0  # mm
