@@ -9,7 +9,11 @@ is another clip of the same room), so what is measured is what needs no skeleton
 2. root jitter: the median size of the pelvis's second difference (mm/frame^2) and the
    largest step of its depth between frames, of the BVH written;
 3. the stature ``mocap info`` measures of the file against ``--height``;
-4. CPU seconds per video second of ``record`` + ``solve``, against MediaPipe Pose alone on
+4. on the four Human3.6M photos in ``tests/data/h36m`` (3-D truth): PA-MPJPE (one similarity
+   fit per photo) of the solved body against the truth, over every joint and over the
+   joints MediaPipe saw, beside MediaPipe's own metric landmarks (goal <= 80 mm; MediaPipe's
+   own about 83);
+5. CPU seconds per video second of ``record`` + ``solve``, against MediaPipe Pose alone on
    the same frames measured in the same run (the solve's own work is the rest): on the clip
    itself and on a ``--loops`` times longer one (the clip forwards and backwards, Motion-JPEG),
    whose difference is the cost per video second without the start-up (importing MediaPipe
@@ -33,6 +37,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from tests import h36m  # noqa: E402
 from tests.conftest import reference_bvh_positions  # noqa: E402
 
 CLIP = ROOT / "tests" / "data" / "video" / "ntu_sample.avi"
@@ -128,6 +133,18 @@ def main():
         print("lens from the person: none estimated (assumed)")
     print(f"root jitter: {jitter:.1f} mm/frame^2 (median), largest depth step {step:.1f} cm between frames")
     print(f"stature written: {tall:.3f} m for --height {args.height:.2f} ({100 * (tall - args.height):+.1f} cm)")
+    with tempfile.TemporaryDirectory() as tmp:
+        rows = []
+        for photo, fov, truth in h36m.frames():
+            got, (own, seen) = h36m.solved(photo, fov, Path(tmp)), h36m.mediapipe_own(photo)
+            rows.append([1000 * h36m.pa_errors(x, truth).mean() for x in (got, own)] +
+                        [1000 * h36m.pa_errors(x[seen], truth[seen]).mean() for x in (got, own)] + [int(seen.sum())])
+            print(f"Human3.6M {photo.stem}: PA-MPJPE {rows[-1][0]:.1f} mm ({rows[-1][2]:.1f} over the {rows[-1][4]} "
+                  f"joints seen); MediaPipe's own {rows[-1][1]:.1f} ({rows[-1][3]:.1f})")
+    mean = np.mean(np.array(rows)[:, :4], axis=0)
+    print(f"Human3.6M, 4 photos: PA-MPJPE {mean[0]:.1f} mm over 14 joints, {mean[2]:.1f} over the joints seen "
+          f"(goal <= 80); MediaPipe's own {mean[1]:.1f} and {mean[3]:.1f} (the body holds what the camera did not "
+          "see from the last pose seen, a photo's at rest: MediaPipe guesses it)")
     extra = (long_frames - frames) / 30.0
     for name, total in cpu.items():
         per = (cpu_long[name] - total) / extra

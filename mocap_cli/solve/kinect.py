@@ -28,6 +28,7 @@ from formats.motion import Motion, Skeleton
 from mocap_cli.solve.track import Track
 
 CONFIDENCE = {kinect2.NOT_TRACKED: 0.0, kinect2.INFERRED: 0.5, kinect2.TRACKED: 1.0}
+MIN_MEASURED = 5  # frames with a bone's both ends tracked from which its length is measured
 # joint -> (child it points at, second axis as (from, to) joints or None)
 AIM = {
     "SpineBase": ("SpineMid", ("HipRight", "HipLeft")),
@@ -155,7 +156,9 @@ def unswap(pos: np.ndarray, ok: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.
 
 def measured_skeleton(pos: np.ndarray, state: np.ndarray, base: Skeleton | None = None) -> tuple[Skeleton, dict]:
     """The performer with its body bones set to the median measured Kinect bone lengths
-    (fingers scaled with the hand, the face and the head's top with the head)."""
+    (fingers scaled with the hand, the face and the head's top with the head); a bone both of
+    whose ends are tracked in fewer than ``MIN_MEASURED`` frames (every frame of a shorter
+    take) keeps the performer's proportions."""
     sk = base or skeletons.performer()
     names = list(kinect2.JOINT_TYPES)
     parent = skeletons.kinect_v2_parents()
@@ -167,7 +170,7 @@ def measured_skeleton(pos: np.ndarray, state: np.ndarray, base: Skeleton | None 
             continue
         a, b = names.index(par), names.index(child)
         both = (state[:, a] == kinect2.TRACKED) & (state[:, b] == kinect2.TRACKED)
-        if both.sum() < 5:
+        if both.sum() < min(MIN_MEASURED, len(pos)) or not both.any():  # a photo: its one frame
             continue
         length = float(np.median(np.linalg.norm(pos[both, b] - pos[both, a], axis=-1)))
         default = float(np.linalg.norm(rest[sk.index(child)] - rest[sk.index(par)]))
