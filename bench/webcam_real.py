@@ -136,7 +136,7 @@ def main():
     with tempfile.TemporaryDirectory() as tmp:
         rows = []
         for photo, fov, truth in h36m.frames():
-            got, (own, seen) = h36m.solved(photo, fov, Path(tmp)), h36m.mediapipe_own(photo)
+            got, (own, seen) = h36m.solved(photo, fov, Path(tmp)), h36m.mediapipe_own(photo, Path(tmp))
             rows.append([1000 * h36m.pa_errors(x, truth).mean() for x in (got, own)] +
                         [1000 * h36m.pa_errors(x[seen], truth[seen]).mean() for x in (got, own)] + [int(seen.sum())])
             print(f"Human3.6M {photo.stem}: PA-MPJPE {rows[-1][0]:.1f} mm ({rows[-1][2]:.1f} over the {rows[-1][4]} "

@@ -63,15 +63,27 @@ def solved(photo: Path, fov: float, folder: Path) -> np.ndarray:
     return pos[0, [names.index(JOINTS[j][0]) for j in sorted(JOINTS)]] * 0.01  # centimetres
 
 
-def mediapipe_own(photo: Path) -> tuple[np.ndarray, np.ndarray]:
+OWN = """
+import sys
+import cv2
+import numpy as np
+from mocap_cli.solve import pose
+found = pose._estimate([cv2.imencode(".jpg", cv2.imread(sys.argv[1]))[1].tobytes()], None, None)
+np.savez(sys.argv[2], world=found.world[0], visibility=found.visibility[0])
+"""
+
+
+def mediapipe_own(photo: Path, folder: Path) -> tuple[np.ndarray, np.ndarray]:
     """MediaPipe Pose's own metric landmarks of the photo as ``JOINTS`` (14, 3), and which of them
-    it saw (every landmark of the joint at ``SEEN`` or more)."""
-    import cv2
-
-    from mocap_cli.solve import pose
-
-    found = pose._estimate([cv2.imencode(".jpg", cv2.imread(str(photo)))[1].tobytes()], None, None)
-    world, vis = found.world[0], found.visibility[0]
+    it saw (every landmark of the joint at ``SEEN`` or more). In a child process: a process that
+    has run MediaPipe runs it in one chunk ever after, which changes the tracking of later takes."""
+    out = folder / f"{photo.stem}-own.npz"
+    r = subprocess.run([sys.executable, "-c", OWN, str(photo), str(out)], capture_output=True, text=True,
+                       timeout=600, cwd=Path(__file__).resolve().parents[1])
+    if r.returncode != 0:
+        raise RuntimeError(r.stderr)
+    found = np.load(out)
+    world, vis = found["world"], found["visibility"]
     keys = [JOINTS[j][1] for j in sorted(JOINTS)]
     return (np.array([world[list(k)].mean(axis=0) for k in keys]),
             np.array([all(vis[i] >= SEEN for i in k) for k in keys]))

@@ -11,7 +11,7 @@ def results(tmp_path_factory):
     folder = tmp_path_factory.mktemp("h36m")
     out = []
     for photo, fov, truth in h36m.frames():
-        own, seen = h36m.mediapipe_own(photo)
+        own, seen = h36m.mediapipe_own(photo, folder)
         out.append((h36m.solved(photo, fov, folder), own, seen, truth))
     return out
 
