@@ -192,6 +192,7 @@ def _lock_offsets(pos: np.ndarray, runs, ground: float, rate: float,
     contact; after it the offset eases out along a cubic Hermite curve that starts at rest
     (the joint leaves the spot with no jump in speed) and ends on the original path with
     the original's speed."""
+    stand = ground if stand is None else stand
     disp, weight = np.zeros_like(pos), np.zeros(len(pos))
     ease = max(2, int(round(EASE_S * rate)))
     path = _smooth(pos, SPEED_SMOOTH_S * rate)
@@ -203,7 +204,7 @@ def _lock_offsets(pos: np.ndarray, runs, ground: float, rate: float,
         disp[lo:s, 1] += (t * t * (3 - 2 * t)) * (height - landed[1])
         landed[1] = height
         disp[s:e] = landed - pos[s:e]
-        disp[s:e, 1] += np.maximum(0.0, pos[s:e, 1] - (ground if stand is None else stand) - ON_HEIGHT)
+        disp[s:e, 1] += np.maximum(0.0, pos[s:e, 1] - stand - ON_HEIGHT)
         weight[s:e] = 1.0
         hi = min(len(pos), e + ease)
         if hi <= e:
@@ -277,9 +278,9 @@ def _steady_reach(hip, ankle, goal, rate: float):
     take's ankle moved with the hips, and the stretch a long stance built up would be let go
     at once when the foot leaves."""
     to = goal - hip
-    d = np.linalg.norm(to, axis=-1)
-    added = _smooth((d - np.linalg.norm(ankle - hip, axis=-1))[:, None], REACH_JITTER_S * rate)[:, 0]
-    return hip + to * ((np.linalg.norm(ankle - hip, axis=-1) + added) / np.maximum(d, 1e-9))[:, None]
+    d, own = np.linalg.norm(to, axis=-1), np.linalg.norm(ankle - hip, axis=-1)
+    added = _smooth((d - own)[:, None], REACH_JITTER_S * rate)[:, 0]
+    return hip + to * ((own + added) / np.maximum(d, 1e-9))[:, None]
 
 
 def _foot_direction(ankle, toe_goal, length):

@@ -73,7 +73,7 @@ class Painter:
         for j in self.joints:
             cv2.circle(img, tuple(map(int, xy[j])), 2 + int(2 * conf[j]),
                        COLOURS[figure.side(self.motion.skeleton.names[j])], -1, cv2.LINE_AA)
-        for j in self.image[conf[self.image] > 0] if len(self.image) else ():
+        for j in self.image[conf[self.image] > 0]:
             cv2.circle(img, tuple(map(int, xy[j])), 2, COLOURS["image"], -1, cv2.LINE_AA)
         if len(self.face) and conf[self.face].max() > 0:
             for j in self.face:

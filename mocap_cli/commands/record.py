@@ -7,7 +7,6 @@ from pathlib import Path
 
 import click
 
-
 from mocap_cli.commands.common import LENS_NAMES, UserError
 from mocap_cli.commands.solve import fov_option
 

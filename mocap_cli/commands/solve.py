@@ -8,7 +8,8 @@ from pathlib import Path
 
 import click
 
-from mocap_cli.commands.common import LENS_NAMES, UserError, check_output, force_option, output_option, parsed_by, warn, write
+from mocap_cli.commands.common import (LENS_NAMES, UserError, check_output, force_option, output_option, parsed_by,
+                                       warn, write)
 from mocap_cli.progress import progress
 
 STREAM_KINDS = ("glove", "glove5dt", "kinect", "kinect2", "kinect2-raw", "webcam")
@@ -150,7 +151,8 @@ def several(sources, given: dict) -> None:
               help="The performer's height, which scales a webcam body (default: the take's, else 1.75).")
 @click.option("--fov", callback=fov_option, metavar="DEG|CAMERA",
               help=f"The webcam's horizontal field of view: degrees or a known camera ({LENS_NAMES}); default "
-                   "the take's (record --fov), else 65, said so.")
+                   "the take's (record --fov), else estimated from the person (a body seen to the knees), else 65; "
+                   "solve says which.")
 @click.option("--origin/--keep-camera-space", default=True, show_default=True,
               help="Put the performer's first-frame root above the origin, facing +Z, feet on the floor; or keep "
                    "what the sensor saw.")

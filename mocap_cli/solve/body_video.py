@@ -30,7 +30,6 @@ import numpy as np
 from devices import kinect2
 from formats import rotations as rot
 from formats import skeletons
-from formats.motion import Motion
 from mocap_cli.solve import kinect as kinect_solver
 from mocap_cli.solve import pose
 from mocap_cli.solve.lens import FOV_DEG, lens_from_person
@@ -302,19 +301,17 @@ def image_track(body, skeleton) -> Track:
     the body was placed at (projected through the lens, exactly where the image showed it),
     relative to the pelvis in world axes (the ``Image`` carrier undoes SpineBase's turn);
     confidence from MediaPipe's visibility (off the image: untracked)."""
+    from mocap_cli.solve.timeline import merge
+
     m = np.asarray(body.meta["camera_to_world"], dtype=np.float64)
     world = body.meta["image_positions"] @ m[:3, :3].T + m[:3, 3]
-    sb = skeleton.index("SpineBase")
-    partial = Motion(skeleton, body.times, np.broadcast_to(skeleton.rest, (len(body.times), len(skeleton), 4)).copy())
-    partial.rotations[:, body.joints] = body.rotations
-    partial.translations[:, body.joints] = body.translations
-    wr, wp = partial.world([sb])
+    wr, wp = merge([body], body.times, skeleton).world(["SpineBase"])
     carrier = skeleton.index(skeletons.IMAGE_ROOT)
     points = skeleton.indices(skeletons.image_names())
     F = len(body.times)
     rots = np.concatenate([rot.conjugate(wr[:, :1]), np.broadcast_to(rot.IDENTITY, (F, len(points), 4))], axis=1)
     trans = np.concatenate([np.zeros((F, 1, 3)), world - wp[:, :1]], axis=1)
-    conf = np.concatenate([np.ones((F, 1)), np.vectorize(kinect_solver.CONFIDENCE.get)(body.meta["image_states"])],
-                          axis=1).astype(np.float32)
+    conf = np.concatenate([np.ones((F, 1), dtype=np.float32), kinect_solver.confidence_of(body.meta["image_states"])],
+                          axis=1)
     return Track("webcam-image", body.times, np.array([carrier, *points]), rots, conf, trans,
                  {"image_size": body.meta["image_size"]})

@@ -29,6 +29,12 @@ from mocap_cli.solve.track import Track
 
 CONFIDENCE = {kinect2.NOT_TRACKED: 0.0, kinect2.INFERRED: 0.5, kinect2.TRACKED: 1.0}
 MIN_MEASURED = 5  # frames with a bone's both ends tracked from which its length is measured
+
+
+def confidence_of(state: np.ndarray) -> np.ndarray:
+    """Confidence (float32, the shape of ``state``) of Kinect tracking states."""
+    return np.vectorize(CONFIDENCE.get)(state).astype(np.float32) if np.size(state) else \
+        np.zeros(np.shape(state), dtype=np.float32)
 # joint -> (child it points at, second axis as (from, to) joints or None)
 AIM = {
     "SpineBase": ("SpineMid", ("HipRight", "HipLeft")),
@@ -170,7 +176,7 @@ def measured_skeleton(pos: np.ndarray, state: np.ndarray, base: Skeleton | None 
             continue
         a, b = names.index(par), names.index(child)
         both = (state[:, a] == kinect2.TRACKED) & (state[:, b] == kinect2.TRACKED)
-        if both.sum() < min(MIN_MEASURED, len(pos)) or not both.any():  # a photo: its one frame
+        if both.sum() < max(1, min(MIN_MEASURED, len(pos))):  # a photo: its one frame
             continue
         length = float(np.median(np.linalg.norm(pos[both, b] - pos[both, a], axis=-1)))
         default = float(np.linalg.norm(rest[sk.index(child)] - rest[sk.index(par)]))
@@ -338,7 +344,7 @@ def solve_positions(camera: np.ndarray, state: np.ndarray, planes: np.ndarray, t
     F = len(pos)
     trans = np.broadcast_to(sk.offsets, (F, len(sk), 3)).copy()
     trans[:, base] = pos[:, list(kinect2.JOINT_TYPES).index("SpineBase")] - sk.offsets[sk.parents[base]]
-    conf_joint = np.vectorize(CONFIDENCE.get)(state).astype(np.float32) if state.size else np.zeros(state.shape)
+    conf_joint = confidence_of(state)
     conf = np.ones((F, len(sk)), dtype=np.float32)
     names = list(kinect2.JOINT_TYPES)
     for j in body:  # a joint is as sure as the joints its rotation is solved from

@@ -109,7 +109,8 @@ def solve_take(path, fps: float | None = None, offsets: dict | None = None, cali
     ``progress(label, total)``: a context yielding ``update(done)`` for each long video
     step (``mocap_cli.progress.progress``); None: silent. ``allow_outside``: stream files
     may lie outside the take directory. ``fov``: the webcam's horizontal field of view
-    (degrees; default the one ``record --fov`` kept, else ``lens.FOV_DEG``).
+    (degrees; default the one ``record --fov`` kept, else estimated from the person, else
+    ``lens.FOV_DEG``).
     """
     take = rawtake.read_take(path, allow_outside)
     offsets = offsets or {}
