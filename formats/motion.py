@@ -116,29 +116,39 @@ def levels(depth: np.ndarray) -> list[np.ndarray]:
 
 
 @functools.lru_cache(maxsize=64)
+def _levels_of(parents: bytes) -> list[np.ndarray]:
+    """``levels`` of a hierarchy (int64 parents as bytes), computed once per hierarchy."""
+    return levels(depths(np.frombuffer(parents, dtype=np.int64)))
+
+
+@functools.lru_cache(maxsize=64)
 def _rest_world(parents: bytes, rest: bytes, offsets: bytes) -> tuple[np.ndarray, np.ndarray]:
     wr, wp = forward_kinematics(np.frombuffer(parents, dtype=np.int64), np.frombuffer(rest).reshape(1, -1, 4),
                                 np.frombuffer(offsets).reshape(1, -1, 3))
     return wr[0], wp[0]
 
 
-def forward_kinematics(parents: np.ndarray, local_rot: np.ndarray, local_pos: np.ndarray):
-    """World rotations and positions from local ones, shapes (F, J, 4) and (F, J, 3).
+def forward_kinematics(parents: np.ndarray, local_rot: np.ndarray, local_pos: np.ndarray | None):
+    """World rotations and positions from local ones, shapes (F, J, 4) and (F, J, 3); the
+    rotations alone (positions None) when ``local_pos`` is None.
 
     Joints of one depth are composed together, so the Python loop runs once
     per hierarchy level, not once per joint.
     """
-    parents = np.asarray(parents)
+    parents = np.asarray(parents, dtype=np.int64)
     wr = np.empty(local_rot.shape)
-    wp = np.empty(local_pos.shape)
-    for d, js in enumerate(levels(depths(parents))):
+    wp = None if local_pos is None else np.empty(local_pos.shape)
+    for d, js in enumerate(_levels_of(parents.tobytes())):
         if d == 0:
             wr[:, js] = local_rot[:, js]
-            wp[:, js] = local_pos[:, js]
+            if wp is not None:
+                wp[:, js] = local_pos[:, js]
             continue
         ps = parents[js]
-        wr[:, js] = rot.mul(wr[:, ps], local_rot[:, js])
-        wp[:, js] = wp[:, ps] + rot.apply(wr[:, ps], local_pos[:, js])
+        parent_rot = wr[:, ps]
+        wr[:, js] = rot.mul(parent_rot, local_rot[:, js])
+        if wp is not None:
+            wp[:, js] = wp[:, ps] + rot.apply(parent_rot, local_pos[:, js])
     return wr, wp
 
 
@@ -262,6 +272,10 @@ class Motion:
         return dataclasses.replace(self, **changes)
 
     # -- kinematics ------------------------------------------------------------
+    def world_rotations(self) -> np.ndarray:
+        """World rotations (F, J, 4) by forward kinematics, without the positions."""
+        return forward_kinematics(self.skeleton.parents, self.rotations, None)[0]
+
     def world(self, joints: Sequence[str | int] | None = None) -> tuple[np.ndarray, np.ndarray]:
         """World rotations (F, J, 4) and positions (F, J, 3) by forward kinematics; of
         ``joints`` only (F, len(joints), ...), in that order, when given (only their

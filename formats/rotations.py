@@ -12,7 +12,6 @@ Euler conversions.
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])
 
@@ -43,10 +42,30 @@ def inverse(q: np.ndarray) -> np.ndarray:
     return conjugate(q) / np.sum(q * q, axis=-1, keepdims=True)
 
 
+def _product_tensors() -> tuple[np.ndarray, np.ndarray]:
+    """The Hamilton product and the cross product as constant tensors: ``(a*b)_k = a_i b_j
+    H_ijk`` and ``(a x b)_k = a_i b_j e_ijk`` (the Levi-Civita symbol)."""
+    h = np.zeros((4, 4, 4))
+    for k, terms in enumerate(("+00 -11 -22 -33", "+01 +10 +23 -32", "+02 -13 +20 +31", "+03 +12 -21 +30")):
+        for t in terms.split():
+            h[int(t[1]), int(t[2]), k] = 1.0 if t[0] == "+" else -1.0
+    e = np.zeros((3, 3, 3))
+    for i, j, k in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
+        e[i, j, k], e[j, i, k] = 1.0, -1.0
+    return h, e
+
+
+_HAMILTON, _LEVI_CIVITA = _product_tensors()
+FEW = 192  # values up to which one einsum over the constant tensor beats the products' ~30
+# array operations (a live frame's joints); beyond, einsum's generic loop is the slower
+
+
 def mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Hamilton product ``a * b`` (apply ``b`` first, then ``a``), broadcasting."""
     a = np.asarray(a, dtype=np.float64)
     b = np.asarray(b, dtype=np.float64)
+    if a.size + b.size <= FEW:
+        return np.einsum("...i,...j,ijk->...k", a, b, _HAMILTON)
     aw, ax, ay, az = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
     bw, bx, by, bz = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
     return np.stack(
@@ -73,6 +92,8 @@ def apply(q: np.ndarray, v: np.ndarray) -> np.ndarray:
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """``np.cross`` of 3-vectors on the last axis, broadcasting, without its axis handling
     (which costs more than the product on the small arrays of a joint loop)."""
+    if a.size + b.size <= FEW:
+        return np.einsum("...i,...j,ijk->...k", a, b, _LEVI_CIVITA)
     a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
     b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
     return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
@@ -93,14 +114,22 @@ def to_matrix(q: np.ndarray) -> np.ndarray:
     return m.reshape(q.shape[:-1] + (3, 3))
 
 
-def _scipy(q: np.ndarray) -> Rotation:
-    return Rotation.from_quat(np.asarray(q, dtype=np.float64).reshape(-1, 4), scalar_first=True)
+def _rotation():
+    """scipy's ``Rotation``, imported on first use: importing it costs ~0.4 s of CPU at
+    start-up, which commands that never convert matrices or Euler angles (``live``) skip."""
+    from scipy.spatial.transform import Rotation
+
+    return Rotation
+
+
+def _scipy(q: np.ndarray):
+    return _rotation().from_quat(np.asarray(q, dtype=np.float64).reshape(-1, 4), scalar_first=True)
 
 
 def from_matrix(m: np.ndarray) -> np.ndarray:
     """Unit quaternions (w >= 0) from 3x3 rotation matrices."""
     m = np.asarray(m, dtype=np.float64)
-    q = Rotation.from_matrix(m.reshape(-1, 3, 3)).as_quat(scalar_first=True)
+    q = _rotation().from_matrix(m.reshape(-1, 3, 3)).as_quat(scalar_first=True)
     return q.reshape(m.shape[:-2] + (4,))
 
 
@@ -212,6 +241,12 @@ def exp(r: np.ndarray) -> np.ndarray:
     half = 0.5 * angle
     scale = np.where(angle > 1e-12, np.sin(half) / np.where(angle > 1e-12, angle, 1.0), 0.5)
     return np.concatenate([np.cos(half), r * scale], axis=-1)
+
+
+def about(axis: np.ndarray, angles: np.ndarray) -> np.ndarray:
+    """Unit quaternions (..., 4) of turns by ``angles`` (..., radians) about one unit ``axis`` (3,)."""
+    half = 0.5 * np.asarray(angles, dtype=np.float64)[..., None]
+    return np.concatenate([np.cos(half), np.sin(half) * axis], axis=-1)
 
 
 def angle(q: np.ndarray) -> np.ndarray:

@@ -27,6 +27,7 @@ from formats import rawtake
 from formats.errors import FormatError
 
 QUEUE_SECONDS = 10.0  # samples buffered between a device and its writer before drops start
+WRITE_EVERY = 0.05  # s between a writer's turns, each taking all that waits (not a wake-up per sample)
 
 
 @dataclass
@@ -124,12 +125,19 @@ def _reader(dev: StreamSpec, status: Status, q: queue.Queue, stop: threading.Eve
 def _writer(writer: rawtake.StreamWriter, status: Status, q: queue.Queue, stop: threading.Event, take_state: dict):
     try:
         while True:
-            item = q.get()
-            if item is None:
-                break
-            writer.append(*item)
-            status.written += 1
-        writer.close()
+            waiting = [q.get()]
+            while True:
+                try:
+                    waiting.append(q.get_nowait())
+                except queue.Empty:
+                    break
+            for item in waiting:
+                if item is None:
+                    writer.close()
+                    return
+                writer.append(*item)
+                status.written += 1
+            time.sleep(WRITE_EVERY)
     except OSError as e:
         take_state["stopped_by"] = "disk-full" if e.errno == errno.ENOSPC else "failed"
         take_state["message"] = f"{writer.path}: {e.strerror or e}"

@@ -17,7 +17,7 @@ from __future__ import annotations
 import functools
 import json
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from importlib import resources
 
 import numpy as np
@@ -389,6 +389,26 @@ class Plan:
     layout: dict
     groups: dict
     anatomy: bool  # the target is the performer: its hinges turn to their anatomical axes
+    # worked out from the above once (``__post_init__``), for ``apply``
+    mapped: np.ndarray = field(init=False)  # target joints turned as their one source joint
+    sources: np.ndarray = field(init=False)  # their source joints
+    turn: np.ndarray = field(init=False)  # T_source^-1 * T_target of each such pair
+    resting: list = field(init=False)  # target joints at rest under their parents
+    root_path: list = field(init=False)  # joints from the target's top down to the root's parent
+    source_path: list = field(init=False)  # the source's root joint and its ancestors, top first
+
+    def __post_init__(self):
+        along = {k for k, _, _ in self.chains}
+        self.mapped = np.array([k for k in self.matched if k not in along], dtype=np.int64)
+        self.sources = np.array([self.matched[k] for k in self.mapped], dtype=np.int64)
+        self.turn = rot.mul(rot.conjugate(self.source_tpose.world[self.sources]), self.target_tpose.world[self.mapped])
+        self.resting = [k for k in range(len(self.target)) if k not in self.matched and k not in along]
+        parent = self.target.parents[self.tgt_root] if self.tgt_root is not None else -1
+        top = int(np.flatnonzero(self.target.parents < 0)[0])
+        self.root_path = (_path(self.target, top, parent) or []) if parent >= 0 else []
+        self.source_path = [self.src_root]
+        while self.source.parents[self.source_path[0]] >= 0:
+            self.source_path.insert(0, int(self.source.parents[self.source_path[0]]))
 
 
 def plan(source: Skeleton, target: Skeleton, user_map: dict[str, str] | None = None,
@@ -431,23 +451,31 @@ def plan(source: Skeleton, target: Skeleton, user_map: dict[str, str] | None = N
                 ratio, info, layout, groups, anatomy)
 
 
+def _placed(world: np.ndarray, trans: np.ndarray, path: list[int]) -> tuple[np.ndarray, np.ndarray]:
+    """World position (F, 3) and rotation (F, 4) of the last joint of ``path`` (a top joint
+    and its descendants down to it) from the joints' world rotations (F, J, 4) and local
+    translations (F, J, 3); the origin and identity for an empty path."""
+    pos, pw = np.zeros((len(world), 3)), np.broadcast_to(rot.IDENTITY, (len(world), 4))
+    for a in path:
+        pos = pos + rot.apply(pw, trans[:, a])
+        pw = world[:, a]
+    return pos, pw
+
+
 def apply(p: Plan, motion: Motion) -> Motion:
     """``motion`` (on ``p.source``) transferred onto ``p.target`` as the plan says: each
     mapped joint's world rotation ``source_world * T_source^-1 * T_target``, the chains'
     joints their source chain's turns, the others their rest under their parent; local
     rotations from the parents' worlds; the root path scaled."""
     target, matched = p.target, p.matched
-    sw, sp = motion.world()
+    sw = motion.world_rotations()
     F, J = motion.frames, len(target)
     world = np.empty((F, J, 4))
     along = chain_worlds(p.chains, sw, p.source_tpose.world, p.target_tpose.world)
-    mapped = np.array([k for k in matched if k not in along], dtype=np.int64)
-    sources = np.array([matched[k] for k in mapped], dtype=np.int64)
-    turn = rot.mul(rot.conjugate(p.source_tpose.world[sources]), p.target_tpose.world[mapped])
-    world[:, mapped] = rot.mul(sw[:, sources], turn)
+    mapped, sources, resting = p.mapped, p.sources, p.resting
+    world[:, mapped] = rot.mul(sw[:, sources], p.turn)
     for k, w in along.items():
         world[:, k] = w
-    resting = [k for k in range(J) if k not in matched and k not in along]
     for k in resting:  # parents first: a joint at rest turns with its parent
         parent = target.parents[k]
         world[:, k] = rot.mul(world[:, parent], target.rest[k]) if parent >= 0 else target.rest[k]
@@ -457,13 +485,9 @@ def apply(p: Plan, motion: Motion) -> Motion:
     rots[:, resting] = target.rest[resting]
     trans = np.broadcast_to(target.offsets, (F, J, 3)).copy()
     if p.tgt_root is not None:
-        parent = target.parents[p.tgt_root]
-        chain = _path(target, int(np.flatnonzero(target.parents < 0)[0]), parent) if parent >= 0 else []
-        pos, pw = np.zeros((F, 3)), np.broadcast_to(rot.IDENTITY, (F, 4))
-        for a in chain or []:  # the world place of the root's parent
-            pos = pos + rot.apply(pw, trans[:, a])
-            pw = world[:, a]
-        trans[:, p.tgt_root] = rot.apply(rot.conjugate(pw), sp[:, p.src_root] * p.ratio - pos)
+        pos, pw = _placed(world, trans, p.root_path)  # the world place of the root's parent
+        root, _ = _placed(sw, motion.translations, p.source_path)
+        trans[:, p.tgt_root] = rot.apply(rot.conjugate(pw), root * p.ratio - pos)
     conf = np.zeros((F, J), dtype=np.float32)
     conf[:, mapped] = motion.confidence[:, sources]
     for k in along:

@@ -13,6 +13,8 @@ there and a rotation (w, x, y, z) is (x, -y, -z, w) in Unity's (x, y, z, w) orde
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from devices.osc import padded, bundle, message
@@ -20,6 +22,8 @@ from formats.motion import Motion
 
 BONE = "/VMC/Ext/Bone/Pos"
 ROOT = "/VMC/Ext/Root/Pos"
+_OK = message("/VMC/Ext/OK", 1)  # the avatar loaded
+_ROOT_AT_ORIGIN = message(ROOT, "root", 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
 
 
 def to_unity(position: np.ndarray, rotation: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -34,15 +38,19 @@ def packet(names, positions: np.ndarray, rotations: np.ndarray, t: float, blends
     """One VMC bundle: the bones ``names`` at their local ``positions`` (J, 3) and
     ``rotations`` (J, 4, w first) of ours, ``t`` the sender's seconds, ``blends`` name -> value."""
     pos, rot = to_unity(positions, rotations)
-    values = np.concatenate([pos, rot], axis=-1).astype(">f4")
-    prefix = padded(BONE) + padded(",sfffffff")
-    bones = [prefix + padded(n) + values[j].tobytes() for j, n in enumerate(names)]
+    values = np.concatenate([pos, rot], axis=-1).astype(">f4").tobytes()
+    bones = [_bone_head(n) + values[28 * j:28 * j + 28] for j, n in enumerate(names)]
     extra = []
     if blends:
         extra = [message("/VMC/Ext/Blend/Val", name, float(v)) for name, v in blends.items()]
         extra.append(message("/VMC/Ext/Blend/Apply"))
-    return bundle([message("/VMC/Ext/OK", 1), message("/VMC/Ext/T", float(t)),
-                   message(ROOT, "root", 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0), *bones, *extra])
+    return bundle([_OK, message("/VMC/Ext/T", float(t)), _ROOT_AT_ORIGIN, *bones, *extra])
+
+
+@functools.lru_cache(maxsize=512)
+def _bone_head(name: str) -> bytes:
+    """A bone message up to its seven floats: address, type tags, the bone's name."""
+    return padded(BONE) + padded(",sfffffff") + padded(name)
 
 
 def frames(motion: Motion):

@@ -28,6 +28,7 @@ from mocap_cli.solve import causal
 from mocap_cli.solve.glove import GLOVE_KINDS
 
 QUEUE = 256  # samples waiting for the solver before the live copy drops them
+NOTE_EVERY = 10  # body bundles between updates of the status line's note
 FACE_HZ = 15.0  # the face is looked for this often at most: blinks and vowels need no more
 
 
@@ -54,7 +55,8 @@ class Sender:
         self.unity = skeletons.game_rig("unity")
         self.body = causal.Body()
         self.gloves = {name: causal.Glove(hand) for name, hand in hands.items()}
-        self.fingers: dict[int, np.ndarray] = {}
+        self.fingers: dict[str, tuple] = {}  # glove stream -> (performer joints, local rotations), the latest
+        self.finger_bones: dict[str, tuple] = {}  # glove stream -> (plan, unity joints, their names, picked)
         self.plan = None
         self.by_source: dict[int, int] = {}
         self.start_ns = time.monotonic_ns()
@@ -136,8 +138,10 @@ class Sender:
         self.status.samples += 1
         self.status.first_ns = self.status.first_ns or now
         self.status.last_ns = now
-        self.status.note = (f"latency {np.median(self.latency_ms[-60:]):.1f} ms, {self.finger_bundles} finger bundles, "
-                            f"{self.face_problem or f'{self.face_bundles} faces'}")
+        if self.status.samples % NOTE_EVERY == 1:  # the status line is redrawn a few times a second
+            self.status.note = (f"latency {np.median(self.latency_ms[-60:]):.1f} ms, "
+                                f"{self.finger_bundles} finger bundles, "
+                                f"{self.face_problem or f'{self.face_bundles} faces'}")
 
     def _send(self, names, positions, rotations, blends=None):
         self.sock.sendto(vmc.packet(names, positions, rotations, (time.monotonic_ns() - self.start_ns) * 1e-9,
@@ -170,11 +174,12 @@ class Sender:
         rots, hips = solved
         sk = self.body.skeleton
         if self.plan is None or self.plan.source is not sk:
-            self.plan = plan(sk, self.unity)
-            self.by_source = {j: k for k, j in self.plan.matched.items()}
+            new = plan(sk, self.unity)
+            self.by_source = {j: k for k, j in new.matched.items()}  # before the plan: the gloves' thread reads both
+            self.plan = new
         rots = rots.copy()
-        for j, q in dict(self.fingers).items():  # the gloves' thread's latest
-            rots[j] = q
+        for joints, q in list(self.fingers.values()):  # the gloves' thread's latest
+            rots[joints] = q
         trans = sk.offsets.copy()
         base = sk.index("SpineBase")
         trans[base] = hips - sk.offsets[sk.parents[base]]
@@ -188,14 +193,17 @@ class Sender:
         raw, model = causal.glove_range(state, one)
         if not send:
             return
-        found = causal.glove_fingers(state, raw, model, self.body.skeleton)
-        self.fingers.update(found)
-        if self.plan is None:  # no body yet: the fingers wait for the first body frame's plan
+        joints, rots = causal.glove_fingers(state, raw, model, self.body.skeleton)
+        self.fingers[stream] = joints, rots
+        current = self.plan
+        if current is None:  # no body yet: the fingers wait for the first body frame's plan
             return
-        by_source = self.by_source  # the plan's pairs, source joint -> unity joint
-        joints = [by_source[j] for j in found if j in by_source]
-        rots = np.array([found[j] for j in found if j in by_source])
-        self._send([self.unity.names[k] for k in joints], self.unity.offsets[joints], rots)
+        if self.finger_bones.get(stream, (None,))[0] is not current:  # the plan's pairs, source -> unity joint
+            picked = [i for i, j in enumerate(joints.tolist()) if j in self.by_source]
+            bones = np.array([self.by_source[j] for j in joints[picked].tolist()], dtype=np.int64)
+            self.finger_bones[stream] = current, bones, [self.unity.names[k] for k in bones], picked
+        _, bones, names, picked = self.finger_bones[stream]
+        self._send(names, self.unity.offsets[bones], rots[picked])
         self.finger_bundles += 1
 
     def summary(self) -> dict:

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import array
 import errno
+import functools
 import threading
 import time
 from dataclasses import dataclass, field
@@ -46,9 +47,19 @@ def scripted_values(index: np.ndarray | int, product_id: int, rate: float = 75.0
     return np.where(mask, words, 0).astype(np.uint16)
 
 
+REPORT_BLOCK = 75  # reports scripted at once (a second of them): the emulator's own cost stays small
+
+
+@functools.lru_cache(maxsize=8)
+def _report_block(block: int, product_id: int) -> tuple[bytes, ...]:
+    """Reports ``block * REPORT_BLOCK`` onwards, ``REPORT_BLOCK`` of them."""
+    words = scripted_values(np.arange(block * REPORT_BLOCK, (block + 1) * REPORT_BLOCK), product_id)
+    return tuple(w.astype(">u2").tobytes() + bytes(32) for w in words)
+
+
 def report(index: int, product_id: int) -> bytes:
     """The 64-byte input report number ``index``: 16 big-endian words, then 32 zero bytes."""
-    return scripted_values(index, product_id)[0].astype(">u2").tobytes() + bytes(32)
+    return _report_block(index // REPORT_BLOCK, product_id)[index % REPORT_BLOCK]
 
 
 @dataclass

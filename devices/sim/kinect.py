@@ -97,6 +97,8 @@ class KinectTwin:
         self.frozen = np.zeros((len(names), 3))
         self.swap_until = -1
         self.sent = 0
+        self.camera_orientations = self._camera_quaternions(self.orientations.reshape(-1, 4)).reshape(
+            self.orientations.shape)  # every reference frame's, turned into camera space once
 
     def floor_plane(self) -> np.ndarray:
         """(nx, ny, nz, d) of the floor in camera space: n . p + d = 0."""
@@ -104,10 +106,13 @@ class KinectTwin:
         return np.array([*n, self.height])
 
     def _camera_quaternions(self, q_xyzw: np.ndarray) -> np.ndarray:
-        from scipy.spatial.transform import Rotation
-
-        r = Rotation.from_matrix(self.rotation) * Rotation.from_quat(q_xyzw)
-        return r.as_quat()
+        """World orientations (..., 4; x, y, z, w) turned into camera space: the camera's
+        rotation (the half turn about Y, then the tilt t about X: the quaternion
+        (0, cos t/2, sin t/2, 0)) times each, as the product's 4x4 matrix."""
+        half = np.radians(self.tilt_deg) / 2
+        c, s = np.cos(half), np.sin(half)
+        left = np.array([[0.0, -s, c, 0.0], [s, 0.0, 0.0, c], [-c, 0.0, 0.0, s], [0.0, -c, -s, 0.0]])
+        return q_xyzw @ left.T
 
     def frame(self, n: int) -> np.ndarray:
         """The n-th body frame record (sampling the reference at the twin's own time)."""
@@ -129,7 +134,7 @@ class KinectTwin:
         lost = self.lost_until > n
         cam[lost] = self.frozen[lost]
         state[lost] = kinect2.NOT_TRACKED
-        q = self._camera_quaternions(self.orientations[i])
+        q = self.camera_orientations[i].copy()
         q[self.ends] = 0.0
         if self.swap_until < n and self.rng.random() < self.p_swap:
             self.swap_until = n + int(self.rng.integers(5, 16))

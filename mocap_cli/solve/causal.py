@@ -19,13 +19,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from devices import kinect2
-from formats import rotations as rot
 from formats import skeletons
 from mocap_cli.filters import PARAMETERS, one_euro_rotation_step
 from mocap_cli.solve import glove, kinect
 
 MEASURE_FRAMES = 30  # tracked body frames whose bone lengths become the performer's
 ONE_EURO = {p.name: p.default for p in PARAMETERS["one-euro"]}
+HAND = glove.HandModel()  # the thesis hand model's default angles
 
 
 def _mul(a, b):
@@ -49,10 +49,14 @@ def _unit(v):
 
 
 def _apply(q, v):
-    t = _cross(q[1:], v)
-    t = (2 * t[0], 2 * t[1], 2 * t[2])
-    u = _cross(q[1:], t)
-    return (v[0] + q[0] * t[0] + u[0], v[1] + q[0] * t[1] + u[1], v[2] + q[0] * t[2] + u[2])
+    w, x, y, z = q
+    vx, vy, vz = v
+    tx, ty, tz = 2.0 * (y * vz - z * vy), 2.0 * (z * vx - x * vz), 2.0 * (x * vy - y * vx)  # 2 (u x v)
+    return (vx + w * tx + y * tz - z * ty, vy + w * ty + z * tx - x * tz, vz + w * tz + x * ty - y * tx)
+
+
+def _sub(a, b):
+    return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
 
 
 def _between(u, v):
@@ -63,8 +67,8 @@ def _between(u, v):
         q = (0.0, *_unit(_cross(u, (1.0, 0.0, 0.0) if abs(u[0]) < 0.9 else (0.0, 1.0, 0.0))))
     else:
         q = (1.0 + d, *_cross(u, v))
-    n = math.sqrt(sum(x * x for x in q))
-    return tuple(x / n for x in q)
+    n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    return (q[0] / n, q[1] / n, q[2] / n, q[3] / n)
 
 
 def _frame(a0, b0, a, b):
@@ -78,7 +82,8 @@ def _frame(a0, b0, a, b):
         return (u, w, _cross(u, w))  # the columns
 
     c, r = basis(a, b), basis(a0, b0)
-    m = [[sum(c[k][i] * r[k][j] for k in range(3)) for j in range(3)] for i in range(3)]  # C R^T
+    (c0, c1, c2), (r0, r1, r2) = c, r
+    m = [[c0[i] * r0[j] + c1[i] * r1[j] + c2[i] * r2[j] for j in range(3)] for i in range(3)]  # C R^T
     tr = m[0][0] + m[1][1] + m[2][2]
     if tr > 0:
         s = 2.0 * math.sqrt(tr + 1.0)
@@ -90,8 +95,8 @@ def _frame(a0, b0, a, b):
         v = [0.0, 0.0, 0.0]
         v[i], v[j], v[k] = 0.25 * s, (m[j][i] + m[i][j]) / s, (m[k][i] + m[i][k]) / s
         q = ((m[k][j] - m[j][k]) / s, *v)
-    n = math.sqrt(sum(x * x for x in q))
-    return tuple(x / n for x in q)
+    n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    return (q[0] / n, q[1] / n, q[2] / n, q[3] / n)
 
 
 def frame_rotations(sk, plan: list, world: np.ndarray) -> np.ndarray:
@@ -106,16 +111,16 @@ def frame_rotations(sk, plan: list, world: np.ndarray) -> np.ndarray:
     for j, p, child, second, a0, b0 in plan:
         pw = wr[p] if p >= 0 else (1.0, 0.0, 0.0, 0.0)
         pp = wp[p] if p >= 0 else (0.0, 0.0, 0.0)
-        trans = offsets[j] if j != base else _apply(_conj(pw), tuple(x - y for x, y in zip(spine_base, pp)))
+        trans = offsets[j] if j != base else _apply(_conj(pw), _sub(spine_base, pp))
         moved = _apply(pw, trans)
         wp[j] = (pp[0] + moved[0], pp[1] + moved[1], pp[2] + moved[2])
         if child >= 0:
             inv = _conj(pw)
-            a = _apply(inv, tuple(x - y for x, y in zip(w[child], wp[j])))
+            a = _apply(inv, _sub(w[child], wp[j]))
             if second is None:
                 rots[j] = _between(tuple(a0), a)
             else:
-                b = _apply(inv, tuple(x - y for x, y in zip(w[second[1]], w[second[0]])))
+                b = _apply(inv, _sub(w[second[1]], w[second[0]]))
                 rots[j] = _frame(tuple(a0), tuple(b0), a, b)
         wr[j] = _mul(pw, rots[j])
     return np.array(rots)
@@ -179,11 +184,14 @@ def body_frame(state: Body, payload: bytes, host_s: float) -> tuple[np.ndarray, 
 
 @dataclass
 class Glove:
-    """A glove's running range of each sensor (the calibration so far)."""
+    """A glove's running range of each sensor (the calibration so far), and its finger
+    joints on the skeleton they were last looked up in."""
 
     hand: str
     lower: np.ndarray | None = None
     upper: np.ndarray | None = None
+    joints: np.ndarray | None = None  # the fingers' joint indices on ``joints_of``
+    joints_of: object = None
 
 
 def glove_range(state: Glove, stream) -> tuple[np.ndarray, str]:
@@ -194,14 +202,11 @@ def glove_range(state: Glove, stream) -> tuple[np.ndarray, str]:
     return raw, model
 
 
-def glove_fingers(state: Glove, raw: np.ndarray, model: str, skeleton) -> dict[int, np.ndarray]:
-    """Local rotations of the fingers (joint index -> (4,)) for the raw values of a sample,
-    scaled by the glove's range so far."""
+def glove_fingers(state: Glove, raw: np.ndarray, model: str, skeleton) -> tuple[np.ndarray, np.ndarray]:
+    """The finger joints (indices on ``skeleton``) and their local rotations (n, 4) for the
+    raw values of a sample, scaled by the glove's range so far."""
     scaled = glove.Calibration(state.lower, state.upper, model).scale(raw)
-    side = state.hand.capitalize()
-    hinge, spread = glove.axes(side)
-    angles = glove.joint_angles(scaled, model, glove.HandModel())
-    flex = np.array([f[0] for f, _ in angles.values()])
-    abd = np.array([a[0] for _, a in angles.values()])
-    rots = rot.mul(rot.exp(spread * abd[:, None]), rot.exp(hinge * flex[:, None]))
-    return {skeleton.index(f"{name}{side}"): q for name, q in zip(angles, rots)}
+    names, rots = glove.finger_rotations(*glove.finger_angles(scaled, model, HAND), state.hand.capitalize())
+    if state.joints_of is not skeleton:
+        state.joints, state.joints_of = skeleton.indices(names), skeleton
+    return state.joints, rots[0]

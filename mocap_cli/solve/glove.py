@@ -14,6 +14,7 @@ skeleton's own frames. Angles per joint are configurable.
 
 from __future__ import annotations
 
+import functools
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -138,35 +139,54 @@ def gestures(scaled: np.ndarray, model: str) -> np.ndarray:
     return np.where((closed | opened).all(axis=1), number, -1)
 
 
-def joint_angles(scaled: np.ndarray, model: str, hand: HandModel) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """Per finger joint (side-less name): (flexion, abduction) in radians per sample."""
-    n = len(scaled)
-    zero = np.zeros(n)
-    out = {}
-    b = {k: np.radians(v) for k, v in hand.bend.items()}
-    for name in ("ThumbMCP", "ThumbIP") + tuple(f"{f}{j}" for f in FINGERS for j in ("MCP", "PIP", "DIP")):
+FINGER_JOINTS = ("ThumbMCP", "ThumbIP") + tuple(f"{f}{j}" for f in FINGERS for j in ("MCP", "PIP", "DIP"))
+
+
+@functools.lru_cache(maxsize=16)
+def _angle_maps(model: str, bend: tuple, spread_deg: float, thumb_spread_deg: float) -> tuple[np.ndarray, np.ndarray]:
+    """The hand model as two linear maps from scaled sensors (columns of the model's
+    channels) to ``FINGER_JOINTS``' flexion and abduction, radians: (channels, joints) each."""
+    channels = 5 if model == "5U" else 14
+    flex, abd = np.zeros((channels, len(FINGER_JOINTS))), np.zeros((channels, len(FINGER_JOINTS)))
+    b = {k: np.radians(v) for k, v in bend}
+    for j, name in enumerate(FINGER_JOINTS):
         finger = "Thumb" if name.startswith("Thumb") else name[:-3]
         kind = name if finger == "Thumb" else name[-3:]
-        if model == "5U":
-            flex = scaled[:, FINGER_OF_5[finger]]
-        else:
-            flex = scaled[:, FLEX_14[name if kind != "DIP" else f"{finger}PIP"]]  # no DIP sensor: DIP from PIP
-        out[name] = [flex * b[kind], zero]
+        sensor = FINGER_OF_5[finger] if model == "5U" else FLEX_14[name if kind != "DIP" else f"{finger}PIP"]
+        flex[sensor, j] = b[kind]  # no DIP sensor: the DIP bends as its PIP
     if model != "5U":  # abduction sensors sit between fingers: thumb-index, index-middle, middle-ring, ring-little
-        s = np.radians(hand.spread)
-        out["ThumbMCP"][1] = scaled[:, 2] * np.radians(hand.thumb_spread)
-        out["IndexMCP"][1] = 0.5 * scaled[:, 5] * s
-        out["RingMCP"][1] = -0.5 * scaled[:, 8] * s
-        out["LittleMCP"][1] = -(0.5 * scaled[:, 8] + scaled[:, 11]) * s
-    return {k: (v[0], v[1]) for k, v in out.items()}
+        s, column = np.radians(spread_deg), FINGER_JOINTS.index
+        abd[2, column("ThumbMCP")] = np.radians(thumb_spread_deg)
+        abd[5, column("IndexMCP")] = 0.5 * s
+        abd[8, column("RingMCP")] = -0.5 * s
+        abd[8, column("LittleMCP")], abd[11, column("LittleMCP")] = -0.5 * s, -s
+    return flex, abd
+
+
+def finger_angles(scaled: np.ndarray, model: str, hand: HandModel) -> tuple[np.ndarray, np.ndarray]:
+    """Flexion and abduction (samples, ``FINGER_JOINTS``) in radians of scaled sensor values."""
+    flex, abd = _angle_maps(model, tuple(sorted(hand.bend.items())), float(hand.spread), float(hand.thumb_spread))
+    return scaled @ flex, scaled @ abd
+
+
+def joint_angles(scaled: np.ndarray, model: str, hand: HandModel) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Per finger joint (side-less name): (flexion, abduction) in radians per sample."""
+    flex, abd = finger_angles(scaled, model, hand)
+    return {name: (flex[:, j], abd[:, j]) for j, name in enumerate(FINGER_JOINTS)}
 
 
 def axes(hand_side: str):
     """The hinge (curl toward the palm) and spread axes of a hand in its T-pose frames."""
-    sign = 1.0 if hand_side == "Left" else -1.0
-    bone = np.array([sign, 0.0, 0.0])
-    palm = np.array([0.0, -1.0, 0.0])
-    return np.cross(bone, palm), np.array([0.0, sign, 0.0])
+    sign = 1.0 if hand_side == "Left" else -1.0  # the bones point along +x on the left, -x on the right
+    return np.array([0.0, 0.0, -sign]), np.array([0.0, sign, 0.0])  # hinge: bone x palm (palm -y)
+
+
+def finger_rotations(flex: np.ndarray, abd: np.ndarray, side: str) -> tuple[list[str], np.ndarray]:
+    """The ``FINGER_JOINTS`` of the ``side`` hand (``Left``, ``Right``) and their local
+    rotations (samples, joints, 4) for ``finger_angles``: flexion about the hinge, then
+    abduction about the spread axis."""
+    hinge, spread = axes(side)
+    return [f"{k}{side}" for k in FINGER_JOINTS], rot.mul(rot.about(spread, abd), rot.about(hinge, flex))
 
 
 def solve(stream, times: np.ndarray, drives: str | None = None, calibration: Calibration | None = None,
@@ -182,13 +202,8 @@ def solve(stream, times: np.ndarray, drives: str | None = None, calibration: Cal
         raise InputError(f"the calibration of the {side.lower()} glove is for a {calibration.model} glove, "
                          f"this one is a {model}")
     scaled = calibration.scale(raw)
-    hinge, spread = axes(side)
     sk = skeleton or skeletons.performer()
-    angles = joint_angles(scaled, model, hand or HandModel())
-    names = [f"{k}{side}" for k in angles]
-    rots = np.empty((len(raw), len(names), 4))
-    for k, (flex, abd) in enumerate(angles.values()):
-        rots[:, k] = rot.mul(rot.exp(spread * abd[:, None]), rot.exp(hinge * flex[:, None]))
+    names, rots = finger_rotations(*finger_angles(scaled, model, hand or HandModel()), side)
     joints = sk.indices(names)
     conf = np.ones((len(raw), len(names)), dtype=np.float32)
     return Track(stream.name, times, np.asarray(joints), rots, conf, None,
