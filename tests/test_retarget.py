@@ -8,6 +8,7 @@ import formats
 from formats import usd
 from formats import rotations as rot
 from formats import skeletons
+from formats.motion import Motion, Skeleton
 from mocap_cli.cli import cli
 from mocap_cli.retarget import canonical_names, normalise, pairs, retarget, tpose
 from mocap_cli.targets import load_target
@@ -118,7 +119,6 @@ def test_names_normalise_and_synonyms():
     assert normalise("mixamorig:LeftArm") == "leftarm" and normalise("Bip01_L_Thigh") == "lthigh"
     sk = skeletons.kinect_v2()
     names = ("Bip01 Pelvis", "Bip01 L Thigh", "Bip01 L Calf", "Bip01 R Thigh", "Bip01 R Calf")
-    from formats.motion import Skeleton
 
     biped = Skeleton(names, [-1, 0, 1, 0, 3], np.array([[0, 1, 0], [0.1, 0, 0], [0, -0.4, 0], [-0.1, 0, 0], [0, -0.4, 0]]),
                      rot.identity(5))
@@ -395,3 +395,29 @@ def test_a_joint_without_a_bone_of_its_own_keeps_its_parents_turn_into_the_t_pos
         down = np.degrees(np.arcsin(-fore[1] / np.linalg.norm(fore)))
         wrist = np.degrees(np.arccos(np.dot(fore, hand) / np.linalg.norm(fore) / np.linalg.norm(hand)))
         assert abs(down - 45.0) < 1.0 and wrist < 1.0, (side, down, wrist)
+
+
+def test_the_root_path_comes_through_a_turned_top_joint():
+    """A source whose hips hang under a turned node (an ``Armature`` a quarter turn about X,
+    as Z-up exports have, the hips turned back under it) moves the target's root as the
+    hips move in the world: the same path as the source without that node."""
+    cmu = formats.read(BVH / "assimp_01_01.bvh").slice(0, 2.0)
+    sk = cmu.skeleton
+    q = rot.exp(np.array([np.pi / 2, 0.0, 0.0]))
+    back = rot.conjugate(q)
+    rest = np.concatenate([q[None], sk.rest])
+    rest[1] = rot.mul(back, sk.rest[0])
+    offsets = np.concatenate([np.zeros((1, 3)), sk.offsets])
+    offsets[1] = rot.apply(back, sk.offsets[0])
+    parents = np.concatenate([[-1], np.where(sk.parents >= 0, sk.parents + 1, 0)])
+    turned = Skeleton(("Armature",) + tuple(sk.names), parents, offsets, rest)
+    F = cmu.frames
+    rots = np.concatenate([np.broadcast_to(q, (F, 1, 4)), cmu.rotations], axis=1)
+    rots[:, 1] = rot.mul(back, cmu.rotations[:, 0])
+    trans = np.concatenate([np.zeros((F, 1, 3)), cmu.translations], axis=1)
+    trans[:, 1] = rot.apply(back, cmu.translations[:, 0])
+    under = Motion(turned, cmu.times, rots, trans)
+    np.testing.assert_allclose(under.world()[1][:, 1:], cmu.world()[1], atol=1e-9)  # the same pose in the world
+    plain, through = (retarget(m, skeletons.performer()) for m in (cmu, under))
+    base = plain.skeleton.index("SpineBase")
+    np.testing.assert_allclose(through.world()[1][:, base], plain.world()[1][:, base], atol=1e-6)

@@ -18,6 +18,21 @@ def same_rotation(a, b, atol=1e-9):
     return np.allclose(np.abs(np.sum(a * b, axis=-1)), 1.0, atol=atol)
 
 
+def test_few_and_many_quaternions_multiply_alike():
+    """A live frame's few quaternions take the one-einsum path, a take's many the
+    component formula: both are scipy's product and cross, and turns about an axis are
+    scipy's rotation vectors."""
+    for n in (1, 3, 40, 500):
+        a, b = random_quats(n, 4), random_quats(n, 5)
+        ref = (Rotation.from_quat(a, scalar_first=True) * Rotation.from_quat(b, scalar_first=True))
+        assert same_rotation(rot.mul(a, b), ref.as_quat(scalar_first=True))
+        u, v = np.random.default_rng(n).normal(size=(2, n, 3))
+        np.testing.assert_allclose(rot._cross(u, v), np.cross(u, v), atol=1e-12)
+        axis = np.array([0.0, 0.6, -0.8])
+        angles = np.linspace(-3.0, 3.0, n)
+        assert same_rotation(rot.about(axis, angles), Rotation.from_rotvec(axis * angles[:, None]).as_quat(scalar_first=True))
+
+
 def test_mul_and_apply_match_scipy():
     a, b = random_quats(50, 1), random_quats(50, 2)
     ra = Rotation.from_quat(a, scalar_first=True)

@@ -175,6 +175,32 @@ def test_gesture_numbers():
     assert list(glove.gestures(np.array([[0.0, 0.9, 0.1, 0.9, 0.1]]), "5U")) == [2 + 8]  # middle, little open
 
 
+def test_hand_model_angles_per_sensor():
+    """The thesis hand model, sensor by sensor (degrees: MCP 90, PIP 100, DIP 70 as the
+    PIP's sensor bends it, thumb MCP 60 and IP 80; spread 45 shared between neighbours,
+    the thumb's 60), each joint's angle written out here rather than taken from the code."""
+    hand = glove.HandModel()
+
+    def angles(model, channel):
+        scaled = np.zeros((1, 14 if model == "14U" else 5))
+        scaled[0, channel] = 1.0
+        found = glove.joint_angles(scaled, model, hand)
+        return ({k: round(float(np.degrees(f[0])), 6) for k, (f, _) in found.items() if f[0]},
+                {k: round(float(np.degrees(a[0])), 6) for k, (_, a) in found.items() if a[0]})
+
+    assert angles("14U", 0) == ({"ThumbMCP": 60.0}, {})
+    assert angles("14U", 1) == ({"ThumbIP": 80.0}, {})
+    assert angles("14U", 2) == ({}, {"ThumbMCP": 60.0})
+    assert angles("14U", 3) == ({"IndexMCP": 90.0}, {})
+    assert angles("14U", 4) == ({"IndexPIP": 100.0, "IndexDIP": 70.0}, {})
+    assert angles("14U", 5) == ({}, {"IndexMCP": 22.5})
+    assert angles("14U", 8) == ({}, {"RingMCP": -22.5, "LittleMCP": -22.5})
+    assert angles("14U", 11) == ({}, {"LittleMCP": -45.0})
+    assert angles("14U", 13) == ({"LittlePIP": 100.0, "LittleDIP": 70.0}, {})
+    assert angles("5U", 1) == ({"IndexMCP": 90.0, "IndexPIP": 100.0, "IndexDIP": 70.0}, {})
+    assert angles("5U", 0) == ({"ThumbMCP": 60.0, "ThumbIP": 80.0}, {})
+
+
 def test_demo_runs_end_to_end(tmp_path):
     r = CliRunner().invoke(cli, ["demo", "-o", str(tmp_path / "d"), "--seconds", "2"])
     assert r.exit_code == 0, r.output

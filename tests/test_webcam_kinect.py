@@ -68,6 +68,21 @@ def test_twin_camera_space_noise_floor_and_end_joints():
     np.testing.assert_allclose(np.diff(frames["relative_time"]), kinect2.TICKS_PER_SECOND / 30, atol=1)
 
 
+def test_twin_orientations_are_the_world_ones_seen_from_the_sensor():
+    """Each joint's orientation in a body frame is its world orientation turned by the
+    sensor's own rotation (facing the performer, tilted): scipy composes the truth."""
+    from scipy.spatial.transform import Rotation
+
+    F = 12
+    q = Rotation.random(F * 25, random_state=7).as_quat().reshape(F, 25, 4)  # x, y, z, w
+    tw = KinectTwin(np.ones((F, 25, 3)), q, 30.0, tilt_deg=7.0, p_inferred=0.0, p_lost=0.0, p_swap=0.0)
+    got = np.array([tw.frame(n) for n in range(F)])["bodies"][:, 2]["joints"]["orientation"].astype(np.float64)
+    truth = (Rotation.from_matrix(tw.rotation) * Rotation.from_quat(q.reshape(-1, 4))).as_quat().reshape(q.shape)
+    has = np.linalg.norm(got, axis=-1) > 0.5  # the end joints carry none
+    assert has.sum() == F * (25 - len(tw.ends))
+    np.testing.assert_allclose(np.abs(np.sum(got * truth, -1))[has], 1.0, atol=1e-6)
+
+
 def test_twin_faults_inferred_lost_and_swapped():
     tw, pos = twin(seed=3)
     sides = np.array([0.5 if n.endswith("Left") else -0.5 if n.endswith("Right") else 0.0
