@@ -48,6 +48,11 @@ def _unit(v):
     return (v[0] / n, v[1] / n, v[2] / n) if n > 0 else (0.0, 0.0, 0.0)
 
 
+def _unit4(q):
+    n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    return (q[0] / n, q[1] / n, q[2] / n, q[3] / n)
+
+
 def _apply(q, v):
     w, x, y, z = q
     vx, vy, vz = v
@@ -67,8 +72,7 @@ def _between(u, v):
         q = (0.0, *_unit(_cross(u, (1.0, 0.0, 0.0) if abs(u[0]) < 0.9 else (0.0, 1.0, 0.0))))
     else:
         q = (1.0 + d, *_cross(u, v))
-    n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
-    return (q[0] / n, q[1] / n, q[2] / n, q[3] / n)
+    return _unit4(q)
 
 
 def _frame(a0, b0, a, b):
@@ -95,8 +99,7 @@ def _frame(a0, b0, a, b):
         v = [0.0, 0.0, 0.0]
         v[i], v[j], v[k] = 0.25 * s, (m[j][i] + m[i][j]) / s, (m[k][i] + m[i][k]) / s
         q = ((m[k][j] - m[j][k]) / s, *v)
-    n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
-    return (q[0] / n, q[1] / n, q[2] / n, q[3] / n)
+    return _unit4(q)
 
 
 def frame_rotations(sk, plan: list, world: np.ndarray) -> np.ndarray:
