@@ -22,6 +22,7 @@ from formats.motion import Motion
 
 BONE = "/VMC/Ext/Bone/Pos"
 ROOT = "/VMC/Ext/Root/Pos"
+BONE_VALUES = 28  # bytes of a bone's seven big-endian float32: position, then rotation
 _OK = message("/VMC/Ext/OK", 1)  # the avatar loaded
 _ROOT_AT_ORIGIN = message(ROOT, "root", 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
 
@@ -39,7 +40,7 @@ def packet(names, positions: np.ndarray, rotations: np.ndarray, t: float, blends
     ``rotations`` (J, 4, w first) of ours, ``t`` the sender's seconds, ``blends`` name -> value."""
     pos, rot = to_unity(positions, rotations)
     values = np.concatenate([pos, rot], axis=-1).astype(">f4").tobytes()
-    bones = [_bone_head(n) + values[28 * j:28 * j + 28] for j, n in enumerate(names)]
+    bones = [_bone_head(n) + values[BONE_VALUES * j:BONE_VALUES * (j + 1)] for j, n in enumerate(names)]
     extra = []
     if blends:
         extra = [message("/VMC/Ext/Blend/Val", name, float(v)) for name, v in blends.items()]
