@@ -6,6 +6,9 @@ rate (every frame, monotonic, at the container's rate). The requested
 resolution and rate are asked for; what the capture actually delivers is
 in ``actual`` and goes into the take's manifest. A video file is played at
 its nominal rate (``pace``), as a camera would deliver it.
+
+Frames that come as JPEGs (a Motion-JPEG file, a camera asked for MJPG) are kept as they
+come, undecoded; anything else is decoded and encoded as JPEG (``jpeg_quality``).
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ class Webcam:
         self.loop = loop  # a file starts over at its end (the simulated camera)
         self.actual: dict = {}
         self.read_failures = 0
+        self.as_delivered = False  # frames handed over undecoded, as the JPEGs they came as
         self._cap = None
 
     def open(self) -> None:
@@ -38,6 +42,7 @@ class Webcam:
             raise DeviceError(f"webcam {self.source}: cannot open it (is it connected, and free? "
                               "on Linux your user needs the 'video' group)")
         if not self.is_file:
+            cap.set(cv2.CAP_PROP_FOURCC, cv2.VideoWriter_fourcc(*"MJPG"))  # kept as it comes, where it can
             cap.set(cv2.CAP_PROP_FRAME_WIDTH, self.requested["width"])
             cap.set(cv2.CAP_PROP_FRAME_HEIGHT, self.requested["height"])
             cap.set(cv2.CAP_PROP_FPS, self.requested["fps"])
@@ -47,6 +52,8 @@ class Webcam:
                        "backend": cap.getBackendName()}
         if self.is_file:
             self.actual["frames"] = int(cap.get(cv2.CAP_PROP_FRAME_COUNT))
+        self.as_delivered = _deliver_jpegs(cap, self.is_file)
+        self.actual["jpeg"] = "as delivered" if self.as_delivered else f"encoded at quality {self.jpeg_quality}"
         self._cap = cap
 
     def samples(self, stop=None):
@@ -79,8 +86,8 @@ class Webcam:
             # a file's own time: its frame index at its rate (a container's timestamps can go back:
             # H.264 with B-frames reports 0 for its last frames through OpenCV); a camera's: its stamp
             stamp = n * period if self.is_file else cap.get(cv2.CAP_PROP_POS_MSEC) / 1000.0
-            ok, jpeg = cv2.imencode(".jpg", frame, params)
             n += 1
+            jpeg = frame if self.as_delivered else cv2.imencode(".jpg", frame, params)[1]
             yield host, stamp, jpeg.tobytes()
 
     def errors(self) -> int:
@@ -93,6 +100,31 @@ class Webcam:
         if self._cap is not None:
             self._cap.release()
             self._cap = None
+
+
+def _deliver_jpegs(cap, is_file: bool) -> bool:
+    """Switch ``cap`` to hand over its frames undecoded when they are JPEGs, True if it
+    did: a file whose codec is Motion-JPEG (FFmpeg's raw packets), a camera that delivers
+    MJPG (V4L2's buffers unconverted). The first frame is checked to be a JPEG that
+    decodes, else ``cap`` is switched back; a file then starts over at its first frame."""
+    import cv2
+    import numpy as np
+
+    fourcc = (int(cap.get(cv2.CAP_PROP_FOURCC)) & 0xFFFFFFFF).to_bytes(4, "little").decode("latin-1").upper()
+    if fourcc not in ("MJPG", "JPEG") or cap.getBackendName() not in ("FFMPEG", "V4L2"):
+        return False
+    prop, raw = (cv2.CAP_PROP_FORMAT, -1) if is_file else (cv2.CAP_PROP_CONVERT_RGB, 0)
+    decoded = cap.get(prop)
+    if not cap.set(prop, raw):
+        return False
+    ok, frame = cap.read()
+    jpeg = frame.reshape(-1) if ok and frame is not None and frame.dtype == np.uint8 else np.zeros(0, np.uint8)
+    good = jpeg[:2].tobytes() == b"\xff\xd8" and cv2.imdecode(jpeg, cv2.IMREAD_REDUCED_GRAYSCALE_8) is not None
+    if not good:
+        cap.set(prop, decoded)
+    if is_file:
+        cap.set(cv2.CAP_PROP_POS_FRAMES, 0)
+    return good
 
 
 def list_cameras(max_index: int = 4) -> list[dict]:

@@ -24,6 +24,50 @@ def test_webcam_driver_records_a_real_video_file(tmp_path):
     assert first.shape == (240, 320, 3)
 
 
+def avi_frames(path) -> list[bytes]:
+    """The frames of an AVI file as its '00dc' chunks hold them (RIFF: a four-byte id, a
+    little-endian size, the data padded to an even length), read without OpenCV."""
+    data, frames = path.read_bytes(), []
+    movi = data.index(b"movi") + 4
+    i = movi
+    while i + 8 <= len(data):
+        cid, size = data[i:i + 4], int.from_bytes(data[i + 4:i + 8], "little")
+        if cid == b"idx1":
+            break
+        if cid == b"LIST":
+            i += 12
+            continue
+        if cid == b"00dc":
+            frames.append(data[i + 8:i + 8 + size])
+        i += 8 + size + (size & 1)
+    return frames
+
+
+def test_a_motion_jpeg_file_keeps_its_own_frames_and_loops(tmp_path):
+    path = tmp_path / "face.avi"
+    make_head_video(DATA / "images" / "astronaut.jpg", path, seconds=1.0, fps=10.0, size=(160, 120))
+    truth = avi_frames(path)
+    assert len(truth) == 10 and all(f[:2] == b"\xff\xd8" for f in truth)
+    cam = Webcam(str(path), pace=False, loop=True)
+    cam.open()
+    stream = cam.samples()
+    frames = [next(stream)[2] for _ in range(15)]
+    cam.close()
+    assert cam.actual["jpeg"] == "as delivered"
+    assert [f.rstrip(b"\0") for f in frames] == [f.rstrip(b"\0") for f in truth + truth[:5]]
+
+
+def test_a_video_of_another_codec_is_encoded_as_jpeg(tmp_path):
+    import cv2
+
+    cam = Webcam(str(DATA / "video" / "ntu_sample.avi"), pace=False)
+    cam.open()
+    first = next(cam.samples())[2]
+    cam.close()
+    assert cam.actual["jpeg"] == "encoded at quality 90" and first[:2] == b"\xff\xd8"
+    assert cv2.imdecode(np.frombuffer(first, np.uint8), cv2.IMREAD_COLOR).shape == (1080, 1920, 3)
+
+
 def test_webcam_missing_source_is_a_clear_error():
     from devices.errors import DeviceError
 
