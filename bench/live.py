@@ -7,9 +7,11 @@ to a receiver on 127.0.0.1 that timestamps every datagram. Prints, from the live
 summary and the receiver: body bundles per second (goal: the body's 30 Hz), finger bundles
 per second (goal: the gloves' 75 Hz each), the latency from a body frame's arrival to its
 packet (goal: <= 15 ms median, <= 40 ms p99), drops in the take (goal: 0), and the CPU
-share of one core of each run (goal: <= 30 % for live) with their ratio.
+share of one core of each run (goal: <= 30 % for live) with their ratio. With ``--rgbd`` the
+Kinect alone in colour + depth (no SDK: the body found by MediaPipe in its own process, at
+the rate it keeps up with; the goals are the SDK body's).
 
-Run: ``python bench/live.py [--seconds 10] [--no-webcam]``.
+Run: ``python bench/live.py [--seconds 10] [--no-webcam | --rgbd]``.
 """
 
 from __future__ import annotations
@@ -44,8 +46,11 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=10.0)
     ap.add_argument("--no-webcam", action="store_true", help="gloves and Kinect only (no face)")
+    ap.add_argument("--rgbd", action="store_true", help="the Kinect alone, colour + depth")
     args = ap.parse_args()
     extra = ["--glove", "right", "--glove", "left", "--kinect"] if args.no_webcam else []
+    mode = "rgbd" if args.rgbd else "body"
+    extra = ["--kinect-mode", "rgbd"] if args.rgbd else extra
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.bind(("127.0.0.1", 0))
     sock.settimeout(0.2)
@@ -67,8 +72,8 @@ def main() -> None:
         seconds = f"{args.seconds:g}"
         live_cpu, live_wall, live = child_cpu(["live", "--simulate", *extra, "--vmc", f"127.0.0.1:{port}", "--record",
                                                str(Path(tmp) / "live"), "--duration", seconds])
-        rec_cpu, rec_wall, rec = child_cpu(["record", "--simulate", *(extra or RIG), "--kinect",
-                                            "--kinect-mode", "body", "-o", str(Path(tmp) / "rec"), "--duration", seconds])
+        rec_cpu, rec_wall, rec = child_cpu(["record", "--simulate", *([] if args.rgbd else extra or RIG), "--kinect",
+                                            "--kinect-mode", mode, "-o", str(Path(tmp) / "rec"), "--duration", seconds])
         stop.set()
         thread.join()
         manifest = json.loads((Path(tmp) / "live" / "take.json").read_text())

@@ -6,7 +6,10 @@ them causally (``solve.causal``) and send: a whole bundle on the unity rig per K
 frame (the body's rate), a bundle of a hand's finger bones per glove sample (the glove's
 rate); a third finds the face in the newest webcam frame (tracked from the last,
 ``face.track_frame``) and its blend shapes (``blends``) go with the next body bundle.
-Latency is from a sample's arrival on the host clock to its packet leaving.
+A Kinect's colour + depth frames (no SDK) have their body found by MediaPipe in a process
+of its own (``body_worker``), the newest frame whenever it is free: the body's rate is then
+what MediaPipe keeps up with. Latency is from a sample's arrival on the host clock to its
+packet leaving.
 """
 
 from __future__ import annotations
@@ -29,6 +32,7 @@ from mocap_cli.solve.glove import GLOVE_KINDS
 
 QUEUE = 256  # samples waiting for the solver before the live copy drops them
 NOTE_EVERY = 10  # body bundles between updates of the status line's note
+BODY_KINDS = ("kinect2", "kinect2-raw")  # SDK body frames, colour + depth frames
 FACE_HZ = 15.0  # the face is looked for this often at most: blinks and vowels need no more
 
 
@@ -36,7 +40,7 @@ class Sender:
     """Solve and send the samples of the streams ``layouts`` (name -> layout) to host:port."""
 
     def __init__(self, host: str, port: int, layouts: dict, hands: dict, blend: str = "vrm0", has_body: bool = True,
-                 has_face: bool = False):
+                 has_face: bool = False, rgbd_camera=None):
         self.address = (host, port)
         self.layouts, self.preset = layouts, blend
         self.has_body, self.has_face = has_body, has_face
@@ -47,6 +51,10 @@ class Sender:
         self.face_problem: str | None = None
         self.face_at = 0.0
         self.landmarker = None  # (pipe, process) of the face worker, started on entering
+        self.rgbd_camera = rgbd_camera  # the colour + depth Kinect's parameters, a function (once it is open)
+        self.poser = None  # (pipe, process) of the colour + depth body's worker, started on entering
+        self.body_problem: str | None = None
+        self.camera_sent = False
         self.stop = threading.Event()
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.status = Status(state="sending")
@@ -66,7 +74,7 @@ class Sender:
                         for name, q in self.queues.items()]
 
     def tap(self, stream, kind, host_ns, device_time, payload):
-        q = self.queues["body"] if kind == "kinect2" else self.queues["gloves"] if kind in GLOVE_KINDS else \
+        q = self.queues["body"] if kind in BODY_KINDS else self.queues["gloves"] if kind in GLOVE_KINDS else \
             self.queues["face"] if kind == "webcam" else None
         if q is None:
             return
@@ -77,34 +85,26 @@ class Sender:
 
     def __enter__(self):
         if self.has_face:  # the face's process loads its model before the first frame comes
-            self._start_face()
+            self.landmarker, problem = _start(face_worker, "mocap-live-face", self.preset)
+            self.face_problem = problem
+        if self.rgbd_camera is not None:
+            self.poser, self.body_problem = _start(body_worker, "mocap-live-body")
         for t in self.threads:
             t.start()
         return self
-
-    def _start_face(self) -> None:
-        import multiprocessing
-
-        spawn = multiprocessing.get_context("spawn")
-        ours, theirs = spawn.Pipe()
-        worker = spawn.Process(target=face_worker, args=(theirs, self.preset), name="mocap-live-face", daemon=True)
-        worker.start()
-        self.landmarker = (ours, worker)
-        ready = ours.recv()  # True, or why there is no face
-        if ready is not True:
-            self.face_problem = ready
 
     def __exit__(self, *exc):
         self.stop.set()
         for t in self.threads:
             t.join(timeout=10.0)
         self.sock.close()
-        if self.landmarker is not None:
-            pipe, worker = self.landmarker
-            pipe.close()
-            worker.join(timeout=5.0)
-            if worker.is_alive():
-                worker.kill()
+        for started in (self.landmarker, self.poser):
+            if started is not None:
+                pipe, worker = started
+                pipe.close()
+                worker.join(timeout=5.0)
+                if worker.is_alive():
+                    worker.kill()
 
     def _run(self, q: queue.Queue):
         while not (self.stop.is_set() and q.empty()):
@@ -122,6 +122,9 @@ class Sender:
                 try:
                     if kind == "kinect2":
                         self._count(host_ns, self._body(host_ns, payload))
+                    elif kind == "kinect2-raw":
+                        if newest[stream] == i:  # MediaPipe on the newest frame only
+                            self._count(host_ns, self._rgbd(host_ns, payload))
                     elif kind == "webcam":
                         if newest[stream] == i:  # the face of the newest frame only
                             self._face(payload)
@@ -141,7 +144,8 @@ class Sender:
         if self.status.samples % NOTE_EVERY == 1:  # the status line is redrawn a few times a second
             self.status.note = (f"latency {np.median(self.latency_ms[-60:]):.1f} ms, "
                                 f"{self.finger_bundles} finger bundles, "
-                                f"{self.face_problem or f'{self.face_bundles} faces'}")
+                                f"{self.face_problem or f'{self.face_bundles} faces'}"
+                                + (f", {self.body_problem}" if self.body_problem else ""))
 
     def _send(self, names, positions, rotations, blends=None):
         self.sock.sendto(vmc.packet(names, positions, rotations, (time.monotonic_ns() - self.start_ns) * 1e-9,
@@ -168,7 +172,30 @@ class Sender:
             self._send([], np.zeros((0, 3)), np.zeros((0, 4)), self.blends)
 
     def _body(self, host_ns: int, payload: bytes) -> bool:  # on the body's thread
-        solved = causal.body_frame(self.body, payload, host_ns * 1e-9)
+        return self._bundle(causal.body_frame(self.body, payload, host_ns * 1e-9))
+
+    def _rgbd(self, host_ns: int, payload: bytes) -> bool:  # on the body's thread
+        """The body of a colour + depth frame, found in the body worker's process."""
+        if self.body_problem or self.poser is None:
+            return False
+        pipe, _ = self.poser
+        try:
+            if not self.camera_sent:
+                pipe.send(self.rgbd_camera())
+                self.camera_sent = True
+            pipe.send_bytes(payload)
+            answer = pipe.recv()
+        except (EOFError, OSError):
+            self.body_problem = "no body: its process ended"
+            return False
+        if answer is None:
+            return False
+        joints, state, plane = answer
+        return self._bundle(causal.positions_frame(self.body, joints, state, plane, host_ns * 1e-9))
+
+    def _bundle(self, solved) -> bool:
+        """Send the body bundle of a solved frame (local rotations, hips), with the gloves'
+        latest fingers and the face's latest blend shapes; False for no frame."""
         if solved is None:
             return False
         rots, hips = solved
@@ -210,10 +237,24 @@ class Sender:
         lat = np.array(self.latency_ms)
         rate = self.status.rate
         return {"bundles": self.status.samples, "finger_bundles": self.finger_bundles, "faces": self.face_bundles,
-                "face_problem": self.face_problem, "rate": rate,
+                "face_problem": self.face_problem, "body_problem": self.body_problem, "rate": rate,
                 "drops": self.status.drops, "errors": self.status.errors,
                 "latency_median_ms": float(np.median(lat)) if lat.size else None,
                 "latency_p99_ms": float(np.percentile(lat, 99)) if lat.size else None}
+
+
+def _start(target, name: str, *args) -> tuple[tuple, str | None]:
+    """A worker process ``target(pipe, *args)`` started by spawn (a fresh interpreter: no
+    fork of our threads) and its first word: ((pipe, process), None once it is ready, or
+    the sentence it said instead)."""
+    import multiprocessing
+
+    spawn = multiprocessing.get_context("spawn")
+    ours, theirs = spawn.Pipe()
+    worker = spawn.Process(target=target, args=(theirs, *args), name=name, daemon=True)
+    worker.start()
+    ready = ours.recv()  # True, or why the worker can do nothing
+    return (ours, worker), None if ready is True else ready
 
 
 def face_worker(pipe, preset: str) -> None:
@@ -243,3 +284,50 @@ def face_worker(pipe, preset: str) -> None:
         gray = cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_GRAYSCALE)
         points = face.track_frame(gray, landmarker, tracking)[0] if gray is not None else None
         pipe.send(None if points is None else blends.weights(points, preset))
+
+
+def body_worker(pipe) -> None:
+    """The colour + depth body's process: True once MediaPipe is loaded (or a sentence why
+    no body can be found, and it ends), then the camera's parameters (a dict), then for each
+    Kinect colour + depth record (``devices.freenect2``) it is sent the body's 25 Kinect
+    joints in camera space (25, 3), their states (25,) and the floor plane (4,; zeros until
+    ``FLOOR_MIN_POINTS`` depth points under the feet fit one), None when no person is found."""
+    import os
+    import signal
+
+    from devices import freenect2
+    from mocap_cli.solve import body_video, pose
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    os.dup2(os.open(os.devnull, os.O_WRONLY), 2)  # MediaPipe's native log lines stay off the status line
+    try:
+        graph = pose.tracker()
+    except ImportError as e:
+        pipe.send(f"no body: {e}")
+        return
+    pipe.send(True)
+    try:
+        lift = pose.Lifter(pipe.recv())
+    except (EOFError, OSError):
+        return
+    before, under, plane, frame = None, [], np.zeros(4), 0
+    while True:
+        try:
+            jpeg, depth = freenect2.split(pipe.recv_bytes())
+        except (EOFError, OSError):
+            return
+        found = pose.landmarks_of(graph, jpeg)
+        if found is None:
+            pipe.send(None)
+            continue
+        image, visibility, _ = found
+        look = not plane.any() and frame % 5 == 0  # the floor from every fifth frame until it is found
+        feet = [i for i in pose.FEET if visibility[i] >= pose.FLOOR_VISIBILITY] if look else []
+        points, ok, floor = lift(image, depth, feet)
+        if len(floor):
+            under.append(floor)
+            fitted = body_video.fit_floor(np.concatenate(under), np.array([0.0, 1.0, 0.0]))
+            plane = fitted if fitted is not None else plane
+        frame += 1
+        joints, state, before = body_video.live_joints(points, ok, visibility, before)
+        pipe.send((joints, state, plane))

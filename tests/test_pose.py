@@ -81,6 +81,43 @@ def test_rgbd_body_follows_the_card_at_its_depth(rgbd):
     assert track.meta["floor"].startswith("not seen")  # a card with no feet: no floor to fit
 
 
+def test_the_live_body_worker_gives_the_joints_of_the_offline_solve(rgbd):
+    """``mocap live``'s colour + depth body process, sent the take's records one by one,
+    answers with the joints the offline solve (in one process, as MediaPipe tracks a video)
+    found in them where tracked, and the untracked joints held, never at the camera."""
+    from mocap_cli.vmc_live import _start, body_worker
+
+    take, _ = rgbd
+    t = rawtake.read_take(take)
+    (pipe, worker), problem = _start(body_worker, "test-live-body")
+    try:
+        assert problem is None, problem
+        pipe.send(t.manifest["devices"]["kinect-rgbd"]["camera"])
+        answers = []
+        for rec in t.streams["kinect-rgbd"].payloads:
+            pipe.send_bytes(rec)
+            answers.append(pipe.recv())
+    finally:
+        pipe.close()
+        worker.join(timeout=10)
+    stream = t.streams["kinect-rgbd"]  # offline in one process: MediaPipe tracks the frames in one run, as live
+    one = body_video.rgbd_track(stream, stream_times(stream, 0.0)[0], t.manifest["devices"]["kinect-rgbd"]["camera"],
+                                workers=1)
+    offline, states = one.meta["camera_positions"], one.meta["states"]
+    found = [f for f, a in enumerate(answers) if a is not None]
+    assert len(found) >= 0.9 * len(answers)
+    live = np.stack([answers[f][0] for f in found])
+    live_states = np.stack([answers[f][1] for f in found])
+    same = np.mean((live_states != kinect2.NOT_TRACKED) == (states[found] != kinect2.NOT_TRACKED))
+    tracked = (states[found] != kinect2.NOT_TRACKED) & (live_states != kinect2.NOT_TRACKED)
+    err = np.linalg.norm(live - offline[found], axis=-1)[tracked]
+    print(f"live body worker: {len(found)} of {len(answers)} frames, joints {1000 * np.median(err):.2f} mm "
+          f"(median) from the offline solve's, {1000 * np.percentile(err, 95):.2f} mm p95; the same joints "
+          f"tracked in {100 * same:.1f} %")
+    assert same == 1.0 and err.max() < 1e-6
+    assert np.all(np.linalg.norm(live, axis=-1) > 0.5)  # every joint, held or hung, on the body 1.6 m away
+
+
 def test_rgbd_take_solves_through_the_command_with_the_head_above_the_shoulders(rgbd, tmp_path):
     take, _ = rgbd
     out = tmp_path / "body.usda"
@@ -119,8 +156,10 @@ def test_webcam_body_follows_the_video(webcam):
     # land on the video's shoulders (the depth of one camera is approximate; where it projects is not)
     f = 320 / np.tan(np.radians(track.meta["fov_deg"]) / 2)
     seen = np.stack([320 - f * mid[:, 0] / mid[:, 2], 240 - f * mid[:, 1] / mid[:, 2]], axis=-1)
-    for axis in (0, 1):
-        assert np.corrcoef(seen[:, axis], truth[:, axis])[0, 1] > 0.9, axis  # MediaPipe's own, on a 19 px nod
+    # along y, a 19 px nod: MediaPipe's own shoulders follow it at 0.86-0.95 (one run over the
+    # same frames encoded at JPEG quality 80 to 100, or tracked in one process or in chunks)
+    for axis, least in ((0, 0.9), (1, 0.8)):
+        assert np.corrcoef(seen[:, axis], truth[:, axis])[0, 1] > least, axis
     assert np.median(np.linalg.norm(seen - truth[:, :2], axis=-1)) < 25  # pixels of a 640 x 480 frame (MediaPipe lags)
 
 
@@ -203,11 +242,11 @@ def test_a_landmark_takes_the_depth_of_the_nearest_surface_under_it():
     the bar, the front surface of its pixels. (The bar runs along x, the cameras' baseline:
     the wall seen beside it does not slide behind it in the colour image.)"""
     from devices import kinect_camera as cam
-    from mocap_cli.solve.pose import _Lifter
+    from mocap_cli.solve.pose import Lifter
 
     ir = cam.IrParams(367.9, 360.2, 259.3, 205.1)
     color = cam.pinhole_color(ir, 1062.7, 1093.1, 970.2, 531.6)
-    lift = _Lifter({"ir": cam.to_dict(ir), "color": cam.to_dict(color)})
+    lift = Lifter({"ir": cam.to_dict(ir), "color": cam.to_dict(color)})
     depth = np.full(cam.DEPTH_SHAPE, 3500.0, np.float32)
     depth[210:214, :] = 1500.0  # four depth rows: the bar, under half the pixels around the landmark
     z = lift.reg.undistorted(depth)

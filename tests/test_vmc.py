@@ -57,6 +57,21 @@ class Receiver:
         self.sock.close()
 
 
+def unity_world(bones: dict, sk) -> np.ndarray:
+    """World positions (J, 3) of ``sk``'s joints from the received local poses in Unity's
+    space (name -> x, y, z, qx, qy, qz, qw), composed with scipy's rotations, parents first."""
+    pos, rot = {}, {}
+    for j, name in enumerate(sk.names):
+        p, q = bones[name][:3], Rotation.from_quat(bones[name][3:])
+        parent = sk.parents[j]
+        if parent < 0:
+            pos[name], rot[name] = p, q
+        else:
+            pn = sk.names[parent]
+            pos[name], rot[name] = pos[pn] + rot[pn].apply(p), rot[pn] * q
+    return np.array([pos[n] for n in sk.names])
+
+
 @pytest.fixture
 def receiver():
     r = Receiver()
@@ -87,19 +102,8 @@ def test_every_frame_is_one_bundle_of_vmc_messages_in_unity_space(receiver):
         bones = {p[0]: np.array(p[1:], dtype=float) for a, p in messages if a == "/VMC/Ext/Bone/Pos"}
         assert set(bones) == HUMAN_BODY_BONES
         assert all(len(v) == 7 for v in bones.values())
-        # compose the received local poses in Unity's space with scipy, parents first
-        sk = on_unity.skeleton
-        pos, rot = {}, {}
-        for j, name in enumerate(sk.names):
-            p, q = bones[name][:3], Rotation.from_quat(bones[name][3:])
-            parent = sk.parents[j]
-            if parent < 0:
-                pos[name], rot[name] = p, q
-            else:
-                pn = sk.names[parent]
-                pos[name], rot[name] = pos[pn] + rot[pn].apply(p), rot[pn] * q
         ours = world[f] * [-1.0, 1.0, 1.0]  # Unity's x is our -x
-        got = np.array([pos[n] for n in sk.names])
+        got = unity_world(bones, on_unity.skeleton)
         np.testing.assert_allclose(got, ours, atol=2e-5)  # float32 on the wire
 
 
@@ -203,6 +207,48 @@ def test_live_streams_the_simulated_rig_while_recording_it_whole(receiver, tmp_p
     assert 25.0 <= body_rate <= 31.0, body_rate  # the body's 30 Hz, less the first frames of no body
     assert len(fingers) > len(whole)  # two gloves at 75 Hz
     assert "latency" in r.stderr and "body bundles" in r.stderr
+
+
+def test_live_finds_the_body_in_colour_and_depth_and_follows_the_card(receiver, tmp_path):
+    """``mocap live --kinect-mode rgbd``: the simulated Kinect's colour + depth frames (a
+    portrait card under a known motion), the body found by MediaPipe in its own process as
+    fast as it keeps up, each bundle a whole Unity body going with the card (its 0.30 m
+    sway and 0.30 m approach, peak to peak), and the take whole."""
+    pytest.importorskip("mediapipe")
+    from mocap_cli import simulate
+
+    take = tmp_path / "take"
+    r = subprocess.run([sys.executable, "-m", "mocap_cli.cli", "live", "--simulate", "--kinect-mode", "rgbd",
+                        "--vmc", f"127.0.0.1:{receiver.port}", "--record", str(take), "--duration", "11"],
+                       capture_output=True, text=True, timeout=180)
+    assert r.returncode == 0, r.stderr
+    time.sleep(0.3)
+    unity = skeletons.game_rig("unity")
+    shoulders, heads = [], []
+    for data in receiver.packets:
+        bones = {m.message.params[0]: np.array(m.message.params[1:], dtype=float)
+                 for m in OscPacket(data).messages if m.message.address == "/VMC/Ext/Bone/Pos"}
+        assert set(bones) == HUMAN_BODY_BONES
+        world = unity_world(bones, unity)
+        left, right = world[unity.index("LeftUpperArm")], world[unity.index("RightUpperArm")]
+        shoulders.append((left + right) / 2)
+        y = shoulders[-1][1]
+        heads.append((world[unity.index("Head")][1] - y, y - world[unity.index("Hips")][1]))
+        assert 0.2 <= np.linalg.norm(left - right) <= 0.55
+    manifest = json.loads((take / "take.json").read_text())
+    rate = len(shoulders) / manifest["duration"]
+    assert rate >= 5.0, rate  # MediaPipe's rate on a shared 2-core machine: ~15 Hz here
+    assert manifest["status"] == "complete" and all(c["drops"] == 0 for c in manifest["counts"].values())
+    twin = simulate.rgbd_twin()
+    travel = np.ptp(np.array(shoulders), axis=0)
+    print(f"rgbd live: {rate:.1f} bundles/s, shoulders' travel {travel.round(3)} m (card: {2 * twin.sway:.2f} sway, "
+          f"{2 * twin.approach:.2f} approach); {r.stderr.strip().splitlines()[-1]}")
+    # the body goes with the card (the hips MediaPipe guesses below the portrait wander, and
+    # the spine between them and the shoulders has the performer's length: not the card's
+    # travel exactly; the joints themselves are checked against the offline solve's in test_pose)
+    assert 0.5 * twin.sway < travel[0] < 4 * twin.sway and 0.5 * twin.approach < travel[2] < 4 * twin.approach
+    above = np.median(heads, axis=0)
+    assert above[0] > 0.02 and above[1] > 0.1, above  # head over shoulders over hips: the body stands upright
 
 
 def test_the_live_body_solve_turns_every_joint_as_the_offline_one():

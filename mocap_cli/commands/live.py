@@ -17,7 +17,10 @@ from mocap_cli.commands.stream import vmc_address
 @click.option("--vmc", "address", required=True, metavar="HOST:PORT", callback=vmc_address,
               help="Where the VMC receiver listens (EVMC4U, VMC4UE, VMC4B, VSeeFace, Warudo: port 39539 by default).")
 @click.option("--glove", "gloves", multiple=True, metavar="HAND=PORT", help="A glove, as for 'mocap record'.")
-@click.option("--kinect", is_flag=True, help="The Kinect v2's body frames (the SDK's, Windows; or --simulate).")
+@click.option("--kinect", is_flag=True, help="The Kinect v2: the SDK's body frames (Windows), else colour + depth.")
+@click.option("--kinect-mode", type=click.Choice(["body", "rgbd"]), default=None,
+              help="body: the SDK's body frames (Windows; the default there and with --simulate); rgbd: colour + "
+                   "depth (libfreenect2), the body found by MediaPipe (the [pose] extra) at the rate it keeps up with.")
 @click.option("--webcam", metavar="SOURCE", help="A webcam: its face as blend shapes (the [face] extra).")
 @click.option("--blend", type=click.Choice(["vrm0", "arkit"]), default="vrm0", show_default=True,
               help="The face's blend shape names: VRM 0.x presets (A I U E O, Blink, Blink_L, Blink_R) or ARKit's.")
@@ -27,7 +30,7 @@ from mocap_cli.commands.stream import vmc_address
 @click.option("--duration", type=click.FloatRange(min=0, min_open=True), help="Seconds to run (default: until Ctrl-C).")
 @click.option("--simulate", is_flag=True,
               help="Simulated twins: without device options, two gloves, a Kinect and a webcam.")
-def command(address, gloves, kinect, webcam, blend, size, take_dir, duration, simulate):
+def command(address, gloves, kinect, kinect_mode, webcam, blend, size, take_dir, duration, simulate):
     """Open the devices as 'mocap record' does, solve each Kinect body frame and glove
     sample the moment it arrives (causally: the 1-euro filter, bone lengths from the first
     second, each glove's range so far) and send the performer to a VMC receiver on Unity's
@@ -40,6 +43,7 @@ def command(address, gloves, kinect, webcam, blend, size, take_dir, duration, si
     Examples:
       mocap live --simulate --vmc 127.0.0.1:39539 --duration 30
       mocap live --kinect --glove right=usb --glove left=usb --vmc 192.168.1.20:39539 --record take07
+      mocap live --simulate --kinect-mode rgbd --vmc 127.0.0.1:39539 --duration 30
     """
     from formats import rawtake
     from mocap_cli import rig
@@ -49,6 +53,7 @@ def command(address, gloves, kinect, webcam, blend, size, take_dir, duration, si
     from mocap_cli.vmc_live import Sender
 
     specs = glove_specs(gloves)
+    kinect = kinect or kinect_mode is not None
     if simulate and not (specs or kinect or webcam):
         specs, kinect, webcam = [("right", "usb"), ("left", "usb")], True, "0"
     if not (specs or kinect or webcam):
@@ -65,10 +70,12 @@ def command(address, gloves, kinect, webcam, blend, size, take_dir, duration, si
     try:
         with tempfile.TemporaryDirectory(prefix="mocap-rig-") as work:
             streams = rig.build(specs, kinect, webcam, simulate, webcam_size(size), work,
-                                kinect_mode="body" if kinect else None, note=lambda text: click.echo(text, err=True))
+                                kinect_mode=kinect_mode, note=lambda text: click.echo(text, err=True))
             hands = {s.name: hand_of(s, s.info.get("drives_hand")) for s in streams if s.kind in GLOVE_KINDS}
+            rgbd = next((s.driver for s in streams if s.kind == "kinect2-raw"), None)
             with Sender(host, port, {s.name: s.layout for s in streams}, hands, blend, kinect,
-                        any(s.kind == "webcam" for s in streams)) as sender:
+                        any(s.kind == "webcam" for s in streams),
+                        rgbd_camera=None if rgbd is None else lambda: rgbd.facts()["camera"]) as sender:
                 draw = LiveStatus()
 
                 def status(statuses):
@@ -85,6 +92,8 @@ def command(address, gloves, kinect, webcam, blend, size, take_dir, duration, si
     latency = (f"latency {done['latency_median_ms']:.1f} ms median, {done['latency_p99_ms']:.1f} ms p99"
                if done["latency_median_ms"] is not None else "no body frame solved")
     faces = done["face_problem"] or f"{done['faces']} faces"
+    if done["body_problem"]:
+        faces += f"; {done['body_problem']}"
     click.echo(f"sent {done['bundles']} body bundles ({done['rate']:.1f}/s) and {done['finger_bundles']} finger "
                f"bundles, {faces}; {latency}; {done['drops']} dropped, {done['errors']} unsolvable", err=True)
     if take_dir is not None:

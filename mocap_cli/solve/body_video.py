@@ -11,7 +11,7 @@ Kinect, has depth; anything else is untracked (confidence 0), its position held 
 the last frame that saw it (or hung from its parent at rest) only so the solver has one.
 
 Kinect colour + depth: each landmark lifted with the registered depth
-(``pose._Lifter``); the floor plane fitted (RANSAC) to the depth points seen under the
+(``pose.Lifter``); the floor plane fitted (RANSAC) to the depth points seen under the
 visible feet. Webcam: MediaPipe's world landmarks scaled so that the visible segments have the
 lengths human proportions give the performer's height (``--height``, ``PROPORTIONS``),
 placed where the image shows the hips (else the shoulders) at the distance at which
@@ -179,6 +179,22 @@ def held(joints: np.ndarray, state: np.ndarray) -> np.ndarray:
             p = parent[name]
             out[:, j] = out[:, names.index(p)] + (rest[sk.index(name)] - rest[sk.index(p)]) * facing
     return out
+
+
+def live_joints(points: np.ndarray, has_depth: np.ndarray, visibility: np.ndarray, before=None):
+    """One colour + depth frame's 25 Kinect joints (camera space, m) and states from its
+    lifted landmarks (33, 3), which of them have depth (33,) and their visibility (33,),
+    held as ``held`` holds a take's: an untracked joint at its last tracked position (in
+    ``before``, what this returned as its third value for the frame before), never seen:
+    hung from its parent. Returns (joints (25, 3), states (25,), what the next frame needs)."""
+    joints, state = (a[0] for a in to_kinect(points[None], on_body(points[None], has_depth[None]),
+                                             visibility[None]))
+    if before is None:
+        return held(joints[None], state[None])[0], state, (joints, state)
+    last, last_state = before
+    out = held(np.stack([last, joints]), np.stack([last_state, state]))[1]
+    seen = state != kinect2.NOT_TRACKED
+    return out, state, (np.where(seen[:, None], joints, last), np.where(seen, state, last_state))
 
 
 def on_body(points: np.ndarray, ok: np.ndarray) -> np.ndarray:

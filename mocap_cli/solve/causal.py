@@ -1,10 +1,11 @@
 """A causal solve, one sample at a time, for live streaming: each Kinect body frame and each
 glove sample becomes the performer's pose the moment it arrives, from what came before it.
 
-The body (SDK body frames): the body tracked longest so far (its tracking id kept while
-seen); camera to world from the first frame with a floor plane (else the body's own
-floor); the default performer until ``MEASURE_FRAMES`` tracked frames have given its bone
-lengths (``kinect.measured_skeleton``), then those; rotations from positions as
+The body (SDK body frames, or the 25 joints of a colour + depth frame's landmarks): the
+body tracked longest so far (its tracking id kept while seen); camera to world from the
+first frame with a floor plane (else the body's own floor, once measured); the default
+performer until ``MEASURE_FRAMES`` tracked frames have given its bone lengths
+(``kinect.measured_skeleton``), then those; rotations from positions as
 ``kinect.body_rotations`` gives them, one frame in plain floats (``frame_rotations``); the
 1-euro filter on every rotation. Gloves: each sensor
 scaled by the range it has shown so far (a calibration that settles after a fist and a
@@ -135,6 +136,7 @@ class Body:
 
     skeleton: object = field(default_factory=lambda: skeletons.performer(face=False))
     to_world: np.ndarray | None = None
+    floor_known: bool = False  # to_world levelled by a floor (the sensor's or the body's)
     tracking_id: int | None = None
     early: list = field(default_factory=list)  # (positions, states) of the first tracked frames
     measured: bool = False
@@ -156,20 +158,32 @@ def body_frame(state: Body, payload: bytes, host_s: float) -> tuple[np.ndarray, 
     same = [s for s in tracked if int(bodies["tracking_id"][s]) == state.tracking_id]
     slot = same[0] if same else max(tracked, key=lambda s: int((bodies["joints"]["state"][s] == kinect2.TRACKED).sum()))
     state.tracking_id = int(bodies["tracking_id"][slot])
-    camera = bodies["joints"]["position"][slot].astype(np.float64)
-    joint_state = bodies["joints"]["state"][slot].astype(np.int64)
-    if state.to_world is None:
-        plane = rec["floor_plane"].astype(np.float64)
-        planes = plane[None] if np.linalg.norm(plane[:3]) > 0.5 else kinect.body_floor(camera[None], joint_state[None])[None]
-        state.to_world = kinect.camera_to_world(planes)
+    return positions_frame(state, bodies["joints"]["position"][slot].astype(np.float64),
+                           bodies["joints"]["state"][slot].astype(np.int64), rec["floor_plane"].astype(np.float64),
+                           host_s)
+
+
+def positions_frame(state: Body, camera: np.ndarray, joint_state: np.ndarray, plane: np.ndarray,
+                    host_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """``body_frame`` of one body's 25 Kinect joints in camera space (m, (25, 3)), their
+    tracking states (25,) and the sensor's floor plane (4,; zeros when it saw none). Until a
+    floor is known the camera is taken as level at the floor's height; the first floor plane
+    given, else the body's own floor once it is measured, places the world from then on."""
+    if np.linalg.norm(plane[:3]) > 0.5 and not state.floor_known:
+        state.to_world, state.floor_known = kinect.camera_to_world(plane[None]), True
+    elif state.to_world is None:
+        state.to_world = kinect.camera_to_world(np.zeros((1, 4)))
+    if not state.measured:
+        state.early.append((camera, joint_state))
+        if len(state.early) >= MEASURE_FRAMES:
+            c, s = (np.stack(x) for x in zip(*state.early))
+            state.skeleton, _ = kinect.measured_skeleton(c, s, skeletons.performer(face=False))  # lengths: any frame
+            floor = kinect.body_floor(c, s)
+            if not state.floor_known and np.linalg.norm(floor[:3]) > 0.5:
+                state.to_world, state.floor_known = kinect.camera_to_world(floor[None]), True
+            state.measured, state.early = True, []
     m = state.to_world
     pos = camera @ m[:3, :3].T + m[:3, 3]
-    if not state.measured:
-        state.early.append((pos, joint_state))
-        if len(state.early) >= MEASURE_FRAMES:
-            p, s = (np.stack(x) for x in zip(*state.early))
-            state.skeleton, _ = kinect.measured_skeleton(p, s, skeletons.performer(face=False))
-            state.measured, state.early = True, []
     sk = state.skeleton
     if state.plan_of is not sk:
         state.plan, state.plan_of = kinect.aims(sk), sk

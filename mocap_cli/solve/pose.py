@@ -81,49 +81,63 @@ def _decode(jpeg: bytes):
     return cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_REDUCED_COLOR_2)
 
 
+def tracker():
+    """A MediaPipe Pose graph for a video (each frame's person searched where the last
+    frame's was; close it after use); this process is marked as one that ran MediaPipe."""
+    global _RAN_HERE
+    _RAN_HERE = True  # (in a worker, only the worker is marked)
+    return mediapipe().solutions.pose.Pose(static_image_mode=False, model_complexity=1, smooth_landmarks=True,
+                                           min_detection_confidence=0.5, min_tracking_confidence=0.5)
+
+
+def landmarks_of(graph, jpeg: bytes):
+    """One JPEG frame's landmarks from ``tracker()``'s graph: image (33, 2) normalised,
+    visibility (33,) and world (33, 3) metres, or None when no person is found."""
+    import cv2
+
+    image = _decode(jpeg)
+    if image is None:
+        return None
+    result = graph.process(cv2.cvtColor(image, cv2.COLOR_BGR2RGB))
+    if result.pose_landmarks is None:
+        return None
+    seen = result.pose_landmarks.landmark
+    return (np.array([(p.x, p.y) for p in seen]), np.array([p.visibility for p in seen]),
+            np.array([(p.x, p.y, p.z) for p in result.pose_world_landmarks.landmark]))
+
+
 def _estimate(records, depth_of, camera) -> Poses:
     """Landmarks of ``records`` (JPEG bytes, or records ``depth_of`` splits into JPEG and
     depth) in this process."""
-    import cv2
-
-    global _RAN_HERE
-    _RAN_HERE = True  # (in a worker, only the worker is marked)
-    mp = mediapipe()
     F = len(records)
     out = Poses(np.zeros((F, 33, 2)), np.zeros((F, 33)), np.zeros((F, 33, 3)), np.zeros(F, dtype=bool))
-    lift = _Lifter(camera) if depth_of is not None else None
+    lift = Lifter(camera) if depth_of is not None else None
     if lift is not None:
         out.points, out.has_depth, floor = np.zeros((F, 33, 3)), np.zeros((F, 33), dtype=bool), []
     with quiet_native_output(), warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        pose = mp.solutions.pose.Pose(static_image_mode=False, model_complexity=1, smooth_landmarks=True,
-                                      min_detection_confidence=0.5, min_tracking_confidence=0.5)
+        graph = tracker()
         try:
             for f, rec in enumerate(records):
                 advance()
                 jpeg, depth = depth_of(rec) if depth_of is not None else (rec, None)
-                image = _decode(jpeg)
-                if image is None:
-                    continue
-                result = pose.process(cv2.cvtColor(image, cv2.COLOR_BGR2RGB))
-                if result.pose_landmarks is None:
+                found = landmarks_of(graph, jpeg)
+                if found is None:
                     continue
                 out.found[f] = True
-                out.image[f] = [(p.x, p.y) for p in result.pose_landmarks.landmark]
-                out.visibility[f] = [p.visibility for p in result.pose_landmarks.landmark]
-                out.world[f] = [(p.x, p.y, p.z) for p in result.pose_world_landmarks.landmark]
+                out.image[f], out.visibility[f], out.world[f] = found
                 if lift is not None:  # the floor from every fifth frame, under the feet it shows
                     feet = [i for i in FEET if out.visibility[f, i] >= FLOOR_VISIBILITY] if f % 5 == 0 else []
                     out.points[f], out.has_depth[f], under = lift(out.image[f], depth, feet)
                     floor.append(under)
         finally:
-            pose.close()
+            graph.close()
     if lift is not None:
         out.floor = np.concatenate(floor) if floor else np.zeros((0, 3))
     return out
 
 
-class _Lifter:
+class Lifter:
     """Landmarks of one frame to camera space through its registered depth.
 
     A depth pixel at depth z lands at colour (base_u + fx * shift_m / z, base_v): its
