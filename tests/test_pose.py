@@ -9,7 +9,7 @@ import pytest
 from click.testing import CliRunner
 
 from devices import kinect2, kinect_camera
-from formats import rawtake
+from formats import rawtake, skeletons
 from mocap_cli import simulate
 from mocap_cli.cli import cli
 from mocap_cli.errors import InputError
@@ -116,6 +116,18 @@ def test_the_live_body_worker_gives_the_joints_of_the_offline_solve(rgbd):
           f"tracked in {100 * same:.1f} %")
     assert same == 1.0 and err.max() < 1e-6
     assert np.all(np.linalg.norm(live, axis=-1) > 0.5)  # every joint, held or hung, on the body 1.6 m away
+    parents = skeletons.kinect_v2_parents()
+    bones = [(NAMES.index(c), NAMES.index(p)) for c, p in parents.items() if p is not None]
+    lengths = np.linalg.norm(live[:, [c for c, _ in bones]] - live[:, [p for _, p in bones]], axis=-1)
+    assert lengths.max() < 0.7, lengths.max()  # none left on the wall behind the card, 1.9 m further
+    held = 0
+    for j in range(kinect2.JOINTS):  # an untracked joint stays where it was last tracked
+        seen = live_states[:, j] != kinect2.NOT_TRACKED
+        last = np.maximum.accumulate(np.where(seen, np.arange(len(seen)), -1))
+        hold = ~seen & (last >= 0)
+        np.testing.assert_array_equal(live[hold, j], live[last[hold], j])
+        held += int(hold.sum())
+    assert held > 0  # the card's hands and legs come and go
 
 
 def test_rgbd_take_solves_through_the_command_with_the_head_above_the_shoulders(rgbd, tmp_path):

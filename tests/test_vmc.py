@@ -270,6 +270,40 @@ def test_the_live_body_solve_turns_every_joint_as_the_offline_one():
     assert np.degrees(rot.angle_between(offline, live)).max() < 1e-6
 
 
+def test_the_live_body_levels_the_world_by_the_body_once_measured_when_no_floor_is_given():
+    """A real recording (NTU RGB+D, which keeps no floor plane) frame by frame through the
+    live body solve from positions: until its bones are measured the camera is taken as
+    level at the floor's height (the hips at the camera's height, near 0), then the world is
+    levelled and lifted by the body's own floor (``kinect.body_floor`` of those frames): the
+    ankles stand just above y = 0 from then on."""
+    from formats import bodies
+    from mocap_cli.solve import causal, kinect
+
+    rec = bodies.read(DATA / "kinect" / "ntu_S001C001P001R001A001.skeleton")
+    person = rec.order()[0]
+    present = rec.present[:, person]
+    camera, states = rec.positions[present, person], rec.states[present, person]
+    state, hips = causal.Body(), []
+    for f in range(len(camera)):
+        hips.append(causal.positions_frame(state, camera[f], states[f], np.zeros(4), f / 30.0)[1])
+        if f == causal.MEASURE_FRAMES - 2:
+            assert not state.floor_known and np.allclose(state.to_world, kinect.camera_to_world(np.zeros((1, 4))))
+    n = causal.MEASURE_FRAMES
+    expected = kinect.camera_to_world(kinect.body_floor(camera[:n], states[:n])[None])
+    assert state.floor_known and np.allclose(state.to_world, expected)
+    m = state.to_world
+    ankles = (camera[n:, [14, 18]] @ m[:3, :3].T + m[:3, 3])[..., 1]  # AnkleLeft, AnkleRight
+    assert 0.0 < np.median(ankles) < 0.15, np.median(ankles)
+    assert abs(np.median(np.array(hips)[:n - 1, 1])) < 0.3  # the level camera's y = 0 is about hip height
+    assert 0.7 < np.median(np.array(hips)[n:, 1]) < 1.2  # then the hips stand at a person's hip height
+    # a sensor's floor plane, once given, places the world for good (its later estimates would shake the root)
+    given = causal.Body()
+    first = np.array([0.0, 0.97, 0.24, 0.8])
+    for f in range(5):
+        causal.positions_frame(given, camera[f], states[f], first if f == 0 else first + [0.1, 0.0, 0.0, 0.05 * f], f)
+    assert np.allclose(given.to_world, kinect.camera_to_world(first[None]))
+
+
 def test_received_bones_keep_the_rig_but_the_hips_place_and_drop_what_is_malformed():
     from devices.osc import bundle, message
     from mocap_cli.vmc import motion_of
