@@ -31,12 +31,12 @@ class Webcam:
         self.actual: dict = {}
         self.read_failures = 0
         self.as_delivered = False  # frames handed over undecoded, as the JPEGs they came as
+        self._first = None  # the first such frame, read when it was checked
         self._cap = None
 
-    def open(self) -> None:
+    def _capture(self):
         import cv2
 
-        cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_ERROR)  # no [ WARN ] lines: we say what failed
         cap = cv2.VideoCapture(str(self.source) if isinstance(self.source, Path) else self.source)
         if not cap.isOpened():
             raise DeviceError(f"webcam {self.source}: cannot open it (is it connected, and free? "
@@ -46,13 +46,24 @@ class Webcam:
             cap.set(cv2.CAP_PROP_FRAME_WIDTH, self.requested["width"])
             cap.set(cv2.CAP_PROP_FRAME_HEIGHT, self.requested["height"])
             cap.set(cv2.CAP_PROP_FPS, self.requested["fps"])
+        return cap
+
+    def open(self) -> None:
+        import cv2
+
+        cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_ERROR)  # no [ WARN ] lines: we say what failed
+        cap = self._capture()
         self.actual = {"width": int(cap.get(cv2.CAP_PROP_FRAME_WIDTH)),
                        "height": int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT)),
                        "fps": float(cap.get(cv2.CAP_PROP_FPS) or 0.0),
                        "backend": cap.getBackendName()}
         if self.is_file:
             self.actual["frames"] = int(cap.get(cv2.CAP_PROP_FRAME_COUNT))
-        self.as_delivered = _deliver_jpegs(cap, self.is_file)
+        self._first, read = _deliver_jpegs(cap, self.is_file)
+        self.as_delivered = self._first is not None
+        if read and not self.as_delivered and self.is_file:  # a file starts again at its first frame
+            cap.release()
+            cap = self._capture()
         self.actual["jpeg"] = "as delivered" if self.as_delivered else f"encoded at quality {self.jpeg_quality}"
         self._cap = cap
 
@@ -70,7 +81,10 @@ class Webcam:
                 wait = start + n * period - time.monotonic()
                 if wait > 0:
                     time.sleep(wait)
-            ok, frame = cap.read()
+            if self._first is not None:
+                ok, frame, self._first = True, self._first, None
+            else:
+                ok, frame = cap.read()
             host = time.monotonic_ns()
             if not ok:
                 if self.is_file and self.loop and n:
@@ -102,29 +116,28 @@ class Webcam:
             self._cap = None
 
 
-def _deliver_jpegs(cap, is_file: bool) -> bool:
-    """Switch ``cap`` to hand over its frames undecoded when they are JPEGs, True if it
-    did: a file whose codec is Motion-JPEG (FFmpeg's raw packets), a camera that delivers
-    MJPG (V4L2's buffers unconverted). The first frame is checked to be a JPEG that
-    decodes, else ``cap`` is switched back; a file then starts over at its first frame."""
+def _deliver_jpegs(cap, is_file: bool):
+    """Switch ``cap`` to hand over its frames undecoded when they are JPEGs: a file whose
+    codec is Motion-JPEG (FFmpeg's raw packets; a still JPEG too), a camera that delivers
+    MJPG (V4L2's buffers unconverted). The first frame is read and checked to be a JPEG
+    that decodes, else ``cap`` is switched back. Returns (that first frame, None when
+    switched back; whether a frame was read)."""
     import cv2
     import numpy as np
 
     fourcc = (int(cap.get(cv2.CAP_PROP_FOURCC)) & 0xFFFFFFFF).to_bytes(4, "little").decode("latin-1").upper()
     if fourcc not in ("MJPG", "JPEG") or cap.getBackendName() not in ("FFMPEG", "V4L2"):
-        return False
+        return None, False
     prop, raw = (cv2.CAP_PROP_FORMAT, -1) if is_file else (cv2.CAP_PROP_CONVERT_RGB, 0)
     decoded = cap.get(prop)
     if not cap.set(prop, raw):
-        return False
+        return None, False
     ok, frame = cap.read()
     jpeg = frame.reshape(-1) if ok and frame is not None and frame.dtype == np.uint8 else np.zeros(0, np.uint8)
     good = jpeg[:2].tobytes() == b"\xff\xd8" and cv2.imdecode(jpeg, cv2.IMREAD_REDUCED_GRAYSCALE_8) is not None
     if not good:
         cap.set(prop, decoded)
-    if is_file:
-        cap.set(cv2.CAP_PROP_POS_FRAMES, 0)
-    return good
+    return (jpeg if good else None), True
 
 
 def list_cameras(max_index: int = 4) -> list[dict]:

@@ -57,6 +57,15 @@ def test_a_motion_jpeg_file_keeps_its_own_frames_and_loops(tmp_path):
     assert [f.rstrip(b"\0") for f in frames] == [f.rstrip(b"\0") for f in truth + truth[:5]]
 
 
+def test_a_photo_is_one_frame_of_its_own_bytes():
+    photo = DATA / "h36m" / "S1_Directions_1.54138969_000001.jpg"
+    cam = Webcam(str(photo), pace=False)
+    cam.open()
+    frames = list(cam.samples())
+    cam.close()
+    assert [f[2] for f in frames] == [photo.read_bytes()] and cam.actual["jpeg"] == "as delivered"
+
+
 def test_a_video_of_another_codec_is_encoded_as_jpeg(tmp_path):
     import cv2
 
