@@ -65,17 +65,17 @@ def solved(photo: Path, fov: float, folder: Path) -> np.ndarray:
 
 OWN = """
 import sys
-import cv2
+from pathlib import Path
 import numpy as np
 from mocap_cli.solve import pose
-found = pose._estimate([cv2.imencode(".jpg", cv2.imread(sys.argv[1]))[1].tobytes()], None, None)
+found = pose._estimate([Path(sys.argv[1]).read_bytes()], None, None)
 np.savez(sys.argv[2], world=found.world[0], visibility=found.visibility[0])
 """
 
 
 def mediapipe_own(photo: Path, folder: Path) -> tuple[np.ndarray, np.ndarray]:
-    """MediaPipe Pose's own metric landmarks of the photo as ``JOINTS`` (14, 3), and which of them
-    it saw (every landmark of the joint at ``SEEN`` or more). In a child process: a process that
+    """MediaPipe Pose's own metric landmarks of the photo (its own bytes, as ``record`` keeps
+    them) as ``JOINTS`` (14, 3), and which of them it saw (every landmark of the joint at ``SEEN`` or more). In a child process: a process that
     has run MediaPipe runs it in one chunk ever after, which changes the tracking of later takes."""
     out = folder / f"{photo.stem}-own.npz"
     r = subprocess.run([sys.executable, "-c", OWN, str(photo), str(out)], capture_output=True, text=True,
