@@ -89,6 +89,7 @@ class Sender:
             self.face_problem = problem
         if self.rgbd_camera is not None:
             self.poser, self.body_problem = _start(body_worker, "mocap-live-body")
+            self.status.note = self.body_problem or ""  # no body is ever counted to show it otherwise
         for t in self.threads:
             t.start()
         return self
@@ -186,7 +187,7 @@ class Sender:
             pipe.send_bytes(payload)
             answer = pipe.recv()
         except (EOFError, OSError):
-            self.body_problem = "no body: its process ended"
+            self.body_problem = self.status.note = "no body: its process ended"
             return False
         if answer is None:
             return False

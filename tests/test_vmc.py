@@ -3,6 +3,7 @@ addresses and types, Unity's bone names, the Unity-space pose composed back with
 rotations against the file's own world pose, and the send rate."""
 
 import json
+import os
 import socket
 import subprocess
 import sys
@@ -21,6 +22,7 @@ from mocap_cli.cli import cli
 from mocap_cli.retarget import retarget
 from tests.conftest import DATA
 
+ROOT = DATA.parents[1]
 WALK = DATA / "bvh" / "bvhtoolbox_walk01.bvh"
 HUMAN_BODY_BONES = {"Hips", "Spine", "Chest", "UpperChest", "Neck", "Head", "LeftEye", "RightEye", "Jaw",
                     *(f"{s}{b}" for s in ("Left", "Right") for b in (
@@ -249,6 +251,23 @@ def test_live_finds_the_body_in_colour_and_depth_and_follows_the_card(receiver, 
     assert 0.5 * twin.sway < travel[0] < 4 * twin.sway and 0.5 * twin.approach < travel[2] < 4 * twin.approach
     above = np.median(heads, axis=0)
     assert above[0] > 0.02 and above[1] > 0.1, above  # head over shoulders over hips: the body stands upright
+
+
+def test_live_colour_and_depth_without_the_pose_extra_says_which_to_install(receiver, tmp_path):
+    """The body's process cannot import MediaPipe (a ``mediapipe`` module that fails to
+    import, first on the path): the take is still recorded whole and the summary says which
+    extra would find the body."""
+    (tmp_path / "mediapipe.py").write_text("raise ImportError('hidden for this test')\n")
+    take = tmp_path / "take"
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), str(ROOT)])}
+    r = subprocess.run([sys.executable, "-m", "mocap_cli.cli", "live", "--simulate", "--kinect-mode", "rgbd",
+                        "--vmc", f"127.0.0.1:{receiver.port}", "--record", str(take), "--duration", "3"],
+                       capture_output=True, text=True, timeout=120, env=env)
+    assert r.returncode == 0, r.stderr
+    assert "no body: a body from colour video needs the pose extra: pip install 'mocap-cli[pose]'" in r.stderr
+    assert "sent 0 body bundles" in r.stderr and not receiver.packets
+    manifest = json.loads((take / "take.json").read_text())
+    assert manifest["status"] == "complete" and manifest["counts"]["kinect-rgbd"]["written"] > 0
 
 
 def test_the_live_body_solve_turns_every_joint_as_the_offline_one():
