@@ -62,7 +62,7 @@ def webcam_size(size: str) -> tuple[int, int]:
 @click.option("--duration", type=click.FloatRange(min=0, min_open=True), help="Seconds to record (default: until Ctrl-C).")
 @click.option("--fov", callback=fov_option, metavar="DEG|CAMERA",
               help="The webcam's horizontal field of view, kept in the take: degrees or a known camera "
-                   f"({LENS_NAMES}).")
+                   f"({LENS_NAMES}); default: a photo's own Exif lens, where it has one.")
 @click.option("--height", type=click.FloatRange(min=0.5, max=2.5), metavar="METRES",
               help="The performer's height, kept in the take (it scales a body solved from webcam video).")
 @click.option("--vmc-in", "vmc_in", metavar="[HOST:]PORT",
@@ -94,6 +94,7 @@ def command(take_dir, gloves, kinect, kinect_mode, webcam, size, duration, fov, 
     from mocap_cli import rig
     from mocap_cli.live import LiveStatus
     from mocap_cli.record import record
+    from mocap_cli.solve import lens
 
     size_wh = webcam_size(size)
     specs = glove_specs(gloves)
@@ -111,6 +112,10 @@ def command(take_dir, gloves, kinect, kinect_mode, webcam, size, duration, fov, 
         for s in streams:
             if s.kind == "webcam" and fov is not None:
                 s.info.update(fov_deg=fov, fov_source="given (record --fov)")
+            elif s.kind == "webcam" and s.driver.is_file and not simulate:
+                found = lens.from_metadata(s.driver.source)
+                if found:
+                    s.info.update(fov_deg=found[0], fov_source=found[1])
         def started(names):
             click.echo(f"recording {', '.join(names)} into {take_dir}"
                        + (f" for {duration:g} s" if duration else "; Ctrl-C ends the take"), err=True)

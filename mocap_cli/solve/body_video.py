@@ -254,11 +254,11 @@ def rgbd_track(stream, times, camera: dict, skeleton=None, workers=None, progres
 
 
 def webcam_track(stream, times, skeleton=None, height: float | None = None, workers=None, progress=None,
-                 fov: float | None = None):
+                 fov: float | None = None, fov_source: str = "given"):
     """The body track of a webcam stream, from MediaPipe's metric world landmarks placed by
     the image (monocular: the depth is approximate); ``fov``: the camera's horizontal field
     of view in degrees (default: estimated from the person, else ``FOV_DEG``; the track's meta
-    says which)."""
+    says which: ``fov_source`` for a given one)."""
     import cv2
 
     poses = pose.estimate(stream.payloads, workers=workers, progress=progress)
@@ -266,7 +266,7 @@ def webcam_track(stream, times, skeleton=None, height: float | None = None, work
     h, w = first.shape[:2] if first is not None else (480, 640)
     lens = None if fov else lens_from_person(poses, (w, h), _rate(times))
     if fov:
-        source = "given"
+        source = fov_source
     elif lens:
         fov, source = lens[0], f"estimated from the person ({lens[1]:.0f}-{lens[2]:.0f} degrees)"
     else:

@@ -1,5 +1,5 @@
-"""The webcam's lens: its horizontal field of view, given, known by a camera's name, or
-estimated from the person it filmed.
+"""The webcam's lens: its horizontal field of view, given, known by a camera's name, read
+from a photo's Exif, or estimated from the person it filmed.
 
 Degrees of horizontal field of view throughout; image coordinates in pixels from the
 frame's centre, x to the right and y down (MediaPipe's axes, as its metric landmarks').
@@ -25,6 +25,36 @@ def _horizontal(diagonal_deg: float) -> float:
 LENSES = {"kinect-v2": 84.1, "logitech-c920": _horizontal(78.0), "logitech-c922": _horizontal(78.0),
           "logitech-c270": _horizontal(55.0), "logitech-brio": _horizontal(90.0),
           "lifecam-hd-3000": _horizontal(68.5), "razer-kiyo": _horizontal(81.6)}
+
+
+FILM_DIAGONAL_MM = float(np.hypot(36.0, 24.0))  # 35 mm film's frame
+HEAD_BYTES = 1 << 20  # of a photo read for its Exif and frame header (APP segments come first)
+
+
+def from_35mm(focal_35mm: float, width: int, height: int) -> float:
+    """The horizontal field of view (degrees) of a ``width`` x ``height`` frame whose lens is
+    ``focal_35mm`` in 35 mm film terms: the focal length that gives 36 x 24 mm film the same
+    diagonal angle."""
+    half_diagonal = np.arctan(FILM_DIAGONAL_MM / 2.0 / focal_35mm)
+    return float(np.degrees(2 * np.arctan(np.tan(half_diagonal) * width / np.hypot(width, height))))
+
+
+def from_metadata(path) -> tuple[float, str] | None:
+    """The lens a file's own metadata gives, as (horizontal degrees, where it came from), or
+    None: a JPEG photo's Exif FocalLengthIn35mmFilm, across the frame as it is shown (turned
+    by its Exif orientation, as OpenCV decodes it). Video containers' lens keys are not read."""
+    from formats import exif
+
+    try:
+        with open(path, "rb") as f:
+            tags = exif.lens_tags(f.read(HEAD_BYTES))
+    except OSError:
+        return None
+    if not tags.get("focal_35mm") or not tags.get("width") or not tags.get("height"):
+        return None
+    w, h = (tags["height"], tags["width"]) if tags.get("orientation", 1) >= 5 else (tags["width"], tags["height"])
+    return (round(from_35mm(tags["focal_35mm"], w, h), 1),
+            f"the file's Exif (FocalLengthIn35mmFilm {tags['focal_35mm']:g} mm)")
 
 
 def field_of_view(value) -> float:

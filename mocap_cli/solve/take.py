@@ -72,7 +72,9 @@ def body_track(stream, times, how: str, device: dict, height: float | None, prog
             raise InputError(f"{stream.name}: the take holds no camera parameters for its colour + depth frames "
                              "(recorded by an older version?): its body cannot be solved")
         return body_video.rgbd_track(stream, times, device["camera"], progress=progress)
-    return body_video.webcam_track(stream, times, height=height, progress=progress, fov=fov or device.get("fov_deg"))
+    kept = fov is None and device.get("fov_deg") is not None  # record's --fov, or the file's own metadata
+    return body_video.webcam_track(stream, times, height=height, progress=progress, fov=fov or device.get("fov_deg"),
+                                   fov_source=device.get("fov_source", "given") if kept else "given")
 
 
 def body_source(take, body: str = "auto") -> tuple[str | None, str | None]:
@@ -143,7 +145,8 @@ def solve_take(path, fps: float | None = None, offsets: dict | None = None, cali
 
                 skeleton = skeletons.with_image(skeleton)
                 tracks.append(body_video.image_track(track, skeleton))
-            if how == "webcam" and track.meta["fov_source"] != "given":  # the depth hangs on the lens: say whose
+            # the depth hangs on the lens: say whose, unless the user gave it
+            if how == "webcam" and not track.meta["fov_source"].startswith("given"):
                 warnings.append(f"{body_name}: the lens taken as {track.meta['fov_deg']:.0f} degrees horizontal, "
                                 f"{track.meta['fov_source']}; --fov DEG|CAMERA sets it")
             body_span = (track.times[0], track.times[-1], len(track.times))
