@@ -294,7 +294,8 @@ def test_the_live_body_levels_the_world_by_the_body_once_measured_when_no_floor_
     live body solve from positions: until its bones are measured the camera is taken as
     level at the floor's height (the hips at the camera's height, near 0), then the world is
     levelled and lifted by the body's own floor (``kinect.body_floor`` of those frames): the
-    ankles stand just above y = 0 from then on."""
+    ankles stand just above y = 0 from then on; a sensor's floor plane, when one comes,
+    places it instead, for good."""
     from formats import bodies
     from mocap_cli.solve import causal, kinect
 
@@ -306,10 +307,10 @@ def test_the_live_body_levels_the_world_by_the_body_once_measured_when_no_floor_
     for f in range(len(camera)):
         hips.append(causal.positions_frame(state, camera[f], states[f], np.zeros(4), f / 30.0)[1])
         if f == causal.MEASURE_FRAMES - 2:
-            assert not state.floor_known and np.allclose(state.to_world, kinect.camera_to_world(np.zeros((1, 4))))
+            assert state.floor is None and np.allclose(state.to_world, kinect.camera_to_world(np.zeros((1, 4))))
     n = causal.MEASURE_FRAMES
     expected = kinect.camera_to_world(kinect.body_floor(camera[:n], states[:n])[None])
-    assert state.floor_known and np.allclose(state.to_world, expected)
+    assert state.floor == "body" and np.allclose(state.to_world, expected)
     m = state.to_world
     ankles = (camera[n:, [14, 18]] @ m[:3, :3].T + m[:3, 3])[..., 1]  # AnkleLeft, AnkleRight
     assert 0.0 < np.median(ankles) < 0.15, np.median(ankles)
@@ -320,7 +321,11 @@ def test_the_live_body_levels_the_world_by_the_body_once_measured_when_no_floor_
     first = np.array([0.0, 0.97, 0.24, 0.8])
     for f in range(5):
         causal.positions_frame(given, camera[f], states[f], first if f == 0 else first + [0.1, 0.0, 0.0, 0.05 * f], f)
-    assert np.allclose(given.to_world, kinect.camera_to_world(first[None]))
+    assert given.floor == "sensor" and np.allclose(given.to_world, kinect.camera_to_world(first[None]))
+    # and replaces the body's own floor when it comes after it (a colour + depth Kinect fits the
+    # floor under the feet once it has seen enough of it)
+    causal.positions_frame(state, camera[-1], states[-1], first, 1000.0)
+    assert state.floor == "sensor" and np.allclose(state.to_world, kinect.camera_to_world(first[None]))
 
 
 def test_received_bones_keep_the_rig_but_the_hips_place_and_drop_what_is_malformed():

@@ -136,9 +136,9 @@ class Body:
 
     skeleton: object = field(default_factory=lambda: skeletons.performer(face=False))
     to_world: np.ndarray | None = None
-    floor_known: bool = False  # to_world levelled by a floor (the sensor's or the body's)
+    floor: str | None = None  # what levels to_world: "sensor" (a floor plane), "body" (its feet), None (level)
     tracking_id: int | None = None
-    early: list = field(default_factory=list)  # (positions, states) of the first tracked frames
+    early: list = field(default_factory=list)  # (camera positions, states) of the first tracked frames
     measured: bool = False
     plan: list | None = None  # kinect.aims of the skeleton ``plan_of``
     plan_of: object = None
@@ -167,10 +167,11 @@ def positions_frame(state: Body, camera: np.ndarray, joint_state: np.ndarray, pl
                     host_s: float) -> tuple[np.ndarray, np.ndarray]:
     """``body_frame`` of one body's 25 Kinect joints in camera space (m, (25, 3)), their
     tracking states (25,) and the sensor's floor plane (4,; zeros when it saw none). Until a
-    floor is known the camera is taken as level at the floor's height; the first floor plane
-    given, else the body's own floor once it is measured, places the world from then on."""
-    if np.linalg.norm(plane[:3]) > 0.5 and not state.floor_known:
-        state.to_world, state.floor_known = kinect.camera_to_world(plane[None]), True
+    floor is known the camera is taken as level at the floor's height; the body's own floor
+    once it is measured places the world, and the first floor plane the sensor gives places
+    it for good (its later estimates would shake the root)."""
+    if np.linalg.norm(plane[:3]) > 0.5 and state.floor != "sensor":
+        state.to_world, state.floor = kinect.camera_to_world(plane[None]), "sensor"
     elif state.to_world is None:
         state.to_world = kinect.camera_to_world(np.zeros((1, 4)))
     if not state.measured:
@@ -179,8 +180,8 @@ def positions_frame(state: Body, camera: np.ndarray, joint_state: np.ndarray, pl
             c, s = (np.stack(x) for x in zip(*state.early))
             state.skeleton, _ = kinect.measured_skeleton(c, s, skeletons.performer(face=False))  # lengths: any frame
             floor = kinect.body_floor(c, s)
-            if not state.floor_known and np.linalg.norm(floor[:3]) > 0.5:
-                state.to_world, state.floor_known = kinect.camera_to_world(floor[None]), True
+            if state.floor is None and np.linalg.norm(floor[:3]) > 0.5:
+                state.to_world, state.floor = kinect.camera_to_world(floor[None]), "body"
             state.measured, state.early = True, []
     m = state.to_world
     pos = camera @ m[:3, :3].T + m[:3, 3]
