@@ -13,7 +13,6 @@ from __future__ import annotations
 import struct
 
 FOCAL_35MM, FOCAL, ORIENTATION, EXIF_IFD = 0xA405, 0x920A, 0x0112, 0x8769
-MAX_ENTRIES = 512  # more in one IFD than any camera writes: the file is damaged
 SOF = {0xC0, 0xC1, 0xC2, 0xC3, 0xC5, 0xC6, 0xC7, 0xC9, 0xCA, 0xCB, 0xCD, 0xCE, 0xCF}  # frame headers
 
 
@@ -23,7 +22,7 @@ def _ifd(tiff: bytes, offset: int, order: str) -> dict[int, float]:
     if not 0 <= offset <= len(tiff) - 2:
         return out
     (count,) = struct.unpack_from(order + "H", tiff, offset)
-    for i in range(min(count, MAX_ENTRIES)):
+    for i in range(count):  # at most 65,535, each checked to lie inside the segment
         at = offset + 2 + 12 * i
         if at + 12 > len(tiff):
             break

@@ -37,6 +37,8 @@ def test_35mm_equivalents_follow_the_film_s_geometry():
     diagonal = 2 * np.arctan(np.hypot(36, 24) / 2 / 57)
     assert got[0] == round(np.degrees(2 * np.arctan(np.tan(diagonal / 2) * 0.8)), 1) == 33.8
     assert "FocalLengthIn35mmFilm 57" in got[1]
+    for other in ("astronaut.jpg", "xmp_no_exif.jpg", "missing.jpg"):  # no Exif lens, no Exif, no file
+        assert lens.from_metadata(DATA / "images" / other) is None
 
 
 def test_a_turned_photo_gives_the_lens_across_the_frame_as_shown(tmp_path):
