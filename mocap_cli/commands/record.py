@@ -62,7 +62,7 @@ def webcam_size(size: str) -> tuple[int, int]:
 @click.option("--duration", type=click.FloatRange(min=0, min_open=True), help="Seconds to record (default: until Ctrl-C).")
 @click.option("--fov", callback=fov_option, metavar="DEG|CAMERA",
               help="The webcam's horizontal field of view, kept in the take: degrees or a known camera "
-                   f"({LENS_NAMES}); default: a photo's own Exif lens, where it has one.")
+                   f"({LENS_NAMES}); default: the file's own (a photo's Exif, a movie's QuickTime lens key).")
 @click.option("--height", type=click.FloatRange(min=0.5, max=2.5), metavar="METRES",
               help="The performer's height, kept in the take (it scales a body solved from webcam video).")
 @click.option("--vmc-in", "vmc_in", metavar="[HOST:]PORT",

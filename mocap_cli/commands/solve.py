@@ -151,7 +151,7 @@ def several(sources, given: dict) -> None:
               help="The performer's height, which scales a webcam body (default: the take's, else 1.75).")
 @click.option("--fov", callback=fov_option, metavar="DEG|CAMERA",
               help=f"The webcam's horizontal field of view: degrees or a known camera ({LENS_NAMES}); default "
-                   "the take's (record --fov, or a photo's Exif), else estimated from the person (a body seen to "
+                   "the take's (record --fov, or the file's metadata), else estimated from the person (a body seen to "
                    "the knees), else 65; solve says which.")
 @click.option("--origin/--keep-camera-space", default=True, show_default=True,
               help="Put the performer's first-frame root above the origin, facing +Z, feet on the floor; or keep "

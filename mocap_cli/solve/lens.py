@@ -1,5 +1,5 @@
 """The webcam's lens: its horizontal field of view, given, known by a camera's name, read
-from a photo's Exif, or estimated from the person it filmed.
+from a photo's Exif or a movie's QuickTime metadata, or estimated from the person it filmed.
 
 Degrees of horizontal field of view throughout; image coordinates in pixels from the
 frame's centre, x to the right and y down (MediaPipe's axes, as its metric landmarks').
@@ -29,6 +29,7 @@ LENSES = {"kinect-v2": 84.1, "logitech-c920": _horizontal(78.0), "logitech-c922"
 
 FILM_DIAGONAL_MM = float(np.hypot(36.0, 24.0))  # 35 mm film's frame
 HEAD_BYTES = 1 << 20  # of a photo read for its Exif and frame header (APP segments come first)
+MOVIE_LENS_KEY = "com.apple.quicktime.camera.focal_length.35mm_equivalent"
 
 
 def from_35mm(focal_35mm: float, width: int, height: int) -> float:
@@ -42,19 +43,43 @@ def from_35mm(focal_35mm: float, width: int, height: int) -> float:
 def from_metadata(path) -> tuple[float, str] | None:
     """The lens a file's own metadata gives, as (horizontal degrees, where it came from), or
     None: a JPEG photo's Exif FocalLengthIn35mmFilm, across the frame as it is shown (turned
-    by its Exif orientation, as OpenCV decodes it). Video containers' lens keys are not read."""
+    by its Exif orientation, as OpenCV decodes it); a movie's ``MOVIE_LENS_KEY`` (QuickTime
+    ``mdta`` metadata, text such as "26" or "26.00mm"), across the frames OpenCV delivers."""
     from formats import exif
 
     try:
         with open(path, "rb") as f:
-            tags = exif.lens_tags(f.read(HEAD_BYTES))
+            head = f.read(HEAD_BYTES)
     except OSError:
         return None
+    if head[:2] != b"\xff\xd8":
+        return _movie_lens(path)
+    tags = exif.lens_tags(head)
     if not tags.get("focal_35mm") or not tags.get("width") or not tags.get("height"):
         return None
     w, h = (tags["height"], tags["width"]) if tags.get("orientation", 1) >= 5 else (tags["width"], tags["height"])
     return (round(from_35mm(tags["focal_35mm"], w, h), 1),
             f"the file's Exif (FocalLengthIn35mmFilm {tags['focal_35mm']:g} mm)")
+
+
+def _movie_lens(path) -> tuple[float, str] | None:
+    import re
+
+    import cv2
+
+    from formats import qtmeta
+
+    text = qtmeta.keys(path).get(MOVIE_LENS_KEY, "")
+    number = re.match(r"\s*(\d+(?:\.\d*)?)", text)
+    if not number or float(number[1]) <= 0:
+        return None
+    cap = cv2.VideoCapture(str(path))
+    w, h = cap.get(cv2.CAP_PROP_FRAME_WIDTH), cap.get(cv2.CAP_PROP_FRAME_HEIGHT)
+    cap.release()
+    if w <= 0 or h <= 0:
+        return None
+    return (round(from_35mm(float(number[1]), w, h), 1),
+            f"the file's QuickTime metadata (35 mm equivalent {text.strip()})")
 
 
 def field_of_view(value) -> float:

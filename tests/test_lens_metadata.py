@@ -1,6 +1,6 @@
-"""A photo's lens from its own Exif: a real phone photo against another reader's listing of
-its tags, 35 mm film geometry, and damaged or hostile files that must give fewer tags,
-never an error or a hang."""
+"""A lens from the file's own metadata: a real phone photo's Exif against another reader's
+listing of its tags, movies FFmpeg wrote with Apple's QuickTime lens key, 35 mm film
+geometry, and damaged or hostile files that must give fewer tags, never an error or a hang."""
 
 import json
 import struct
@@ -10,7 +10,7 @@ import sys
 import numpy as np
 from click.testing import CliRunner
 
-from formats import exif
+from formats import exif, qtmeta
 from mocap_cli.cli import cli
 from mocap_cli.solve import lens
 from tests.conftest import DATA
@@ -124,3 +124,62 @@ def test_solve_says_the_lens_came_from_the_photo_s_exif(tmp_path):
     expected = round(lens.from_35mm(45, 1000, 1002), 1)  # the Human3.6M photos are 1000 x 1002
     assert f"the lens taken as {expected:.0f} degrees horizontal, the file's Exif (FocalLengthIn35mmFilm 45 mm)" \
         in r.stderr
+
+
+MOVIES = {"ffmpeg_lens_26mm.mov": ("26", 160, 120), "ffmpeg_lens_13mm.mp4": ("13.00mm", 192, 108)}
+
+
+def test_movies_ffmpeg_wrote_give_the_lens_key_it_was_given():
+    for name, (text, w, h) in MOVIES.items():
+        found = qtmeta.keys(DATA / "video" / name)
+        assert found[lens.MOVIE_LENS_KEY] == text and found["encoder"].startswith("Lavf")  # FFmpeg's own key
+        deg, source = lens.from_metadata(DATA / "video" / name)
+        assert deg == round(lens.from_35mm(float(text.rstrip("m")), w, h), 1) and "QuickTime" in source
+    avi = DATA / "video" / "ntu_sample.avi"  # RIFF, not boxes: no keys
+    assert qtmeta.keys(avi) == {} and lens.from_metadata(avi) is None
+
+
+def box(kind: bytes, body: bytes) -> bytes:
+    return struct.pack(">I", 8 + len(body)) + kind + body
+
+
+def test_apple_s_layout_a_meta_box_without_version_under_moov_or_a_track(tmp_path):
+    key = lens.MOVIE_LENS_KEY.encode()
+    meta = box(b"hdlr", b"\0" * 8 + b"mdta" + b"\0" * 13) + \
+        box(b"keys", b"\0\0\0\0" + struct.pack(">I", 1) + box(b"mdta", key)) + \
+        box(b"ilst", box(struct.pack(">I", 1), box(b"data", struct.pack(">II", 1, 0) + b"24.00mm")))
+    path = tmp_path / "apple.mov"
+    large = struct.pack(">I4sQ", 1, b"meta", 16 + len(meta)) + meta  # a 64-bit size, as a writer may use
+    for moov in (box(b"moov", box(b"meta", meta)), box(b"moov", box(b"trak", box(b"meta", meta))), box(b"moov", large)):
+        path.write_bytes(box(b"ftyp", b"qt  \0\0\0\0") + box(b"mdat", b"\0" * 64) + moov)
+        assert qtmeta.keys(path) == {lens.MOVIE_LENS_KEY: "24.00mm"}
+
+
+def test_damaged_movies_give_fewer_keys_never_an_error(tmp_path):
+    data = (DATA / "video" / "ffmpeg_lens_26mm.mov").read_bytes()
+    moov = data.index(b"moov") - 4
+    rng = np.random.default_rng(11)
+    path = tmp_path / "damaged.mov"
+    for cut in [*range(0, 24), *range(moov, len(data), 37)]:
+        path.write_bytes(data[:cut])
+        assert set(qtmeta.keys(path)) <= {lens.MOVIE_LENS_KEY, "encoder"}
+    for _ in range(300):
+        b = bytearray(data)
+        for at in rng.integers(moov, len(data), 3):
+            b[at] = rng.integers(0, 256)
+        path.write_bytes(bytes(b))
+        qtmeta.keys(path)
+        lens.from_metadata(path)
+    # empty, zeros, a 64-bit size past the end, a box to the end of the file, a child larger than its parent
+    for body in (b"", b"\0" * 64, struct.pack(">I4sQ", 1, b"moov", 2 ** 62), struct.pack(">I4s", 0, b"free") + b"x" * 9,
+                 struct.pack(">I4s", 9, b"moov") + box(b"meta", b"")):
+        path.write_bytes(body)
+        assert qtmeta.keys(path) == {}
+
+
+def test_record_keeps_the_lens_of_a_movie_s_metadata(tmp_path):
+    take = tmp_path / "take"
+    r = CliRunner().invoke(cli, ["record", "-o", str(take), "--webcam", str(DATA / "video" / "ffmpeg_lens_26mm.mov")])
+    assert r.exit_code == 0, r.output
+    device = json.loads((take / "take.json").read_text())["devices"]["webcam"]
+    assert device["fov_deg"] == round(lens.from_35mm(26, 160, 120), 1) and "QuickTime" in device["fov_source"]
