@@ -63,6 +63,7 @@ def lens_tags(data: bytes) -> dict:
     if data[:2] != b"\xff\xd8":
         return {}
     out: dict = {}
+    exif_read = False  # the first Exif APP1 only
     i = 2
     while i + 4 <= len(data):
         if data[i] != 0xFF:
@@ -78,14 +79,12 @@ def lens_tags(data: bytes) -> dict:
         if length < 2 or kind in (0xD9, 0xDA):  # end of image, start of scan: no more headers
             break
         body = data[i + 4:i + 2 + length]
-        if kind == 0xE1 and body.startswith(b"Exif\0\0") and "exif" not in out:  # (other APP1s: XMP)
-            tags = _exif(body)
-            out["exif"] = True
+        if kind == 0xE1 and body.startswith(b"Exif\0\0") and not exif_read:  # (other APP1s: XMP)
+            tags, exif_read = _exif(body), True
             names = {FOCAL_35MM: "focal_35mm", FOCAL: "focal_mm", ORIENTATION: "orientation"}
             out.update({names[t]: v for t, v in tags.items() if t in names and v})
         elif kind in SOF and len(body) >= 5:
             out["height"], out["width"] = struct.unpack_from(">HH", body, 1)
             break
         i += 2 + length
-    out.pop("exif", None)
     return out

@@ -323,7 +323,7 @@ def body_worker(pipe) -> None:
             continue
         image, visibility, _ = found
         look = not plane.any() and frame % 5 == 0  # the floor from every fifth frame until it is found
-        feet = [i for i in pose.FEET if visibility[i] >= pose.FLOOR_VISIBILITY] if look else []
+        feet = pose.seen_feet(visibility) if look else []
         points, ok, floor = lift(image, depth, feet)
         if len(floor):
             under.append(floor)

@@ -12,19 +12,19 @@ import numpy as np
 from mocap_cli.solve.pose import TRACKED, Poses
 
 FOV_DEG = 65.0  # a webcam's horizontal field of view, when neither the take nor the user gives one
-WIDE = 16.0 / np.hypot(16.0, 9.0)  # a 16:9 frame's width over its diagonal
 
 
-def _horizontal(diagonal_deg: float) -> float:
-    """A 16:9 camera's horizontal field of view (degrees) from its diagonal one (vendors quote that)."""
-    return round(float(np.degrees(2 * np.arctan(np.tan(np.radians(diagonal_deg) / 2) * WIDE))), 1)
+def _horizontal(diagonal_deg: float, width: float = 16.0, height: float = 9.0) -> float:
+    """The horizontal field of view (degrees) of a ``width`` x ``height`` frame from its
+    diagonal one (webcam vendors quote the diagonal, at 16:9)."""
+    return float(np.degrees(2 * np.arctan(np.tan(np.radians(diagonal_deg) / 2) * width / np.hypot(width, height))))
 
 
 # known cameras' horizontal fields of view, degrees: the Kinect v2's colour camera, and webcams
 # from their makers' diagonal figures at 16:9 (a Brio at its widest setting)
-LENSES = {"kinect-v2": 84.1, "logitech-c920": _horizontal(78.0), "logitech-c922": _horizontal(78.0),
-          "logitech-c270": _horizontal(55.0), "logitech-brio": _horizontal(90.0),
-          "lifecam-hd-3000": _horizontal(68.5), "razer-kiyo": _horizontal(81.6)}
+LENSES = {"kinect-v2": 84.1, **{name: round(_horizontal(diagonal), 1) for name, diagonal in (
+    ("logitech-c920", 78.0), ("logitech-c922", 78.0), ("logitech-c270", 55.0), ("logitech-brio", 90.0),
+    ("lifecam-hd-3000", 68.5), ("razer-kiyo", 81.6))}}
 
 
 FILM_DIAGONAL_MM = float(np.hypot(36.0, 24.0))  # 35 mm film's frame
@@ -36,8 +36,7 @@ def from_35mm(focal_35mm: float, width: int, height: int) -> float:
     """The horizontal field of view (degrees) of a ``width`` x ``height`` frame whose lens is
     ``focal_35mm`` in 35 mm film terms: the focal length that gives 36 x 24 mm film the same
     diagonal angle."""
-    half_diagonal = np.arctan(FILM_DIAGONAL_MM / 2.0 / focal_35mm)
-    return float(np.degrees(2 * np.arctan(np.tan(half_diagonal) * width / np.hypot(width, height))))
+    return _horizontal(np.degrees(2 * np.arctan(FILM_DIAGONAL_MM / 2.0 / focal_35mm)), width, height)
 
 
 def from_metadata(path) -> tuple[float, str] | None:

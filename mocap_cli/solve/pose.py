@@ -106,6 +106,12 @@ def landmarks_of(graph, jpeg: bytes):
             np.array([(p.x, p.y, p.z) for p in result.pose_world_landmarks.landmark]))
 
 
+def seen_feet(visibility: np.ndarray) -> list[int]:
+    """The heels and toes (landmark indices) clearly seen in a frame (``visibility`` (33,)):
+    where the floor is looked for under them."""
+    return [i for i in FEET if visibility[i] >= FLOOR_VISIBILITY]
+
+
 def _estimate(records, depth_of, camera) -> Poses:
     """Landmarks of ``records`` (JPEG bytes, or records ``depth_of`` splits into JPEG and
     depth) in this process."""
@@ -127,7 +133,7 @@ def _estimate(records, depth_of, camera) -> Poses:
                 out.found[f] = True
                 out.image[f], out.visibility[f], out.world[f] = found
                 if lift is not None:  # the floor from every fifth frame, under the feet it shows
-                    feet = [i for i in FEET if out.visibility[f, i] >= FLOOR_VISIBILITY] if f % 5 == 0 else []
+                    feet = seen_feet(out.visibility[f]) if f % 5 == 0 else []
                     out.points[f], out.has_depth[f], under = lift(out.image[f], depth, feet)
                     floor.append(under)
         finally:
