@@ -1,8 +1,15 @@
-"""A body from one camera on real video: the NTU RGB+D clip in ``tests/data/video``.
+"""A body from one camera on real video: two NTU RGB+D clips in ``tests/data/video``, filmed by
+a Kinect v2's colour camera (84.1 degrees horizontal, a known lens; mirrored, as the SDK gives
+its colour frames).
 
-The clip was filmed by a Kinect v2's colour camera (84.1 degrees horizontal, a known
-lens) and its matching skeleton is not public (the NTU skeleton in ``tests/data/kinect``
-is another clip of the same room), so what is measured is what needs no skeleton:
+0. Against the Kinect's own skeleton of the same frames (``ntu_S001C001P001R001A001_rgb.avi``
+   and its ``.skeleton``, ``tests/kinect_video.py``), over the joints the Kinect tracked: the
+   distance after one similarity fit over the whole clip (where the body stands; goal <= 80 mm),
+   that fit's scale (how far: goal within 10 % of 1), the distance after a fit per frame (the
+   pose alone; goal <= 50 mm) beside MediaPipe's own metric landmarks, and the root's jitter
+   beside the Kinect's; with the lens given (``--fov kinect-v2``) and estimated from the person.
+
+The other clip (``ntu_sample.avi``, two people hugging; its skeleton is not public) gives:
 
 1. the lens ``mocap solve`` estimates from the person without ``--fov`` (its 90 % range),
    against 84.1, and the error of depth that lens gives against the known one;
@@ -42,7 +49,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from mocap_cli.solve import pose  # noqa: E402
-from tests import h36m  # noqa: E402
+from tests import h36m, kinect_video  # noqa: E402
 from tests.conftest import reference_bvh_positions  # noqa: E402
 
 CLIP = ROOT / "tests" / "data" / "video" / "ntu_sample.avi"
@@ -152,6 +159,7 @@ def main():
     print(f"Human3.6M, 4 photos: PA-MPJPE {mean[0]:.1f} mm over 14 joints, {mean[2]:.1f} over the joints seen "
           f"(goal <= 80); MediaPipe's own {mean[1]:.1f} and {mean[3]:.1f} (the body holds what the camera did not "
           "see from the last pose seen, a photo's in the neutral pose: MediaPipe guesses it)")
+    against_the_kinect()
     extra = (long_frames - frames) / 30.0
     for name, total in cpu.items():
         if name == "wall":
@@ -165,6 +173,31 @@ def main():
     print(f"wall time of solve per further video second: {(cpu_long['wall'] - cpu['wall']) / extra:.2f} s "
           f"on {os.cpu_count()} cores (MediaPipe runs in a process per core for takes of "
           f"{pose.PARALLEL_MIN_FRAMES} frames or more)")
+
+
+def jitter_mm(points: np.ndarray) -> float:
+    """The median size of the second difference (mm/frame^2) of ``points`` (F, 3), metres."""
+    return 1000 * float(np.median(np.linalg.norm(np.diff(points, 2, axis=0), axis=1)))
+
+
+def against_the_kinect():
+    """Section 0 of the module's docstring."""
+    truth, ok = kinect_video.kinect()
+    base = kinect_video.JOINTS.index("SpineBase")
+    print(f"NTU {kinect_video.CLIP.name} against its Kinect skeleton ({len(truth)} frames, {100 * ok.mean():.0f} % of "
+          f"the {len(kinect_video.JOINTS)} joints tracked; the Kinect's root jitter {jitter_mm(truth[:, base]):.1f} "
+          f"mm/frame^2; --height {kinect_video.HEIGHT}, --mirrored):")
+    with tempfile.TemporaryDirectory() as tmp:
+        for label, args in (("--fov kinect-v2", ("--fov", "kinect-v2")), ("lens from the person", ())):
+            ours = kinect_video.solved(Path(tmp), "--mirrored", *args)
+            err, scale = kinect_video.clip_fit(ours, truth, ok)
+            per = kinect_video.frame_fits(ours, truth, ok)
+            print(f"  {label}: {1000 * err[ok].mean():.1f} mm after one fit over the clip (goal <= 80), its scale "
+                  f"{scale:.3f} (goal 0.9-1.1), {1000 * per.mean():.1f} mm per frame (goal <= 50); root jitter "
+                  f"{jitter_mm(ours[:, base]):.1f} mm/frame^2")
+        own, found = kinect_video.mediapipe_own(Path(tmp))
+        per = kinect_video.frame_fits(own[found], truth[found], ok[found])
+        print(f"  MediaPipe's own metric landmarks: {1000 * per.mean():.1f} mm per frame ({found.sum()} frames found)")
 
 
 if __name__ == "__main__":

@@ -63,6 +63,9 @@ def webcam_size(size: str) -> tuple[int, int]:
 @click.option("--fov", callback=fov_option, metavar="DEG|CAMERA",
               help="The webcam's horizontal field of view, kept in the take: degrees or a known camera "
                    f"({LENS_NAMES}); default: the file's own (a photo's Exif, a movie's QuickTime lens key).")
+@click.option("--mirrored", is_flag=True,
+              help="The webcam's frames are its mirror image (a Kinect SDK's colour video, a selfie view), kept in "
+                   "the take so that solve undoes it.")
 @click.option("--height", type=click.FloatRange(min=0.5, max=2.5), metavar="METRES",
               help="The performer's height, kept in the take (it scales a body solved from webcam video).")
 @click.option("--vmc-in", "vmc_in", metavar="[HOST:]PORT",
@@ -72,7 +75,8 @@ def webcam_size(size: str) -> tuple[int, int]:
               help="Simulated twins: without device options, two gloves, a Kinect and a webcam.")
 @click.option("--keep-going", is_flag=True,
               help="Record the devices that start when others cannot (default: stop before making the take).")
-def command(take_dir, gloves, kinect, kinect_mode, webcam, size, duration, fov, height, vmc_in, simulate, keep_going):
+def command(take_dir, gloves, kinect, kinect_mode, webcam, size, duration, fov, mirrored, height, vmc_in, simulate,
+            keep_going):
     """Record every device at its own full rate, each on its own thread, stamped with one
     monotonic clock, into TAKE_DIR: a take.json manifest and one stream per device.
 
@@ -110,6 +114,8 @@ def command(take_dir, gloves, kinect, kinect_mode, webcam, size, duration, fov, 
         if listen:
             streams.append(rig.vmc_stream(*listen))
         for s in streams:
+            if s.kind == "webcam" and mirrored:
+                s.info["mirrored"] = True
             if s.kind == "webcam" and fov is not None:
                 s.info.update(fov_deg=fov, fov_source="given (record --fov)")
             elif s.kind == "webcam" and s.driver.is_file and not simulate:

@@ -68,7 +68,7 @@ fov_option = parsed_by(_field_of_view)
 
 def solve(take_dir: Path, fps=None, offsets=None, calibration=None, hand_model=None, face_model=None,
           origin: bool = True, body: str = "auto", height: float | None = None, allow_outside: bool = False,
-          person: int = 0, face: bool = True, fov: float | None = None):
+          person: int = 0, face: bool = True, fov: float | None = None, mirrored: bool | None = None):
     """The solved take or Kinect body recording, or several of them fused (``take_dir`` a list;
     ``solve.fusion``), moved to the origin unless ``origin`` is False, engine-ready (``solve.engine.ready``), with a progress bar on long face work,
     its tracking per group and its warnings shown."""
@@ -86,7 +86,8 @@ def solve(take_dir: Path, fps=None, offsets=None, calibration=None, hand_model=N
         cal = Calibration.load(calibration) if calibration else None
         bars = functools.partial(progress, min_items=VIDEO_BAR_FRAMES)  # a bar per long video step, on a terminal
         motion = solve_take(take_dir, fps, offsets, cal, hand_model, face=face, face_model=face_model,
-                            progress=bars, body=body, height=height, allow_outside=allow_outside, fov=fov)
+                            progress=bars, body=body, height=height, allow_outside=allow_outside, fov=fov,
+                            mirrored=mirrored)
     else:
         from mocap_cli.solve.recording import solve_recording
 
@@ -112,6 +113,7 @@ def several(sources, given: dict) -> None:
     single = {"--calibration": "calibration", "--save-calibration": "save_calibration", "--hand-model": "hand_model",
               "--offset": "offsets", "--face-model": "face_model", "--height": "height", "--fov": "fov"}
     used = [flag for flag, name in single.items() if given[name]]
+    used += [] if given["mirrored"] is None else ["--mirrored" if given["mirrored"] else "--not-mirrored"]
     used += [flag for flag, name, default in (("--body", "body", "auto"), ("--face", "face", "auto"))
              if given[name] != default]
     if used:
@@ -153,6 +155,9 @@ def several(sources, given: dict) -> None:
               help=f"The webcam's horizontal field of view: degrees or a known camera ({LENS_NAMES}); default "
                    "the take's (record --fov, or the file's metadata), else estimated from the person (a body seen to "
                    "the knees), else 65; solve says which.")
+@click.option("--mirrored/--not-mirrored", default=None,
+              help="The webcam's frames are its mirror image (a Kinect SDK's colour frames, as in NTU RGB+D; a "
+                   "selfie view), or not [default: what the take says (record --mirrored), else not].")
 @click.option("--origin/--keep-camera-space", default=True, show_default=True,
               help="Put the performer's first-frame root above the origin, facing +Z, feet on the floor; or keep "
                    "what the sensor saw.")
@@ -166,7 +171,7 @@ def several(sources, given: dict) -> None:
                    "place and residual, left/right repairs and its share of each joint.")
 @force_option
 def command(sources, target, fps, filter_method, limits, feet, calibration, save_calibration, hand_model, offsets,
-            face_model, body, face, height, fov, origin, allow_outside, person, report, force):
+            face_model, body, face, height, fov, mirrored, origin, allow_outside, person, report, force):
     """Turn SOURCE into joints of the thesis performer on one timeline. SOURCE is a
     take folder of 'mocap record' or a Kinect v2 body recording of another recorder
     (NTU RGB+D .skeleton, Microsoft KinectReader CSV, Kinectron JSON; known by content).
@@ -196,6 +201,7 @@ def command(sources, target, fps, filter_method, limits, feet, calibration, save
       mocap solve take01 -o take01.bvh --calibration gloves.json --offset glove=-0.012
       mocap solve rgbd01 -o rgbd01.fbx
       mocap solve webcam01 -o webcam01.bvh --body webcam --height 1.68
+      mocap solve ntu01 -o ntu01.bvh --body webcam --fov kinect-v2 --mirrored --height 1.52
       mocap solve S001C001P001R001A001.skeleton -o a001.fbx --person 1
       mocap solve front.csv left.csv right.csv -o fused.bvh --report
     """
@@ -231,7 +237,8 @@ def command(sources, target, fps, filter_method, limits, feet, calibration, save
         take_only = {"--calibration": calibration, "--save-calibration": save_calibration,
                      "--hand-model": hand_model, "--offset": offsets, "--face-model": face_model, "--height": height,
                      "--allow-outside": allow_outside, "--body": body != "auto", "--face": face != "auto",
-                     "--fov": fov is not None}
+                     "--fov": fov is not None, "--mirrored": mirrored is True,
+                     "--not-mirrored": mirrored is False}
         used = [flag for flag, value in take_only.items() if value]
         if used:
             raise UserError(f"{take_dir}: {', '.join(used)}: for take folders; a body recording holds one "
@@ -248,7 +255,7 @@ def command(sources, target, fps, filter_method, limits, feet, calibration, save
 
         LBFLandmarker(face_model)  # a file that is not a model fails here, before any work
     motion = run(steps, solve(take_dir, fps, offsets, calibration, model, face_model, origin, body, height,
-                              allow_outside, person, face != "none", fov))
+                              allow_outside, person, face != "none", fov, mirrored))
     if save_calibration:
         text = calibration_json(take_calibrations(rawtake.read_take(take_dir, allow_outside)))
         with atomic_open(save_calibration, replace=force) as fh:

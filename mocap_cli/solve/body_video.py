@@ -254,14 +254,17 @@ def rgbd_track(stream, times, camera: dict, skeleton=None, workers=None, progres
 
 
 def webcam_track(stream, times, skeleton=None, height: float | None = None, workers=None, progress=None,
-                 fov: float | None = None, fov_source: str = "given"):
+                 fov: float | None = None, fov_source: str = "given", mirrored: bool = False):
     """The body track of a webcam stream, from MediaPipe's metric world landmarks placed by
     the image (monocular: the depth is approximate); ``fov``: the camera's horizontal field
     of view in degrees (default: estimated from the person, else ``FOV_DEG``; the track's meta
-    says which: ``fov_source`` for a given one)."""
+    says which: ``fov_source`` for a given one); ``mirrored``: the frames are the camera's
+    mirror image (``pose.unmirrored``)."""
     import cv2
 
     poses = pose.estimate(stream.payloads, workers=workers, progress=progress)
+    if mirrored:
+        poses = pose.unmirrored(poses)
     first = next((cv2.imdecode(np.frombuffer(p, np.uint8), cv2.IMREAD_COLOR) for p in stream.payloads[:1]), None)
     h, w = first.shape[:2] if first is not None else (480, 640)
     lens = None if fov else lens_from_person(poses, (w, h), _rate(times))
@@ -303,7 +306,7 @@ def webcam_track(stream, times, skeleton=None, height: float | None = None, work
     joints = joints * fit
     seen = landmark_states(poses.visibility, inside & poses.found[:, None])
     meta = {"landmarker": "MediaPipe Pose 0.10.14 (BlazePose full)", "depth": "monocular (approximate)",
-            "height_m": tall, "scale": scale * fit, "fov_deg": float(fov),
+            "height_m": tall, "scale": scale * fit, "fov_deg": float(fov), "mirrored": bool(mirrored),
             "fov_source": source, "floor": "not seen: the camera taken as level",
             "found_fraction": float(poses.found.mean()), "camera_positions": joints, "states": state,
             "image_positions": points * fit, "image_states": seen, "image_size": [int(w), int(h)]}

@@ -30,6 +30,15 @@ from mocap_cli.solve.track import Track
 DROP_68 = (60, 64)
 KEEP = np.array([i for i in range(68) if i not in DROP_68])
 OUTER_EYES = (36, 45)  # outer eye corners in the 68-point set
+# each of the 68 points' mirror image (iBUG 300-W's numbering): runs that the mirror reverses (the jaw, the
+# brows, the nose's base, the lips' upper and lower halves, the eyes' corners and upper lids across the face),
+# the eyes' lower lids; the nose's bridge is its own
+_RUNS = ((0, 16), (17, 26), (31, 35), (48, 54), (55, 59), (60, 64), (65, 67))
+MIRROR_68 = np.arange(68)
+for _a, _b in _RUNS:
+    MIRROR_68[_a:_b + 1] = np.arange(_b, _a - 1, -1)
+MIRROR_68[36:40], MIRROR_68[42:46] = np.arange(45, 41, -1), np.arange(39, 35, -1)
+MIRROR_68[[40, 41, 46, 47]] = [47, 46, 41, 40]
 BOX = (np.array([-0.04, -0.09]), np.array([1.4, 1.4]))  # centre offset and size in eye distances
 PARALLEL_MIN_FRAMES = 240  # shorter takes are solved in-process (starting workers costs about a second)
 JUMP = 0.35  # a frame whose eye distance changes by more than this fraction counts as lost
@@ -250,11 +259,12 @@ def to_face_frame(points68: np.ndarray, skeleton) -> np.ndarray:
     return rest_mid + out * rest_iod
 
 
-def solve(stream, times: np.ndarray, skeleton, model_path=None, progress=None) -> Track:
-    """The face track of a webcam stream (``model_path``: an LBF model for OpenCV instead of dlib)."""
+def solve(stream, times: np.ndarray, skeleton, model_path=None, progress=None, mirrored: bool = False) -> Track:
+    """The face track of a webcam stream (``model_path``: an LBF model for OpenCV instead of dlib;
+    ``mirrored``: the frames are the camera's mirror image, so each point is its mirror's, x flipped)."""
     pts, found, detections = landmarks_parallel(stream.payloads, model_path, progress=progress)
     face = skeleton.indices(skeletons.face_names())
-    trans = to_face_frame(pts, skeleton)
+    trans = to_face_frame(pts[:, MIRROR_68] * np.array([-1.0, 1.0]) if mirrored else pts, skeleton)
     trans[~found] = skeleton.offsets[face]
     rots = np.broadcast_to(skeleton.rest[face], (len(pts), len(face), 4)).copy()
     conf = np.repeat(found[:, None], len(face), axis=1).astype(np.float32)

@@ -28,6 +28,9 @@ LANDMARKS = ("nose", "left_eye_inner", "left_eye", "left_eye_outer", "right_eye_
              "right_pinky", "left_index", "right_index", "left_thumb", "right_thumb", "left_hip", "right_hip",
              "left_knee", "right_knee", "left_ankle", "right_ankle", "left_heel", "right_heel",
              "left_foot_index", "right_foot_index")
+# each landmark's mirror image: left and right swapped
+MIRROR = np.array([LANDMARKS.index(n.replace("left", "#").replace("right", "left").replace("#", "right"))
+                   for n in LANDMARKS])
 TRACKED, INFERRED = 0.65, 0.4  # MediaPipe visibility from which a landmark counts as tracked, as inferred
 PATCH = 14  # colour pixels (1920 x 1080) around a landmark whose depth pixels count
 CELL = 8  # colour pixels per cell of the depth pixels' index
@@ -61,6 +64,14 @@ class Poses:
             return None if values[0] is None else np.concatenate(values)
 
         return Poses(*(cat(n) for n in ("image", "visibility", "world", "found", "points", "has_depth", "floor")))
+
+
+def unmirrored(poses: Poses) -> Poses:
+    """The landmarks of a mirrored video (a Kinect SDK's colour frames, a selfie view) as
+    the camera saw the person: each landmark's image x flipped (1 - x) and its world x
+    negated, and left and right swapped (MediaPipe took the mirror image for a person)."""
+    return Poses(poses.image[:, MIRROR] * np.array([-1.0, 1.0]) + np.array([1.0, 0.0]),
+                 poses.visibility[:, MIRROR], poses.world[:, MIRROR] * np.array([-1.0, 1.0, 1.0]), poses.found)
 
 
 def mediapipe():

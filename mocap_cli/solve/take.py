@@ -54,10 +54,12 @@ def _silent(_label, _total):
     yield lambda done: None
 
 
-def body_track(stream, times, how: str, device: dict, height: float | None, progress=None, fov: float | None = None):
+def body_track(stream, times, how: str, device: dict, height: float | None, progress=None, fov: float | None = None,
+               mirrored: bool | None = None):
     """The body track of ``stream`` solved as ``how`` says (``body_source``); ``progress``
     hears of the video frames done; ``fov``: a webcam's horizontal field of view (degrees;
-    default the one the take keeps for it)."""
+    default the one the take keeps for it); ``mirrored``: its frames are mirrored (default:
+    what the take says, ``is_mirrored``)."""
     if how == "sdk":
         return kinect_solver.solve(stream, times)
     if how == "vmc":
@@ -74,7 +76,14 @@ def body_track(stream, times, how: str, device: dict, height: float | None, prog
         return body_video.rgbd_track(stream, times, device["camera"], progress=progress)
     kept = fov is None and device.get("fov_deg") is not None  # record's --fov, or the file's own metadata
     return body_video.webcam_track(stream, times, height=height, progress=progress, fov=fov or device.get("fov_deg"),
-                                   fov_source=device.get("fov_source", "given") if kept else "given")
+                                   fov_source=device.get("fov_source", "given") if kept else "given",
+                                   mirrored=is_mirrored(device, mirrored))
+
+
+def is_mirrored(device: dict, given: bool | None) -> bool:
+    """Whether a webcam's frames are its mirror image: ``given`` (``solve --mirrored``), else what
+    the take keeps for the device (``record --mirrored``), else not."""
+    return device.get("mirrored") is True if given is None else bool(given)
 
 
 def body_source(take, body: str = "auto") -> tuple[str | None, str | None]:
@@ -98,7 +107,8 @@ def body_source(take, body: str = "auto") -> tuple[str | None, str | None]:
 
 def solve_take(path, fps: float | None = None, offsets: dict | None = None, calibration=None,
                hand_model=None, face: bool = True, face_model=None, progress=None, body: str = "auto",
-               height: float | None = None, allow_outside: bool = False, fov: float | None = None):
+               height: float | None = None, allow_outside: bool = False, fov: float | None = None,
+               mirrored: bool | None = None):
     """Solve every stream of the take at ``path`` and merge them on one timeline.
 
     ``fps``: output rate (default: the body stream's measured rate, else 30).
@@ -112,7 +122,8 @@ def solve_take(path, fps: float | None = None, offsets: dict | None = None, cali
     step (``mocap_cli.progress.progress``); None: silent. ``allow_outside``: stream files
     may lie outside the take directory. ``fov``: the webcam's horizontal field of view
     (degrees; default the one ``record --fov`` kept, else estimated from the person, else
-    ``lens.FOV_DEG``).
+    ``lens.FOV_DEG``). ``mirrored``: the webcam's frames are its mirror image (a Kinect SDK's
+    colour frames; default what the take says).
     """
     take = rawtake.read_take(path, allow_outside)
     offsets = offsets or {}
@@ -133,7 +144,8 @@ def solve_take(path, fps: float | None = None, offsets: dict | None = None, cali
         try:
             with bars("solving the body", len(stream.payloads)) as update:
                 track = body_track(stream, times, how, devices.get(body_name, {}),
-                                   height or take.manifest.get("performer", {}).get("height_m"), update, fov)
+                                   height or take.manifest.get("performer", {}).get("height_m"), update, fov,
+                                   mirrored)
         except ImportError as e:  # the pose extra is missing: the rest still solves
             if body != "auto":
                 raise InputError(f"{body_name}: {e}") from None
@@ -176,7 +188,8 @@ def solve_take(path, fps: float | None = None, offsets: dict | None = None, cali
                 loader.join()  # no thread may be running when the face workers are forked
             try:
                 with bars("solving the face", len(stream.payloads)) as update:
-                    track = face_solver.solve(stream, times, skeleton, face_model, progress=update)
+                    track = face_solver.solve(stream, times, skeleton, face_model, progress=update,
+                                              mirrored=is_mirrored(devices.get(name, {}), mirrored))
             except ImportError as e:  # the face extra is not installed: the rest still solves
                 warnings.append(f"{name}: face landmarks skipped: {e}")
                 continue

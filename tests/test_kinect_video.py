@@ -1,0 +1,132 @@
+"""The webcam body of a real Kinect v2 colour video against the Kinect's own skeleton of the same
+frames (``tests/kinect_video.py``), and mirrored frames undone (the SDK's colour frames are mirrored)."""
+
+import subprocess
+import sys
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from tests import kinect_video
+from tests.conftest import DATA
+
+
+@pytest.fixture(scope="module")
+def clip(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("ntu")
+    truth, ok = kinect_video.kinect()
+    ours = kinect_video.solved(folder, "--fov", "kinect-v2", "--mirrored")
+    return folder, truth, ok, ours
+
+
+def test_the_colour_video_s_coordinates_are_the_kinect_s_mirrored():
+    """The premise: the skeleton's colour coordinates grow with camera-space X (the sensor's left),
+    so the video is the camera's mirror image; and the clip has the skeleton's 103 frames."""
+    import cv2
+
+    from formats import ntu
+
+    lines = kinect_video.SKELETON.read_text().splitlines()
+    first = [[float(v) for v in lines[4 + k].split()] for k in range(25)]  # frame 0, body 0: x y z dX dY cX cY ...
+    x, colour_x = np.array(first)[:, 0], np.array(first)[:, 5]
+    assert np.corrcoef(x, colour_x)[0, 1] > 0.9
+    cap = cv2.VideoCapture(str(kinect_video.CLIP))
+    assert int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) == ntu.parse(kinect_video.SKELETON).frames == 103
+    cap.release()
+
+
+def test_the_webcam_body_stands_where_the_kinect_saw_the_person(clip):
+    """Goals: within 80 mm of the Kinect's tracked joints after one similarity fit over the clip,
+    the fit's scale (the distance's error) within 10 % of 1, the pose alone (a fit per frame)
+    within 50 mm."""
+    _, truth, ok, ours = clip
+    err, scale = kinect_video.clip_fit(ours, truth, ok)
+    per_frame = kinect_video.frame_fits(ours, truth, ok)
+    print(f"NTU clip against its Kinect skeleton: {1000 * err[ok].mean():.1f} mm after one fit (scale {scale:.3f}), "
+          f"{1000 * per_frame.mean():.1f} mm per frame")
+    assert err[ok].mean() <= 0.080 and abs(scale - 1) <= 0.10 and per_frame.mean() <= 0.050
+
+
+def test_a_mirrored_video_solved_as_unmirrored_is_the_mirror_person(clip):
+    """Without --mirrored the body is the person's mirror image, its left where the right was:
+    no rotation brings it onto the Kinect's (at least 1.5x as far after the same fit)."""
+    folder, truth, ok, ours = clip
+    plain = kinect_video.solved(folder, "--fov", "kinect-v2", "--not-mirrored")
+    mirrored_err = kinect_video.clip_fit(ours, truth, ok)[0][ok].mean()
+    assert kinect_video.clip_fit(plain, truth, ok)[0][ok].mean() > 1.5 * mirrored_err
+
+
+UNMIRRORED = """
+import sys
+import cv2
+import numpy as np
+from mocap_cli.solve import pose
+image = cv2.imread(sys.argv[1])
+jpegs = [cv2.imencode(".jpg", im)[1].tobytes() for im in (image, cv2.flip(image, 1))]
+seen, flipped = (pose._estimate([j], None, None) for j in jpegs)
+back = pose.unmirrored(flipped)
+np.savez(sys.argv[2], image=seen.image[0], world=seen.world[0], back_image=back.image[0], back_world=back.world[0],
+         flipped_image=flipped.image[0], visibility=seen.visibility[0])
+"""
+
+
+def test_unmirrored_landmarks_are_those_of_the_camera_s_own_view(tmp_path):
+    """MediaPipe on a photo flipped left to right, unmirrored, gives the landmarks of the photo
+    itself: in the image within 1.5 % of its width, in the world within 10 cm (median; MediaPipe
+    guesses depth a few centimetres apart on a mirror image, 3-4 cm per axis here), where the
+    flipped landmarks taken as they come are far off (a world x not negated: 28 cm)."""
+    photo = DATA / "h36m" / "S1_Directions_1.54138969_000001.jpg"
+    r = subprocess.run([sys.executable, "-c", UNMIRRORED, str(photo), str(tmp_path / "o.npz")], capture_output=True,
+                       text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    got = np.load(tmp_path / "o.npz")
+    body = np.arange(11, 33)  # the body's landmarks (not the face's, which MediaPipe places loosely)
+    image_err = np.linalg.norm(got["back_image"] - got["image"], axis=-1)[body]
+    world_err = np.linalg.norm(got["back_world"] - got["world"], axis=-1)[body]
+    assert np.median(image_err) < 0.015 and np.median(world_err) < 0.10, (image_err, world_err)
+    assert np.median(np.linalg.norm(got["flipped_image"] - got["image"], axis=-1)[body]) > 5 * np.median(image_err)
+
+
+def test_a_mirrored_face_s_points_are_its_mirror_s():
+    """dlib's 68 points of a face photo flipped left to right, each taken as its mirror point
+    (``face.MIRROR_68``) with x flipped back, are the photo's own points (within 3 % of the eyes'
+    distance, as the landmarker's own error on a video is), and the face solved from the flipped
+    photo with ``mirrored`` is the photo's."""
+    import cv2
+
+    from formats import skeletons
+    from mocap_cli.solve import face
+
+    image = cv2.imread(str(DATA / "images" / "astronaut.jpg"))
+    frames = [cv2.imencode(".jpg", im)[1].tobytes() for im in (image, cv2.flip(image, 1))]
+    landmarker = face.DlibLandmarker()
+    found = [face.landmarks([frame], landmarker) for frame in frames]  # each photo searched on its own
+    assert all(f[1].all() for f in found)
+    pts = np.concatenate([f[0] for f in found])
+    back = pts[1][face.MIRROR_68] * np.array([-1.0, 1.0]) + np.array([image.shape[1] - 1, 0.0])
+    iod = np.linalg.norm(pts[0][36] - pts[0][45])
+    assert np.linalg.norm(back - pts[0], axis=-1).mean() < 0.03 * iod
+    assert np.linalg.norm(pts[1] - pts[0], axis=-1).mean() > 0.3 * iod  # the flipped photo's points themselves
+    performer = skeletons.performer()
+    tracks = [face.solve(SimpleNamespace(name="webcam", payloads=[frame]), np.zeros(1), performer, mirrored=m)
+              for frame, m in zip(frames, (False, True), strict=True)]
+    own, mirror = (t.translations[0] for t in tracks)
+    assert np.abs(mirror - own).max() < 0.1 * np.ptp(own[:, 0])
+
+
+def test_record_keeps_that_the_webcam_is_mirrored_and_solve_can_say_otherwise(tmp_path):
+    """``record --mirrored`` keeps it in the take's manifest; ``solve`` takes it from there unless told
+    (``--mirrored``/``--not-mirrored``), and a manifest's value that is not ``true`` is not mirrored."""
+    import json
+
+    from mocap_cli.solve.take import is_mirrored
+
+    photo = DATA / "h36m" / "S8_WalkDog_1.55011271_000026.jpg"
+    r = subprocess.run([sys.executable, "-m", "mocap_cli.cli", "record", "-o", str(tmp_path / "t"), "--webcam",
+                        str(photo), "--mirrored"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    device = json.loads((tmp_path / "t" / "take.json").read_text())["devices"]["webcam"]
+    assert device["mirrored"] is True
+    assert is_mirrored(device, None) and not is_mirrored(device, False) and is_mirrored({}, True)
+    assert not is_mirrored({}, None) and not is_mirrored({"mirrored": "no"}, None)
