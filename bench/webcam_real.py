@@ -28,12 +28,14 @@ The other clip (``ntu_sample.avi``, two people hugging; its skeleton is not publ
    solve per further video second on this machine's cores (``record`` plays a file at its
    own rate, so its wall time is the video's).
 
-Run: ``python bench/webcam_real.py [--height 1.70] [--repeat 2] [--loops 10]`` (needs the ``pose`` extra).
+Run: ``python bench/webcam_real.py [--height 1.70] [--repeat 2] [--loops 10] [--pose-model lite|full]`` (needs the
+``pose`` extra; ``lite``: MediaPipe's lite landmark model, the copy in ``tests/data/models``).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import re
 import resource
@@ -49,7 +51,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from mocap_cli.solve import pose  # noqa: E402
-from tests import h36m, kinect_video  # noqa: E402
+from tests import h36m, kinect_video, pose_models  # noqa: E402
 from tests.conftest import reference_bvh_positions  # noqa: E402
 
 CLIP = ROOT / "tests" / "data" / "video" / "ntu_sample.avi"
@@ -59,8 +61,9 @@ MEDIAPIPE_ALONE = """
 import sys
 from formats import rawtake
 from mocap_cli.solve import pose
-pose.estimate(rawtake.read_take(sys.argv[1]).streams["webcam"].payloads)
+pose.estimate(rawtake.read_take(sys.argv[1]).streams["webcam"].payloads, model=sys.argv[2])
 """
+MODEL = "full"  # MediaPipe's landmark model (--pose-model)
 
 
 def child_cpu(cmd: list) -> tuple[float, str, float]:
@@ -105,11 +108,12 @@ def costs(clip: Path, out: Path, height: float, repeat: int, tmp: Path) -> tuple
         take = tmp / f"{clip.stem}-take{k}"
         rec, _, _ = child_cpu([*MOCAP, "record", "-o", str(take), "--webcam", str(clip)])
         sol, said, sol_wall = child_cpu([*MOCAP, "solve", str(take), "-o", str(out), "--body", "webcam",
-                                         "--face", "none", "--force", "--height", str(height)])
+                                         "--face", "none", "--force", "--height", str(height),
+                                         "--pose-model", MODEL])
         cpu["record + solve"] = min(cpu["record + solve"], rec + sol)
         cpu["wall"] = min(cpu["wall"], sol_wall)
         cpu["MediaPipe alone"] = min(cpu["MediaPipe alone"],
-                                     child_cpu([sys.executable, "-c", MEDIAPIPE_ALONE, str(take)])[0])
+                                     child_cpu([sys.executable, "-c", MEDIAPIPE_ALONE, str(take), MODEL])[0])
     return cpu, said
 
 
@@ -118,7 +122,18 @@ def main():
     ap.add_argument("--height", type=float, default=1.70)
     ap.add_argument("--repeat", type=int, default=2)
     ap.add_argument("--loops", type=int, default=10)
+    ap.add_argument("--pose-model", choices=pose.MODELS, default="full",
+                    help="MediaPipe's landmark model throughout (lite: the one kept in tests/data/models)")
     args = ap.parse_args()
+    global MODEL
+    MODEL = args.pose_model
+    with pose_models.installed(MODEL) if MODEL == "lite" else contextlib.nullcontext():
+        measure(args)
+
+
+def measure(args):
+    """Every section of the module's docstring, with ``MODEL``."""
+    print(f"MediaPipe's landmark model: {MODEL}")
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         out = tmp / "o.bvh"
@@ -150,7 +165,8 @@ def main():
     with tempfile.TemporaryDirectory() as tmp:
         rows = []
         for photo, fov, truth in h36m.frames():
-            got, (own, seen) = h36m.solved(photo, fov, Path(tmp)), h36m.mediapipe_own(photo, Path(tmp))
+            got = h36m.solved(photo, fov, Path(tmp), "--pose-model", MODEL)
+            own, seen = h36m.mediapipe_own(photo, Path(tmp), MODEL)
             rows.append([1000 * h36m.pa_errors(x, truth).mean() for x in (got, own)] +
                         [1000 * h36m.pa_errors(x[seen], truth[seen]).mean() for x in (got, own)] + [int(seen.sum())])
             print(f"Human3.6M {photo.stem}: PA-MPJPE {rows[-1][0]:.1f} mm ({rows[-1][2]:.1f} over the {rows[-1][4]} "
@@ -189,13 +205,13 @@ def against_the_kinect():
           f"mm/frame^2; --height {kinect_video.HEIGHT}, --mirrored):")
     with tempfile.TemporaryDirectory() as tmp:
         for label, args in (("--fov kinect-v2", ("--fov", "kinect-v2")), ("lens from the person", ())):
-            ours = kinect_video.solved(Path(tmp), "--mirrored", *args)
+            ours = kinect_video.solved(Path(tmp), "--mirrored", "--pose-model", MODEL, *args)
             err, scale = kinect_video.clip_fit(ours, truth, ok)
             per = kinect_video.frame_fits(ours, truth, ok)
             print(f"  {label}: {1000 * err[ok].mean():.1f} mm after one fit over the clip (goal <= 80), its scale "
                   f"{scale:.3f} (goal 0.9-1.1), {1000 * per.mean():.1f} mm per frame (goal <= 50); root jitter "
                   f"{jitter_mm(ours[:, base]):.1f} mm/frame^2")
-        own, found = kinect_video.mediapipe_own(Path(tmp))
+        own, found = kinect_video.mediapipe_own(Path(tmp), MODEL)
         per = kinect_video.frame_fits(own[found], truth[found], ok[found])
         print(f"  MediaPipe's own metric landmarks: {1000 * per.mean():.1f} mm per frame ({found.sum()} frames found)")
 

@@ -48,14 +48,14 @@ def pa_errors(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return np.linalg.norm(scale * a @ r.T - b, axis=1)
 
 
-def solved(photo: Path, fov: float, folder: Path) -> np.ndarray:
-    """The webcam body of one photo (``mocap record --webcam PHOTO``, ``mocap solve``), its
-    ``JOINTS`` (14, 3) in metres from the written BVH by the tests' own reader."""
+def solved(photo: Path, fov: float, folder: Path, *solve_args: str) -> np.ndarray:
+    """The webcam body of one photo (``mocap record --webcam PHOTO``, ``mocap solve`` with
+    ``solve_args``), its ``JOINTS`` (14, 3) in metres from the written BVH by the tests' own reader."""
     mocap = [sys.executable, "-m", "mocap_cli.cli"]
     take, out = folder / f"{photo.stem}-take", folder / f"{photo.stem}.bvh"
     for args in (["record", "-o", str(take), "--webcam", str(photo)],
                  ["solve", str(take), "-o", str(out), "--body", "webcam", "--face", "none", "--fov", str(fov),
-                  "--no-feet", "--force"]):
+                  "--no-feet", "--force", *solve_args]):
         r = subprocess.run([*mocap, *args], capture_output=True, text=True, timeout=600)
         if r.returncode != 0:
             raise RuntimeError(r.stderr)
@@ -68,17 +68,17 @@ import sys
 from pathlib import Path
 import numpy as np
 from mocap_cli.solve import pose
-found = pose._estimate([Path(sys.argv[1]).read_bytes()], None, None)
+found = pose._estimate([Path(sys.argv[1]).read_bytes()], None, None, sys.argv[3])
 np.savez(sys.argv[2], world=found.world[0], visibility=found.visibility[0])
 """
 
 
-def mediapipe_own(photo: Path, folder: Path) -> tuple[np.ndarray, np.ndarray]:
+def mediapipe_own(photo: Path, folder: Path, model: str = "full") -> tuple[np.ndarray, np.ndarray]:
     """MediaPipe Pose's own metric landmarks of the photo (its own bytes, as ``record`` keeps
-    them) as ``JOINTS`` (14, 3), and which of them it saw (every landmark of the joint at ``SEEN`` or more). In a child process: a process that
+    them; by the landmark model ``model``) as ``JOINTS`` (14, 3), and which of them it saw (every landmark of the joint at ``SEEN`` or more). In a child process: a process that
     has run MediaPipe runs it in one chunk ever after, which changes the tracking of later takes."""
     out = folder / f"{photo.stem}-own.npz"
-    r = subprocess.run([sys.executable, "-c", OWN, str(photo), str(out)], capture_output=True, text=True,
+    r = subprocess.run([sys.executable, "-c", OWN, str(photo), str(out), model], capture_output=True, text=True,
                        timeout=600, cwd=Path(__file__).resolve().parents[1])
     if r.returncode != 0:
         raise RuntimeError(r.stderr)

@@ -76,17 +76,17 @@ import sys
 import numpy as np
 from formats import rawtake
 from mocap_cli.solve import pose
-found = pose.unmirrored(pose.estimate(rawtake.read_take(sys.argv[1]).streams["webcam"].payloads))
+found = pose.unmirrored(pose.estimate(rawtake.read_take(sys.argv[1]).streams["webcam"].payloads, model=sys.argv[3]))
 np.savez(sys.argv[2], world=found.world, found=found.found)
 """
 
 
-def mediapipe_own(folder: Path) -> tuple[np.ndarray, np.ndarray]:
+def mediapipe_own(folder: Path, model: str = "full") -> tuple[np.ndarray, np.ndarray]:
     """MediaPipe Pose's own metric landmarks of the clip's frames (the take ``solved`` recorded,
-    unmirrored) as ``JOINTS`` (F, 15, 3; hip-centred, so only a fit per frame means anything)
+    unmirrored; by the landmark model ``model``) as ``JOINTS`` (F, 15, 3; hip-centred, so only a fit per frame means anything)
     and the frames it found a person in (F,)."""
     out = folder / "ntu-own.npz"
-    r = subprocess.run([sys.executable, "-c", OWN, str(folder / "ntu-take"), str(out)], capture_output=True,
+    r = subprocess.run([sys.executable, "-c", OWN, str(folder / "ntu-take"), str(out), model], capture_output=True,
                        text=True, timeout=600, cwd=Path(__file__).resolve().parents[1])
     if r.returncode != 0:
         raise RuntimeError(r.stderr)

@@ -130,3 +130,44 @@ def test_record_keeps_that_the_webcam_is_mirrored_and_solve_can_say_otherwise(tm
     assert device["mirrored"] is True
     assert is_mirrored(device, None) and not is_mirrored(device, False) and is_mirrored({}, True)
     assert not is_mirrored({}, None) and not is_mirrored({"mirrored": "no"}, None)
+
+
+def test_the_lite_pose_model_solves_the_clip_at_its_own_cost(clip, tmp_path):
+    """``--pose-model lite`` (MediaPipe's lite landmark model, installed as MediaPipe's own download
+    would): the pose per frame within the goal's 50 mm of the Kinect's, and not the full model's
+    body (the option reaches MediaPipe)."""
+    from tests import pose_models
+
+    _, truth, ok, full = clip
+    with pose_models.installed("lite"):
+        ours = kinect_video.solved(tmp_path, "--fov", "kinect-v2", "--mirrored", "--pose-model", "lite")
+    per_frame = kinect_video.frame_fits(ours, truth, ok)
+    err, scale = kinect_video.clip_fit(ours, truth, ok)
+    print(f"lite model: {1000 * per_frame.mean():.1f} mm per frame, {1000 * err[ok].mean():.1f} mm after one fit "
+          f"(scale {scale:.3f})")
+    assert per_frame.mean() <= 0.050
+    assert np.linalg.norm(ours - full, axis=-1).mean() > 0.005
+
+
+def test_a_pose_model_that_cannot_be_had_is_one_line_and_nothing_written(tmp_path):
+    """A landmark model MediaPipe has not got and cannot download (no network: a proxy nobody
+    listens on) is one line saying where the file goes, exit 2, no output, no half-written model."""
+    import os
+
+    from mocap_cli.solve import pose
+
+    heavy = pose.model_path("heavy")
+    if heavy.exists():
+        pytest.skip("the heavy model is installed here: there is nothing to download")
+    take = tmp_path / "t"
+    photo = DATA / "h36m" / "S8_WalkDog_1.55011271_000026.jpg"
+    mocap = [sys.executable, "-m", "mocap_cli.cli"]
+    subprocess.run([*mocap, "record", "-o", str(take), "--webcam", str(photo)], check=True, capture_output=True,
+                   timeout=300)
+    env = {**os.environ, "https_proxy": "http://127.0.0.1:9", "HTTPS_PROXY": "http://127.0.0.1:9"}
+    r = subprocess.run([*mocap, "solve", str(take), "-o", str(tmp_path / "o.bvh"), "--pose-model", "heavy"],
+                       capture_output=True, text=True, timeout=300, env=env)
+    lines = [x for x in r.stderr.splitlines() if x.startswith("error:")]
+    assert r.returncode == 2 and len(lines) == 1 and "Traceback" not in r.stderr, r.stderr
+    assert "pose_landmark_heavy.tflite" in lines[0] and str(heavy.parent) in lines[0]
+    assert not (tmp_path / "o.bvh").exists() and not heavy.exists()

@@ -68,7 +68,8 @@ fov_option = parsed_by(_field_of_view)
 
 def solve(take_dir: Path, fps=None, offsets=None, calibration=None, hand_model=None, face_model=None,
           origin: bool = True, body: str = "auto", height: float | None = None, allow_outside: bool = False,
-          person: int = 0, face: bool = True, fov: float | None = None, mirrored: bool | None = None):
+          person: int = 0, face: bool = True, fov: float | None = None, mirrored: bool | None = None,
+          pose_model: str = "full"):
     """The solved take or Kinect body recording, or several of them fused (``take_dir`` a list;
     ``solve.fusion``), moved to the origin unless ``origin`` is False, engine-ready (``solve.engine.ready``), with a progress bar on long face work,
     its tracking per group and its warnings shown."""
@@ -87,7 +88,7 @@ def solve(take_dir: Path, fps=None, offsets=None, calibration=None, hand_model=N
         bars = functools.partial(progress, min_items=VIDEO_BAR_FRAMES)  # a bar per long video step, on a terminal
         motion = solve_take(take_dir, fps, offsets, cal, hand_model, face=face, face_model=face_model,
                             progress=bars, body=body, height=height, allow_outside=allow_outside, fov=fov,
-                            mirrored=mirrored)
+                            mirrored=mirrored, pose_model=pose_model)
     else:
         from mocap_cli.solve.recording import solve_recording
 
@@ -114,8 +115,8 @@ def several(sources, given: dict) -> None:
               "--offset": "offsets", "--face-model": "face_model", "--height": "height", "--fov": "fov"}
     used = [flag for flag, name in single.items() if given[name]]
     used += [] if given["mirrored"] is None else ["--mirrored" if given["mirrored"] else "--not-mirrored"]
-    used += [flag for flag, name, default in (("--body", "body", "auto"), ("--face", "face", "auto"))
-             if given[name] != default]
+    used += [flag for flag, name, default in (("--body", "body", "auto"), ("--face", "face", "auto"),
+                                              ("--pose-model", "pose_model", "full")) if given[name] != default]
     if used:
         raise UserError(f"{', '.join(used)}: for one take; several sources fuse their Kinect bodies only")
 
@@ -158,6 +159,10 @@ def several(sources, given: dict) -> None:
 @click.option("--mirrored/--not-mirrored", default=None,
               help="The webcam's frames are its mirror image (a Kinect SDK's colour frames, as in NTU RGB+D; a "
                    "selfie view), or not [default: what the take says (record --mirrored), else not].")
+@click.option("--pose-model", type=click.Choice(["lite", "full", "heavy"]), default="full", show_default=True,
+              help="MediaPipe Pose's landmark model for a body from video: full comes with it; lite costs about "
+                   "0.6x its CPU, its pose nearly as good but its depth (where the body stands) far less steady; "
+                   "heavy costs more; MediaPipe downloads either once.")
 @click.option("--origin/--keep-camera-space", default=True, show_default=True,
               help="Put the performer's first-frame root above the origin, facing +Z, feet on the floor; or keep "
                    "what the sensor saw.")
@@ -171,7 +176,7 @@ def several(sources, given: dict) -> None:
                    "place and residual, left/right repairs and its share of each joint.")
 @force_option
 def command(sources, target, fps, filter_method, limits, feet, calibration, save_calibration, hand_model, offsets,
-            face_model, body, face, height, fov, mirrored, origin, allow_outside, person, report, force):
+            face_model, body, face, height, fov, mirrored, pose_model, origin, allow_outside, person, report, force):
     """Turn SOURCE into joints of the thesis performer on one timeline. SOURCE is a
     take folder of 'mocap record' or a Kinect v2 body recording of another recorder
     (NTU RGB+D .skeleton, Microsoft KinectReader CSV, Kinectron JSON; known by content).
@@ -238,7 +243,7 @@ def command(sources, target, fps, filter_method, limits, feet, calibration, save
                      "--hand-model": hand_model, "--offset": offsets, "--face-model": face_model, "--height": height,
                      "--allow-outside": allow_outside, "--body": body != "auto", "--face": face != "auto",
                      "--fov": fov is not None, "--mirrored": mirrored is True,
-                     "--not-mirrored": mirrored is False}
+                     "--not-mirrored": mirrored is False, "--pose-model": pose_model != "full"}
         used = [flag for flag, value in take_only.items() if value]
         if used:
             raise UserError(f"{take_dir}: {', '.join(used)}: for take folders; a body recording holds one "
@@ -254,8 +259,12 @@ def command(sources, target, fps, filter_method, limits, feet, calibration, save
         from mocap_cli.solve.face import LBFLandmarker
 
         LBFLandmarker(face_model)  # a file that is not a model fails here, before any work
+    if pose_model != "full":
+        from mocap_cli.solve import pose
+
+        pose.ensure_model(pose_model, note=lambda text: click.echo(text, err=True))  # before any work
     motion = run(steps, solve(take_dir, fps, offsets, calibration, model, face_model, origin, body, height,
-                              allow_outside, person, face != "none", fov, mirrored))
+                              allow_outside, person, face != "none", fov, mirrored, pose_model))
     if save_calibration:
         text = calibration_json(take_calibrations(rawtake.read_take(take_dir, allow_outside)))
         with atomic_open(save_calibration, replace=force) as fh:

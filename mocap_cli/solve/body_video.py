@@ -236,16 +236,22 @@ def fit_floor(points: np.ndarray, up: np.ndarray, rng=None) -> np.ndarray | None
     return np.array([*n, -n @ centre])
 
 
-def rgbd_track(stream, times, camera: dict, skeleton=None, workers=None, progress=None):
-    """The body track of a Kinect colour + depth stream (``camera``: its parameters)."""
+def landmarker(model: str) -> str:
+    """What found the landmarks, for a track's meta."""
+    return f"MediaPipe Pose 0.10.14 (BlazePose {model})"
+
+
+def rgbd_track(stream, times, camera: dict, skeleton=None, workers=None, progress=None, model: str = "full"):
+    """The body track of a Kinect colour + depth stream (``camera``: its parameters; ``model``:
+    MediaPipe's landmark model, ``pose.MODELS``)."""
     from devices import freenect2
 
-    poses = pose.estimate(stream.payloads, freenect2.split, camera, workers, progress)
+    poses = pose.estimate(stream.payloads, freenect2.split, camera, workers, progress, model)
     joints, state = to_kinect(poses.points, on_body(poses.points, poses.has_depth & poses.found[:, None]),
                               poses.visibility)
     floor = fit_floor(poses.floor, np.array([0.0, 1.0, 0.0]))  # a roughly level sensor: the floor faces up
     planes = np.broadcast_to(floor if floor is not None else np.zeros(4), (len(joints), 4))
-    meta = {"landmarker": "MediaPipe Pose 0.10.14 (BlazePose full)", "depth": "Kinect registered depth",
+    meta = {"landmarker": landmarker(model), "depth": "Kinect registered depth",
             "floor": f"fitted to {len(poses.floor)} depth points under the feet" if floor is not None
             else "not seen: the camera taken as level", "found_fraction": float(poses.found.mean()),
             "camera_positions": joints, "states": state}
@@ -253,16 +259,29 @@ def rgbd_track(stream, times, camera: dict, skeleton=None, workers=None, progres
                                          meta)
 
 
+def seen_length(world: np.ndarray, visible: np.ndarray, a: int, b: int) -> np.ndarray:
+    """(F,) The image-plane length (m) of the segment from landmark ``a`` to ``b`` of ``world``
+    (F, 33, 3), where both are ``visible`` (else 0): its direction in each frame, its length the
+    clip's median (a bone keeps its length; MediaPipe's metric scale wanders between frames)."""
+    both = visible[:, a] & visible[:, b]
+    d = world[:, a] - world[:, b]
+    full = np.linalg.norm(d, axis=-1)
+    if not both.any():
+        return np.zeros(len(world))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(both & (full > 0), np.median(full[both]) * np.linalg.norm(d[:, :2], axis=-1) / full, 0.0)
+
+
 def webcam_track(stream, times, skeleton=None, height: float | None = None, workers=None, progress=None,
-                 fov: float | None = None, fov_source: str = "given", mirrored: bool = False):
+                 fov: float | None = None, fov_source: str = "given", mirrored: bool = False, model: str = "full"):
     """The body track of a webcam stream, from MediaPipe's metric world landmarks placed by
     the image (monocular: the depth is approximate); ``fov``: the camera's horizontal field
     of view in degrees (default: estimated from the person, else ``FOV_DEG``; the track's meta
     says which: ``fov_source`` for a given one); ``mirrored``: the frames are the camera's
-    mirror image (``pose.unmirrored``)."""
+    mirror image (``pose.unmirrored``); ``model``: MediaPipe's landmark model (``pose.MODELS``)."""
     import cv2
 
-    poses = pose.estimate(stream.payloads, workers=workers, progress=progress)
+    poses = pose.estimate(stream.payloads, workers=workers, progress=progress, model=model)
     if mirrored:
         poses = pose.unmirrored(poses)
     first = next((cv2.imdecode(np.frombuffer(p, np.uint8), cv2.IMREAD_COLOR) for p in stream.payloads[:1]), None)
@@ -284,8 +303,7 @@ def webcam_track(stream, times, skeleton=None, height: float | None = None, work
     ratio = (height or DEFAULT_HEIGHT) * expected[measured > 0] / measured[measured > 0]
     scale = float(np.median(ratio)) if len(ratio) else 1.0
     world = poses.world * scale * np.array([-1.0, -1.0, 1.0])  # to camera axes: X to the left, Y up, Z away
-    metric = sum(np.linalg.norm(world[:, a, :2] - world[:, b, :2], axis=-1) * (visible[:, a] & visible[:, b])
-                 for a, b in segments)
+    metric = sum(seen_length(world, visible, a, b) for a, b in segments)
     image = sum(np.linalg.norm(pixels[:, a] - pixels[:, b], axis=-1) * (visible[:, a] & visible[:, b])
                 for a, b in segments)
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -305,7 +323,7 @@ def webcam_track(stream, times, skeleton=None, height: float | None = None, work
     fit, skeleton = fit_stature(joints, state, skeleton, tall)
     joints = joints * fit
     seen = landmark_states(poses.visibility, inside & poses.found[:, None])
-    meta = {"landmarker": "MediaPipe Pose 0.10.14 (BlazePose full)", "depth": "monocular (approximate)",
+    meta = {"landmarker": landmarker(model), "depth": "monocular (approximate)",
             "height_m": tall, "scale": scale * fit, "fov_deg": float(fov), "mirrored": bool(mirrored),
             "fov_source": source, "floor": "not seen: the camera taken as level",
             "found_fraction": float(poses.found.mean()), "camera_positions": joints, "states": state,

@@ -14,12 +14,16 @@ near it, has no depth. Chunks of a long take run in worker processes.
 
 from __future__ import annotations
 
+import contextlib
+import io
 import warnings
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
 from formats.atomic import quiet_native_output
+from mocap_cli.errors import InputError
 from mocap_cli.solve.workers import advance
 
 LANDMARKS = ("nose", "left_eye_inner", "left_eye", "left_eye_outer", "right_eye_inner", "right_eye",
@@ -40,6 +44,9 @@ FLOOR_BAND = (25, 90)  # colour pixels below a heel or toe where the floor is lo
 FEET = (29, 30, 31, 32)  # heels and toes
 FLOOR_VISIBILITY = 0.8
 PARALLEL_MIN_FRAMES = 120
+# MediaPipe Pose's landmark models (its model_complexity 0, 1, 2): its wheel holds the full one; lite costs
+# about 0.6x its CPU and its metric scale wanders more between frames (``bench/webcam_real.py --pose-model``)
+MODELS = ("lite", "full", "heavy")
 _RAN_HERE = False  # has this process run a MediaPipe graph itself
 
 
@@ -92,13 +99,41 @@ def _decode(jpeg: bytes):
     return cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_REDUCED_COLOR_2)
 
 
-def tracker():
-    """A MediaPipe Pose graph for a video (each frame's person searched where the last
-    frame's was; close it after use); this process is marked as one that ran MediaPipe."""
+def model_path(model: str) -> Path:
+    """Where MediaPipe keeps the landmark model ``model`` (one of ``MODELS``): its own package folder."""
+    return Path(mediapipe().__file__).parent / "modules" / "pose_landmark" / f"pose_landmark_{model}.tflite"
+
+
+def ensure_model(model: str, note=None) -> None:
+    """Make sure the landmark model ``model`` is where MediaPipe looks for it: the full one
+    comes in its wheel; the others it downloads once into its own folder (``note`` hears that
+    it is); one that cannot be had is an ``InputError`` saying where the file goes."""
+    path = model_path(model)
+    if path.exists():
+        return
+    from mediapipe.python.solutions import download_utils
+
+    if note:
+        note(f"downloading MediaPipe's {model} pose model into {path.parent} (once)")
+    try:
+        with contextlib.redirect_stdout(io.StringIO()):  # its own "Downloading model to ..." line
+            download_utils.download_oss_model(f"mediapipe/modules/pose_landmark/{path.name}")
+    except (OSError, ValueError) as e:
+        path.unlink(missing_ok=True)  # nothing half-written stays for the next run to trust
+        raise InputError(f"--pose-model {model}: MediaPipe's {path.name} is not installed and could not be "
+                         f"downloaded ({e}); put the file in {path.parent}, or use --pose-model full (its "
+                         "wheel's)") from None
+
+
+def tracker(model: str = "full"):
+    """A MediaPipe Pose graph for a video with the landmark model ``model`` (``MODELS``; each
+    frame's person searched where the last frame's was; close it after use); this process is
+    marked as one that ran MediaPipe."""
     global _RAN_HERE
     _RAN_HERE = True  # (in a worker, only the worker is marked)
-    return mediapipe().solutions.pose.Pose(static_image_mode=False, model_complexity=1, smooth_landmarks=True,
-                                           min_detection_confidence=0.5, min_tracking_confidence=0.5)
+    return mediapipe().solutions.pose.Pose(static_image_mode=False, model_complexity=MODELS.index(model),
+                                           smooth_landmarks=True, min_detection_confidence=0.5,
+                                           min_tracking_confidence=0.5)
 
 
 def landmarks_of(graph, jpeg: bytes):
@@ -123,9 +158,9 @@ def seen_feet(visibility: np.ndarray) -> list[int]:
     return [i for i in FEET if visibility[i] >= FLOOR_VISIBILITY]
 
 
-def _estimate(records, depth_of, camera) -> Poses:
+def _estimate(records, depth_of, camera, model: str = "full") -> Poses:
     """Landmarks of ``records`` (JPEG bytes, or records ``depth_of`` splits into JPEG and
-    depth) in this process."""
+    depth) in this process, by the landmark model ``model``."""
     F = len(records)
     out = Poses(np.zeros((F, 33, 2)), np.zeros((F, 33)), np.zeros((F, 33, 3)), np.zeros(F, dtype=bool))
     lift = Lifter(camera) if depth_of is not None else None
@@ -133,7 +168,7 @@ def _estimate(records, depth_of, camera) -> Poses:
         out.points, out.has_depth, floor = np.zeros((F, 33, 3)), np.zeros((F, 33), dtype=bool), []
     with quiet_native_output(), warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        graph = tracker()
+        graph = tracker(model)
         try:
             for f, rec in enumerate(records):
                 advance()
@@ -218,19 +253,21 @@ class Lifter:
         return points, ok, self.reg.points(z[idx], idx)
 
 
-def _chunk(records, depth_of, camera):
-    return _estimate(records, depth_of, camera)
+def _chunk(records, depth_of, camera, model):
+    return _estimate(records, depth_of, camera, model)
 
 
-def estimate(records, depth_of=None, camera=None, workers: int | None = None, progress=None) -> Poses:
+def estimate(records, depth_of=None, camera=None, workers: int | None = None, progress=None,
+             model: str = "full") -> Poses:
     """Landmarks of every frame: ``records`` JPEG frames, or (with ``depth_of`` splitting a
     record into JPEG and depth, and the ``camera`` parameters) Kinect colour + depth;
-    ``progress(frames done)``."""
+    ``progress(frames done)``; ``model``: the landmark model (``MODELS``)."""
     from mocap_cli.solve.workers import chunked
 
     mediapipe()  # a missing extra is said here, once
+    ensure_model(model)  # before any worker starts, so that none downloads it
     # MediaPipe aborts when it starts in a fork of a process that has run a MediaPipe graph:
     # such a process solves in itself
-    parts = chunked(_chunk, records, depth_of, camera, min_items=PARALLEL_MIN_FRAMES,
+    parts = chunked(_chunk, records, depth_of, camera, model, min_items=PARALLEL_MIN_FRAMES,
                     workers=1 if _RAN_HERE else workers, progress=progress)
     return Poses.join(parts)

@@ -55,11 +55,12 @@ def _silent(_label, _total):
 
 
 def body_track(stream, times, how: str, device: dict, height: float | None, progress=None, fov: float | None = None,
-               mirrored: bool | None = None):
+               mirrored: bool | None = None, model: str = "full"):
     """The body track of ``stream`` solved as ``how`` says (``body_source``); ``progress``
     hears of the video frames done; ``fov``: a webcam's horizontal field of view (degrees;
     default the one the take keeps for it); ``mirrored``: its frames are mirrored (default:
-    what the take says, ``is_mirrored``)."""
+    what the take says, ``is_mirrored``); ``model``: MediaPipe's landmark model for video
+    (``pose.MODELS``)."""
     if how == "sdk":
         return kinect_solver.solve(stream, times)
     if how == "vmc":
@@ -73,11 +74,11 @@ def body_track(stream, times, how: str, device: dict, height: float | None, prog
         if "camera" not in device:
             raise InputError(f"{stream.name}: the take holds no camera parameters for its colour + depth frames "
                              "(recorded by an older version?): its body cannot be solved")
-        return body_video.rgbd_track(stream, times, device["camera"], progress=progress)
+        return body_video.rgbd_track(stream, times, device["camera"], progress=progress, model=model)
     kept = fov is None and device.get("fov_deg") is not None  # record's --fov, or the file's own metadata
     return body_video.webcam_track(stream, times, height=height, progress=progress, fov=fov or device.get("fov_deg"),
                                    fov_source=device.get("fov_source", "given") if kept else "given",
-                                   mirrored=is_mirrored(device, mirrored))
+                                   mirrored=is_mirrored(device, mirrored), model=model)
 
 
 def is_mirrored(device: dict, given: bool | None) -> bool:
@@ -108,7 +109,7 @@ def body_source(take, body: str = "auto") -> tuple[str | None, str | None]:
 def solve_take(path, fps: float | None = None, offsets: dict | None = None, calibration=None,
                hand_model=None, face: bool = True, face_model=None, progress=None, body: str = "auto",
                height: float | None = None, allow_outside: bool = False, fov: float | None = None,
-               mirrored: bool | None = None):
+               mirrored: bool | None = None, pose_model: str = "full"):
     """Solve every stream of the take at ``path`` and merge them on one timeline.
 
     ``fps``: output rate (default: the body stream's measured rate, else 30).
@@ -123,7 +124,8 @@ def solve_take(path, fps: float | None = None, offsets: dict | None = None, cali
     may lie outside the take directory. ``fov``: the webcam's horizontal field of view
     (degrees; default the one ``record --fov`` kept, else estimated from the person, else
     ``lens.FOV_DEG``). ``mirrored``: the webcam's frames are its mirror image (a Kinect SDK's
-    colour frames; default what the take says).
+    colour frames; default what the take says). ``pose_model``: MediaPipe's landmark model for
+    a body from video (``pose.MODELS``).
     """
     take = rawtake.read_take(path, allow_outside)
     offsets = offsets or {}
@@ -145,7 +147,7 @@ def solve_take(path, fps: float | None = None, offsets: dict | None = None, cali
             with bars("solving the body", len(stream.payloads)) as update:
                 track = body_track(stream, times, how, devices.get(body_name, {}),
                                    height or take.manifest.get("performer", {}).get("height_m"), update, fov,
-                                   mirrored)
+                                   mirrored, pose_model)
         except ImportError as e:  # the pose extra is missing: the rest still solves
             if body != "auto":
                 raise InputError(f"{body_name}: {e}") from None
