@@ -134,8 +134,10 @@ def test_record_keeps_that_the_webcam_is_mirrored_and_solve_can_say_otherwise(tm
 
 def test_the_lite_pose_model_solves_the_clip_at_its_own_cost(clip, tmp_path):
     """``--pose-model lite`` (MediaPipe's lite landmark model, installed as MediaPipe's own download
-    would): the pose per frame within the goal's 50 mm of the Kinect's, and not the full model's
-    body (the option reaches MediaPipe)."""
+    would): the pose per frame within the goal's 50 mm of the Kinect's, placed within 10 cm after one
+    fit over the clip (its metric scale wanders far more than the full model's: each segment's length
+    is the clip's, 124 mm with each frame's own), and not the full model's body (the option reaches
+    MediaPipe)."""
     from tests import pose_models
 
     _, truth, ok, full = clip
@@ -145,7 +147,7 @@ def test_the_lite_pose_model_solves_the_clip_at_its_own_cost(clip, tmp_path):
     err, scale = kinect_video.clip_fit(ours, truth, ok)
     print(f"lite model: {1000 * per_frame.mean():.1f} mm per frame, {1000 * err[ok].mean():.1f} mm after one fit "
           f"(scale {scale:.3f})")
-    assert per_frame.mean() <= 0.050
+    assert per_frame.mean() <= 0.050 and err[ok].mean() <= 0.10
     assert np.linalg.norm(ours - full, axis=-1).mean() > 0.005
 
 
@@ -171,3 +173,71 @@ def test_a_pose_model_that_cannot_be_had_is_one_line_and_nothing_written(tmp_pat
     assert r.returncode == 2 and len(lines) == 1 and "Traceback" not in r.stderr, r.stderr
     assert "pose_landmark_heavy.tflite" in lines[0] and str(heavy.parent) in lines[0]
     assert not (tmp_path / "o.bvh").exists() and not heavy.exists()
+
+
+def test_a_download_cut_short_leaves_no_model_and_a_model_there_is_not_fetched(tmp_path, monkeypatch):
+    """A download that fails half-way (the connection drops after some bytes) leaves no file for the
+    next run to load; a model already there is used as it is, with no download said."""
+    from mediapipe.python.solutions import download_utils
+
+    from mocap_cli.errors import InputError
+    from mocap_cli.solve import pose
+
+    target = tmp_path / "pose_landmark_heavy.tflite"
+
+    def cut_short(_name):
+        target.write_bytes(b"TFL3" + bytes(1000))
+        raise ConnectionResetError("connection reset by peer")
+
+    monkeypatch.setattr(pose, "model_path", lambda model: tmp_path / f"pose_landmark_{model}.tflite")
+    monkeypatch.setattr(download_utils, "download_oss_model", cut_short)
+    with pytest.raises(InputError, match="connection reset"):
+        pose.ensure_model("heavy")
+    assert not target.exists()
+    (tmp_path / "pose_landmark_lite.tflite").write_bytes(b"model")
+    said = []
+    pose.ensure_model("lite", note=said.append)
+    assert said == []
+
+
+def test_solving_a_take_in_python_fetches_the_model_before_any_worker(tmp_path, monkeypatch):
+    """``solve_take`` (the library, not the command) asks for the landmark model first too: a model
+    that cannot be had is the same one-line error, before MediaPipe runs."""
+    from mocap_cli.errors import InputError
+    from mocap_cli.solve import pose
+    from mocap_cli.solve.take import solve_take
+
+    if pose.model_path("heavy").exists():
+        pytest.skip("the heavy model is installed here: there is nothing to download")
+    photo = DATA / "h36m" / "S8_WalkDog_1.55011271_000026.jpg"
+    subprocess.run([sys.executable, "-m", "mocap_cli.cli", "record", "-o", str(tmp_path / "t"), "--webcam",
+                    str(photo)], check=True, capture_output=True, timeout=300)
+    monkeypatch.setenv("https_proxy", "http://127.0.0.1:9")
+    monkeypatch.setenv("HTTPS_PROXY", "http://127.0.0.1:9")
+    with pytest.raises(InputError, match="pose_landmark_heavy.tflite is not installed"):
+        solve_take(tmp_path / "t", body="webcam", face=False, pose_model="heavy")
+
+
+def test_a_mirrored_take_s_face_is_the_camera_s_own(tmp_path):
+    """A take of a face photo flipped left to right, recorded ``--mirrored``, solves (face only) to the
+    face of the photo itself, far nearer than the flipped face taken as it comes (a face is nearly
+    symmetric, so that is near too): the take's word reaches the face solver."""
+    import cv2
+
+    from formats import skeletons
+    from mocap_cli.solve.take import solve_take
+
+    image = cv2.imread(str(DATA / "images" / "astronaut.jpg"))
+    cv2.imwrite(str(tmp_path / "flipped.jpg"), cv2.flip(image, 1))
+    faces = {}
+    for name, photo, flags in (("own", DATA / "images" / "astronaut.jpg", []),
+                               ("mirror", tmp_path / "flipped.jpg", ["--mirrored"])):
+        subprocess.run([sys.executable, "-m", "mocap_cli.cli", "record", "-o", str(tmp_path / name), "--webcam",
+                        str(photo), *flags], check=True, capture_output=True, timeout=300)
+        for told in (None, False):
+            motion = solve_take(tmp_path / name, body="none", mirrored=told)
+            faces[name, told] = motion.translations[0, motion.skeleton.indices(skeletons.face_names())]
+    own = faces["own", None]
+    undone, as_it_comes = (np.linalg.norm(faces["mirror", m] - own, axis=-1).mean() for m in (None, False))
+    print(f"mirrored face: {1000 * undone:.2f} mm from the photo's, {1000 * as_it_comes:.2f} mm taken as it comes")
+    assert undone < 0.5 * as_it_comes

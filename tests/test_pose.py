@@ -407,3 +407,24 @@ def test_the_camera_s_2d_landmarks_are_kept_where_the_video_shows_them(webcam, t
     assert len(back.groups["image"]) == 34 and back.confidence[:, back.groups["image"]].max() == 1.0
     page = view.page(back, "w")
     assert '"i"' in page and "the camera's 2-D landmarks" in page
+
+
+def test_a_segment_s_seen_length_keeps_the_clip_s_length_in_each_frame_s_direction():
+    """MediaPipe's metric scale wanders between frames (its lite model's by tens of percent): a
+    segment whose landmarks come 0.8x-1.25x as far apart from frame to frame, pointing the same
+    way, has one image-plane length; turned 60 degrees towards the camera, half of it; where
+    either end is unseen, none."""
+    F = 6
+    world = np.zeros((F, 33, 3))
+    wobble = np.array([1.0, 0.8, 1.25, 0.9, 1.1, 1.0])
+    direction = np.tile([0.3, 0.0, 0.0], (F, 1))
+    direction[3] = [0.3 * np.cos(np.radians(60)), 0.0, 0.3 * np.sin(np.radians(60))]
+    world[:, 13] = world[:, 11] + direction * wobble[:, None]
+    visible = np.ones((F, 33), dtype=bool)
+    visible[5, 13] = False
+    world[5, 13] = world[5, 11] + [2.0, 0.0, 0.0]  # what MediaPipe guesses of a landmark it does not see
+    world[4, 13] = world[4, 11] + [2.0, 0.0, 0.0]
+    visible[4, 13] = False
+    got = body_video.seen_length(world, visible, 11, 13)
+    np.testing.assert_allclose(got[[0, 1, 2]], 0.3, rtol=1e-9)
+    assert got[3] == pytest.approx(0.15) and got[4] == got[5] == 0.0

@@ -15,7 +15,8 @@ Kinect colour + depth: each landmark lifted with the registered depth
 visible feet. Webcam: MediaPipe's world landmarks scaled so that the visible segments have the
 lengths human proportions give the performer's height (``--height``, ``PROPORTIONS``),
 placed where the image shows the hips (else the shoulders) at the distance at which
-the visible segments' image lengths match their metric lengths, for a camera of the
+the visible segments' image lengths match their metric lengths (each in that frame's
+direction at the clip's median length: MediaPipe's scale wanders), for a camera of the
 given horizontal field of view, else the one the person shows (``lens_from_person``),
 else ``FOV_DEG``. That depth is approximate; no floor is seen, so the camera is taken
 as level.
