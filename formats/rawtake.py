@@ -330,6 +330,25 @@ def describe_take(take: Take) -> dict:
             "events": events}
 
 
+def device_lines(device: dict) -> list[str]:
+    """What ``render_take`` says of a stream's device, from what the manifest keeps of it (a
+    hostile manifest's values of other types are left out): a Kinect's face stream; a webcam's
+    lens and whether its frames are mirrored."""
+    rows = []
+    if isinstance(device.get("face"), str):
+        frames = device.get("face_frames")
+        rows.append(f"  face: {' '.join(device['face'].split())}" +
+                    (f" ({frames} faces)" if isinstance(frames, int) else ""))
+    fov = device.get("fov_deg")
+    lens = f"{fov:.1f} degrees horizontal" if isinstance(fov, (int, float)) and not isinstance(fov, bool) else None
+    source = device.get("fov_source")
+    lens = lens and lens + (f" ({' '.join(source.split())})" if isinstance(source, str) else "")
+    mirrored = "its frames mirrored" if device.get("mirrored") is True else None
+    if lens or mirrored:
+        rows.append("  camera: " + "; ".join(x for x in (lens, mirrored) if x))
+    return rows
+
+
 def render_take(info: dict) -> str:
     rows = [f"take:     {info['path']}", f"status:   {info['status']}" + (
                 " (the recorder was stopped before it wrote the end: at most the last 0.5 s is lost)"
@@ -341,11 +360,8 @@ def render_take(info: dict) -> str:
         if "problem" in s:
             rows.append(f"  warning: {s['problem']}")
         devices = info.get("devices")
-        face = devices.get(name) if isinstance(devices, dict) else None
-        if isinstance(face, dict) and isinstance(face.get("face"), str):  # a Kinect's face stream
-            frames = face.get("face_frames")
-            rows.append(f"  face: {' '.join(face['face'].split())}" +
-                        (f" ({frames} faces)" if isinstance(frames, int) else ""))
+        device = devices.get(name) if isinstance(devices, dict) else None
+        rows += device_lines(device) if isinstance(device, dict) else []
     for name, problem in info.get("problems", {}).items():
         rows.append(f"warning: stream {name}: {problem}")
     for e in info.get("events", []):  # devices that failed to start (--keep-going) or failed mid-take

@@ -241,3 +241,23 @@ def test_a_mirrored_take_s_face_is_the_camera_s_own(tmp_path):
     undone, as_it_comes = (np.linalg.norm(faces["mirror", m] - own, axis=-1).mean() for m in (None, False))
     print(f"mirrored face: {1000 * undone:.2f} mm from the photo's, {1000 * as_it_comes:.2f} mm taken as it comes")
     assert undone < 0.5 * as_it_comes
+
+
+def test_a_take_s_lens_that_is_not_degrees_is_one_line(tmp_path):
+    """A take.json (someone else's) whose webcam lens is not a number of degrees: one line, exit 2,
+    nothing written (it crashed on the lens's arithmetic)."""
+    import json
+
+    photo = DATA / "h36m" / "S8_WalkDog_1.55011271_000026.jpg"
+    mocap = [sys.executable, "-m", "mocap_cli.cli"]
+    subprocess.run([*mocap, "record", "-o", str(tmp_path / "t"), "--webcam", str(photo), "--fov", "47"], check=True,
+                   capture_output=True, timeout=300)
+    manifest = tmp_path / "t" / "take.json"
+    for bad in ("wide", True, 400, None):
+        m = json.loads(manifest.read_text())
+        m["devices"]["webcam"]["fov_deg"] = bad if bad is not None else [47]
+        manifest.write_text(json.dumps(m))
+        r = subprocess.run([*mocap, "solve", str(tmp_path / "t"), "-o", str(tmp_path / "o.bvh"), "--body", "webcam",
+                            "--face", "none"], capture_output=True, text=True, timeout=300)
+        assert r.returncode == 2 and r.stderr.count("\n") == 1 and "fov_deg" in r.stderr, r.stderr
+        assert not (tmp_path / "o.bvh").exists()

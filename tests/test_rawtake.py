@@ -172,3 +172,23 @@ def test_info_says_whether_a_kinect_kept_its_face_stream(tmp_path):
     for devices in (["kinect-body"], {"kinect-body": "face"}, {"kinect-body": {"face": 3}}):
         info["devices"] = devices
         assert "face:" not in rawtake.render_take(info)
+
+
+def test_info_says_a_webcam_s_lens_and_whether_its_frames_are_mirrored(tmp_path):
+    """The lens and mirroring the take keeps for a webcam (what ``solve`` will assume), one line
+    under its stream; values of other types (a hostile manifest) are left out."""
+    take, _ = make_take(tmp_path)
+    info = rawtake.describe_take(rawtake.read_take(take))
+    name = next(iter(info["streams"]))
+    cases = {
+        "  camera: 84.1 degrees horizontal (the file's QuickTime lens key); its frames mirrored":
+            {"fov_deg": 84.1, "fov_source": "the file's\nQuickTime lens key", "mirrored": True},
+        "  camera: 47.0 degrees horizontal": {"fov_deg": 47, "mirrored": "yes"},
+        "  camera: its frames mirrored": {"fov_deg": "wide", "mirrored": True},
+    }
+    for line, device in cases.items():
+        info["devices"] = {name: device}
+        assert line in rawtake.render_take(info).splitlines()
+    for device in ({"fov_deg": True}, {"mirrored": 1}, {}):
+        info["devices"] = {name: device}
+        assert "camera:" not in rawtake.render_take(info)

@@ -76,8 +76,13 @@ def body_track(stream, times, how: str, device: dict, height: float | None, prog
                              "(recorded by an older version?): its body cannot be solved")
         return body_video.rgbd_track(stream, times, device["camera"], progress=progress, model=model)
     kept = fov is None and device.get("fov_deg") is not None  # record's --fov, or the file's own metadata
+    if kept and not (isinstance(device["fov_deg"], (int, float)) and not isinstance(device["fov_deg"], bool)
+                     and 1 <= device["fov_deg"] <= 179):
+        raise InputError(f"{stream.name}: the take's fov_deg is {device['fov_deg']!r}, not degrees of horizontal "
+                         "field of view (1 to 179); --fov DEG|CAMERA sets it")
+    source = device.get("fov_source")
     return body_video.webcam_track(stream, times, height=height, progress=progress, fov=fov or device.get("fov_deg"),
-                                   fov_source=device.get("fov_source", "given") if kept else "given",
+                                   fov_source=source if kept and isinstance(source, str) else "given",
                                    mirrored=is_mirrored(device, mirrored), model=model)
 
 
