@@ -416,7 +416,7 @@ def test_a_segment_s_seen_length_keeps_the_clip_s_length_in_each_frame_s_directi
     either end is unseen, none."""
     F = 6
     world = np.zeros((F, 33, 3))
-    wobble = np.array([1.0, 0.8, 1.25, 0.9, 1.1, 1.0])
+    wobble = np.array([1.0, 0.8, 1.25, 1.0, 1.1, 1.0])
     direction = np.tile([0.3, 0.0, 0.0], (F, 1))
     direction[3] = [0.3 * np.cos(np.radians(60)), 0.0, 0.3 * np.sin(np.radians(60))]
     world[:, 13] = world[:, 11] + direction * wobble[:, None]
