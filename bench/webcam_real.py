@@ -63,7 +63,6 @@ from formats import rawtake
 from mocap_cli.solve import pose
 pose.estimate(rawtake.read_take(sys.argv[1]).streams["webcam"].payloads, model=sys.argv[2])
 """
-MODEL = "full"  # MediaPipe's landmark model (--pose-model)
 
 
 def child_cpu(cmd: list) -> tuple[float, str, float]:
@@ -98,9 +97,9 @@ def longer(path: Path, loops: int) -> int:
     return loops * len(frames)
 
 
-def costs(clip: Path, out: Path, height: float, repeat: int, tmp: Path) -> tuple[dict, str]:
-    """Best CPU seconds of record + solve and of MediaPipe alone on ``clip`` (interleaved
-    rounds), the best wall seconds of the solve (``record`` plays a file at its own rate), and
+def costs(clip: Path, out: Path, height: float, repeat: int, tmp: Path, model: str) -> tuple[dict, str]:
+    """Best CPU seconds of record + solve and of MediaPipe alone (its landmark model ``model``) on
+    ``clip`` (interleaved rounds), the best wall seconds of the solve (``record`` plays a file at its own rate), and
     what the last solve said."""
     cpu = {"record + solve": np.inf, "MediaPipe alone": np.inf, "wall": np.inf}
     said = ""
@@ -109,11 +108,11 @@ def costs(clip: Path, out: Path, height: float, repeat: int, tmp: Path) -> tuple
         rec, _, _ = child_cpu([*MOCAP, "record", "-o", str(take), "--webcam", str(clip)])
         sol, said, sol_wall = child_cpu([*MOCAP, "solve", str(take), "-o", str(out), "--body", "webcam",
                                          "--face", "none", "--force", "--height", str(height),
-                                         "--pose-model", MODEL])
+                                         "--pose-model", model])
         cpu["record + solve"] = min(cpu["record + solve"], rec + sol)
         cpu["wall"] = min(cpu["wall"], sol_wall)
         cpu["MediaPipe alone"] = min(cpu["MediaPipe alone"],
-                                     child_cpu([sys.executable, "-c", MEDIAPIPE_ALONE, str(take), MODEL])[0])
+                                     child_cpu([sys.executable, "-c", MEDIAPIPE_ALONE, str(take), model])[0])
     return cpu, said
 
 
@@ -125,21 +124,20 @@ def main():
     ap.add_argument("--pose-model", choices=pose.MODELS, default="full",
                     help="MediaPipe's landmark model throughout (lite: the one kept in tests/data/models)")
     args = ap.parse_args()
-    global MODEL
-    MODEL = args.pose_model
-    with pose_models.installed(MODEL) if MODEL == "lite" else contextlib.nullcontext():
+    with pose_models.installed("lite") if args.pose_model == "lite" else contextlib.nullcontext():
         measure(args)
 
 
 def measure(args):
-    """Every section of the module's docstring, with ``MODEL``."""
-    print(f"MediaPipe's landmark model: {MODEL}")
+    """Every section of the module's docstring, with MediaPipe's landmark model ``args.pose_model``."""
+    model = args.pose_model
+    print(f"MediaPipe's landmark model: {model}")
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         out = tmp / "o.bvh"
         long_frames = longer(tmp / "long.avi", args.loops)
-        cpu_long, _ = costs(tmp / "long.avi", tmp / "long.bvh", args.height, args.repeat, tmp)
-        cpu, said = costs(CLIP, out, args.height, args.repeat, tmp)
+        cpu_long, _ = costs(tmp / "long.avi", tmp / "long.bvh", args.height, args.repeat, tmp, model)
+        cpu, said = costs(CLIP, out, args.height, args.repeat, tmp, model)
         lens = re.search(r"lens taken as (\d+) degrees horizontal, estimated from the person \((\d+)-(\d+)", said)
         names, pos, _ = reference_bvh_positions(out)
         pos = pos * 0.01 if np.ptp(pos[0, :, 1]) > 10 else pos  # centimetres to metres
@@ -165,8 +163,8 @@ def measure(args):
     with tempfile.TemporaryDirectory() as tmp:
         rows = []
         for photo, fov, truth in h36m.frames():
-            got = h36m.solved(photo, fov, Path(tmp), "--pose-model", MODEL)
-            own, seen = h36m.mediapipe_own(photo, Path(tmp), MODEL)
+            got = h36m.solved(photo, fov, Path(tmp), "--pose-model", model)
+            own, seen = h36m.mediapipe_own(photo, Path(tmp), model)
             rows.append([1000 * h36m.pa_errors(x, truth).mean() for x in (got, own)] +
                         [1000 * h36m.pa_errors(x[seen], truth[seen]).mean() for x in (got, own)] + [int(seen.sum())])
             print(f"Human3.6M {photo.stem}: PA-MPJPE {rows[-1][0]:.1f} mm ({rows[-1][2]:.1f} over the {rows[-1][4]} "
@@ -175,7 +173,7 @@ def measure(args):
     print(f"Human3.6M, 4 photos: PA-MPJPE {mean[0]:.1f} mm over 14 joints, {mean[2]:.1f} over the joints seen "
           f"(goal <= 80); MediaPipe's own {mean[1]:.1f} and {mean[3]:.1f} (the body holds what the camera did not "
           "see from the last pose seen, a photo's in the neutral pose: MediaPipe guesses it)")
-    against_the_kinect()
+    against_the_kinect(model)
     extra = (long_frames - frames) / 30.0
     for name, total in cpu.items():
         if name == "wall":
@@ -196,8 +194,8 @@ def jitter_mm(points: np.ndarray) -> float:
     return 1000 * float(np.median(np.linalg.norm(np.diff(points, 2, axis=0), axis=1)))
 
 
-def against_the_kinect():
-    """Section 0 of the module's docstring."""
+def against_the_kinect(model: str):
+    """Section 0 of the module's docstring, with MediaPipe's landmark model ``model``."""
     truth, ok = kinect_video.kinect()
     base = kinect_video.JOINTS.index("SpineBase")
     print(f"NTU {kinect_video.CLIP.name} against its Kinect skeleton ({len(truth)} frames, {100 * ok.mean():.0f} % of "
@@ -205,13 +203,13 @@ def against_the_kinect():
           f"mm/frame^2; --height {kinect_video.HEIGHT}, --mirrored):")
     with tempfile.TemporaryDirectory() as tmp:
         for label, args in (("--fov kinect-v2", ("--fov", "kinect-v2")), ("lens from the person", ())):
-            ours = kinect_video.solved(Path(tmp), "--mirrored", "--pose-model", MODEL, *args)
+            ours = kinect_video.solved(Path(tmp), "--mirrored", "--pose-model", model, *args)
             err, scale = kinect_video.clip_fit(ours, truth, ok)
             per = kinect_video.frame_fits(ours, truth, ok)
             print(f"  {label}: {1000 * err[ok].mean():.1f} mm after one fit over the clip (goal <= 80), its scale "
                   f"{scale:.3f} (goal 0.9-1.1), {1000 * per.mean():.1f} mm per frame (goal <= 50); root jitter "
                   f"{jitter_mm(ours[:, base]):.1f} mm/frame^2")
-        own, found = kinect_video.mediapipe_own(Path(tmp), MODEL)
+        own, found = kinect_video.mediapipe_own(Path(tmp), model)
         per = kinect_video.frame_fits(own[found], truth[found], ok[found])
         print(f"  MediaPipe's own metric landmarks: {1000 * per.mean():.1f} mm per frame ({found.sum()} frames found)")
 

@@ -12,6 +12,7 @@ from formats.motion import forward_kinematics
 from mocap_cli.solve import glove as glove_solver
 from mocap_cli.solve import kinect as kinect_solver
 from mocap_cli.errors import InputError
+from mocap_cli.solve.lens import field_of_view
 from mocap_cli.solve.timeline import merge, stream_times, uniform
 
 PER_SAMPLE = ("skeleton", "gestures", "pixels", "found", "camera_positions", "states", "image_positions",
@@ -75,15 +76,29 @@ def body_track(stream, times, how: str, device: dict, height: float | None, prog
             raise InputError(f"{stream.name}: the take holds no camera parameters for its colour + depth frames "
                              "(recorded by an older version?): its body cannot be solved")
         return body_video.rgbd_track(stream, times, device["camera"], progress=progress, model=model)
-    kept = fov is None and device.get("fov_deg") is not None  # record's --fov, or the file's own metadata
-    if kept and not (isinstance(device["fov_deg"], (int, float)) and not isinstance(device["fov_deg"], bool)
-                     and 1 <= device["fov_deg"] <= 179):
-        raise InputError(f"{stream.name}: the take's fov_deg is {device['fov_deg']!r}, not degrees of horizontal "
-                         "field of view (1 to 179); --fov DEG|CAMERA sets it")
-    source = device.get("fov_source")
-    return body_video.webcam_track(stream, times, height=height, progress=progress, fov=fov or device.get("fov_deg"),
-                                   fov_source=source if kept and isinstance(source, str) else "given",
+    if fov is None:
+        fov, source = kept_lens(device, stream.name)
+    else:
+        source = "given"
+    return body_video.webcam_track(stream, times, height=height, progress=progress, fov=fov, fov_source=source,
                                    mirrored=is_mirrored(device, mirrored), model=model)
+
+
+def kept_lens(device: dict, name: str) -> tuple[float | None, str]:
+    """The webcam's horizontal field of view (degrees) the take keeps (``record --fov``, or the
+    file's own metadata) and where it came from; (None, "given") when it keeps none. A value that
+    is not one (a take.json someone else wrote) is an ``InputError``."""
+    value = device.get("fov_deg")
+    if value is None:
+        return None, "given"
+    try:
+        if isinstance(value, bool):
+            raise ValueError(f"{value!r}: expected degrees of horizontal field of view (1 to 179)")
+        fov = field_of_view(value)
+    except ValueError as e:
+        raise InputError(f"{name}: the take's fov_deg {e}; --fov DEG|CAMERA sets it") from None
+    source = device.get("fov_source")
+    return fov, source if isinstance(source, str) else "given"
 
 
 def is_mirrored(device: dict, given: bool | None) -> bool:
