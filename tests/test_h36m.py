@@ -31,3 +31,10 @@ def test_a_photo_s_bones_are_measured_from_its_one_frame(results):
     for got, *_ in results:
         thorax, left, right = (got[list(sorted(h36m.JOINTS)).index(j)] for j in (8, 11, 14))
         assert np.linalg.norm(thorax - (left + right) / 2) < 0.02
+
+
+def test_a_photo_s_hidden_joints_are_mediapipe_s_guess_not_the_neutral_pose(results):
+    """Over every joint, the ones MediaPipe did not see too, each photo's body within 5 mm of
+    MediaPipe's own (the sitting S5's far leg, eased to the standing pose, was 13 mm worse)."""
+    for got, own, _, truth in results:
+        assert h36m.pa_errors(got, truth).mean() <= h36m.pa_errors(own, truth).mean() + 0.005

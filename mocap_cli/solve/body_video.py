@@ -6,8 +6,9 @@ Joints: SpineBase between the hips, SpineShoulder between the shoulders, Head be
 the ears, Neck 40 % of the way from SpineShoulder to Head, SpineMid half-way up the
 spine; hands from the wrist, index and pinky (tips between index and pinky), thumbs,
 ankles, feet from the heel and (mostly) the toes. A joint is tracked where every landmark it comes from is visible
-(``TRACKED``, MediaPipe's visibility; between ``INFERRED`` and it: inferred) and, from a
-Kinect, has depth; anything else is untracked (confidence 0), its position held from
+(``TRACKED``, MediaPipe's visibility; between ``INFERRED`` and it, or from a webcam anywhere
+inside the image: inferred, MediaPipe's guess of a hidden part) and, from a Kinect, has depth;
+anything else is untracked (confidence 0), its position held from
 the last frame that saw it (or hung from its parent at rest) only so the solver has one.
 
 Kinect colour + depth: each landmark lifted with the registered depth
@@ -318,7 +319,11 @@ def webcam_track(stream, times, skeleton=None, height: float | None = None, work
     z = depth[:, None] + world[..., 2] - anchor_world[:, None, 2]
     z = np.maximum(z, 0.2)  # never behind the lens, whatever the relative depths say
     points = np.stack([-(pixels[..., 0] - w / 2) * z / f, -(pixels[..., 1] - h / 2) * z / f, z], axis=-1)
-    joints, state = to_kinect(points, np.repeat(poses.found[:, None], 33, axis=1), poses.visibility)
+    # a landmark MediaPipe places inside the image without seeing it is its guess of a hidden part
+    # (a sitting person's far leg), as a Kinect's inferred joint is: kept at half confidence, not
+    # eased to the neutral pose
+    guessed = np.where(inside, np.maximum(poses.visibility, INFERRED), poses.visibility)
+    joints, state = to_kinect(points, np.repeat(poses.found[:, None], 33, axis=1), guessed)
     tall = float(height or DEFAULT_HEIGHT)
     skeleton = skeleton or skeletons.performer(tall)
     fit, skeleton = fit_stature(joints, state, skeleton, tall)
