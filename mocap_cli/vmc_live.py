@@ -40,7 +40,7 @@ class Sender:
     """Solve and send the samples of the streams ``layouts`` (name -> layout) to host:port."""
 
     def __init__(self, host: str, port: int, layouts: dict, hands: dict, blend: str = "vrm0", has_body: bool = True,
-                 has_face: bool = False, rgbd_camera=None):
+                 has_face: bool = False, rgbd_camera=None, pose_model: str = "full"):
         self.address = (host, port)
         self.layouts, self.preset = layouts, blend
         self.has_body, self.has_face = has_body, has_face
@@ -53,6 +53,7 @@ class Sender:
         self.landmarker = None  # (pipe, process) of the face worker, started on entering
         self.rgbd_camera = rgbd_camera  # the colour + depth Kinect's parameters, a function (once it is open)
         self.poser = None  # (pipe, process) of the colour + depth body's worker, started on entering
+        self.pose_model = pose_model  # MediaPipe's landmark model for that body (``pose.MODELS``)
         self.body_problem: str | None = None
         self.camera_sent = False
         self.stop = threading.Event()
@@ -88,7 +89,7 @@ class Sender:
             self.landmarker, problem = _start(face_worker, "mocap-live-face", self.preset)
             self.face_problem = problem
         if self.rgbd_camera is not None:
-            self.poser, self.body_problem = _start(body_worker, "mocap-live-body")
+            self.poser, self.body_problem = _start(body_worker, "mocap-live-body", self.pose_model)
             self.status.note = self.body_problem or ""  # no body is ever counted to show it otherwise
         for t in self.threads:
             t.start()
@@ -287,8 +288,9 @@ def face_worker(pipe, preset: str) -> None:
         pipe.send(None if points is None else blends.weights(points, preset))
 
 
-def body_worker(pipe) -> None:
-    """The colour + depth body's process: True once MediaPipe is loaded (or a sentence why
+def body_worker(pipe, model: str = "full") -> None:
+    """The colour + depth body's process, MediaPipe's landmark model ``model`` (``pose.MODELS``,
+    installed: ``pose.ensure_model``): True once MediaPipe is loaded (or a sentence why
     no body can be found, and it ends), then the camera's parameters (a dict), then for each
     Kinect colour + depth record (``devices.freenect2``) it is sent the body's 25 Kinect
     joints in camera space (25, 3), their states (25,) and the floor plane (4,; zeros until
@@ -302,7 +304,7 @@ def body_worker(pipe) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     os.dup2(os.open(os.devnull, os.O_WRONLY), 2)  # MediaPipe's native log lines stay off the status line
     try:
-        graph = pose.tracker()
+        graph = pose.tracker(model)
     except ImportError as e:
         pipe.send(f"no body: {e}")
         return

@@ -1,5 +1,6 @@
-"""MediaPipe's lite landmark model from ``tests/data/models`` (MediaPipe downloads it on first use,
-which this machine cannot: the package registries are all it reaches)."""
+"""MediaPipe's other landmark models where MediaPipe looks for them, for the tests: the lite one
+from ``tests/data/models`` (the npm package's own file), the heavy one (27 MB, not kept) fetched
+from the npm registry as ``solve`` would (``model_registry``; the registries are what CI reaches)."""
 
 from __future__ import annotations
 
@@ -13,14 +14,16 @@ KEPT = DATA / "models"
 
 @contextlib.contextmanager
 def installed(model: str = "lite"):
-    """The kept landmark model ``model`` where MediaPipe looks for it, as its own download would
-    put it; removed afterwards if it was not there before."""
-    from mocap_cli.solve import pose
+    """The landmark model ``model`` where MediaPipe looks for it, as its own download would put
+    it; removed afterwards if it was not there before."""
+    from mocap_cli.solve import model_registry, pose
 
     path = pose.model_path(model)
     placed = not path.exists()
-    if placed:
+    if placed and (KEPT / path.name).exists():
         shutil.copyfile(KEPT / path.name, path)
+    elif placed:
+        model_registry.fetch(path.name, path)
     try:
         yield path
     finally:

@@ -6,23 +6,33 @@ import pytest
 from tests import h36m
 
 
-@pytest.fixture(scope="module")
-def results(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("h36m")
+def solve_all(folder, model: str = "full"):
+    """(our body, MediaPipe's own, which joints it saw, the truth) of each photo."""
     out = []
     for photo, fov, truth in h36m.frames():
-        own, seen = h36m.mediapipe_own(photo, folder)
-        out.append((h36m.solved(photo, fov, folder), own, seen, truth))
+        own, seen = h36m.mediapipe_own(photo, folder, model)
+        out.append((h36m.solved(photo, fov, folder, "--pose-model", model), own, seen, truth))
     return out
+
+
+def seen_errors(results) -> tuple[float, float]:
+    """Mean PA-MPJPE (m) over the joints MediaPipe saw: ours, MediaPipe's own."""
+    ours = [h36m.pa_errors(got[seen], truth[seen]).mean() for got, _, seen, truth in results]
+    own = [h36m.pa_errors(mp[seen], truth[seen]).mean() for _, mp, seen, truth in results]
+    return float(np.mean(ours)), float(np.mean(own))
+
+
+@pytest.fixture(scope="module")
+def results(tmp_path_factory):
+    return solve_all(tmp_path_factory.mktemp("h36m"))
 
 
 def test_the_body_of_a_photo_is_as_near_the_truth_as_mediapipe_s_own_where_the_camera_saw_it(results):
     """PA-MPJPE over the joints MediaPipe saw (one similarity fit per photo): the solved body
     within 5 mm of MediaPipe's own metric landmarks, and both under 10 cm on average."""
-    ours = [h36m.pa_errors(got[seen], truth[seen]).mean() for got, _, seen, truth in results]
-    own = [h36m.pa_errors(mp[seen], truth[seen]).mean() for _, mp, seen, truth in results]
-    assert np.mean(ours) <= np.mean(own) + 0.005, (ours, own)
-    assert np.mean(ours) < 0.10 and np.mean(own) < 0.10
+    ours, own = seen_errors(results)
+    assert ours <= own + 0.005, (ours, own)
+    assert ours < 0.10 and own < 0.10
 
 
 def test_a_photo_s_bones_are_measured_from_its_one_frame(results):
@@ -38,3 +48,16 @@ def test_a_photo_s_hidden_joints_are_mediapipe_s_guess_not_the_neutral_pose(resu
     MediaPipe's own (the sitting S5's far leg, eased to the standing pose, was 13 mm worse)."""
     for got, own, _, truth in results:
         assert h36m.pa_errors(got, truth).mean() <= h36m.pa_errors(own, truth).mean() + 0.005
+
+
+def test_with_the_heavy_model_a_photo_s_body_meets_the_goal(tmp_path):
+    """``--pose-model heavy`` (fetched from the npm registry as ``solve`` fetches it): PA-MPJPE over
+    the joints seen within the goal's 80 mm (68.1 mm measured; the full model's 88.0), and no
+    worse than MediaPipe's own heavy landmarks (70.4) by 5 mm."""
+    from tests import pose_models
+
+    with pose_models.installed("heavy"):
+        heavy = solve_all(tmp_path, "heavy")
+    ours, own = seen_errors(heavy)
+    print(f"heavy model: {1000 * ours:.1f} mm over the joints seen; MediaPipe's own {1000 * own:.1f}")
+    assert ours <= 0.080 and ours <= own + 0.005, (ours, own)

@@ -2,6 +2,7 @@
 on the twins (a real portrait as a card moved by a known motion, seen by the real
 freenect2 and webcam drivers), checked against that motion and against human sizes."""
 
+import contextlib
 import sys
 
 import numpy as np
@@ -81,28 +82,33 @@ def test_rgbd_body_follows_the_card_at_its_depth(rgbd):
     assert track.meta["floor"].startswith("not seen")  # a card with no feet: no floor to fit
 
 
-def test_the_live_body_worker_gives_the_joints_of_the_offline_solve(rgbd):
+@pytest.mark.parametrize("model", ["full", "lite"])
+def test_the_live_body_worker_gives_the_joints_of_the_offline_solve(rgbd, model):
     """``mocap live``'s colour + depth body process, sent the take's records one by one,
     answers with the joints the offline solve (in one process, as MediaPipe tracks a video)
-    found in them where tracked, and the untracked joints held, never at the camera."""
+    found in them where tracked, and the untracked joints held, never at the camera; with the
+    landmark model ``live --pose-model`` gives it as with ``solve``'s."""
     from mocap_cli.vmc_live import _start, body_worker
+    from tests import pose_models
 
     take, _ = rgbd
     t = rawtake.read_take(take)
-    (pipe, worker), problem = _start(body_worker, "test-live-body")
-    try:
-        assert problem is None, problem
-        pipe.send(t.manifest["devices"]["kinect-rgbd"]["camera"])
-        answers = []
-        for rec in t.streams["kinect-rgbd"].payloads:
-            pipe.send_bytes(rec)
-            answers.append(pipe.recv())
-    finally:
-        pipe.close()
-        worker.join(timeout=10)
-    stream = t.streams["kinect-rgbd"]  # offline in one process: MediaPipe tracks the frames in one run, as live
-    one = body_video.rgbd_track(stream, stream_times(stream, 0.0)[0], t.manifest["devices"]["kinect-rgbd"]["camera"],
-                                workers=1)
+    stream = t.streams["kinect-rgbd"]
+    with pose_models.installed(model) if model != "full" else contextlib.nullcontext():
+        (pipe, worker), problem = _start(body_worker, "test-live-body", model)
+        try:
+            assert problem is None, problem
+            pipe.send(t.manifest["devices"]["kinect-rgbd"]["camera"])
+            answers = []
+            for rec in stream.payloads:
+                pipe.send_bytes(rec)
+                answers.append(pipe.recv())
+        finally:
+            pipe.close()
+            worker.join(timeout=10)
+        # offline in one process: MediaPipe tracks the frames in one run, as live
+        one = body_video.rgbd_track(stream, stream_times(stream, 0.0)[0],
+                                    t.manifest["devices"]["kinect-rgbd"]["camera"], workers=1, model=model)
     offline, states = one.meta["camera_positions"], one.meta["states"]
     found = [f for f, a in enumerate(answers) if a is not None]
     assert len(found) >= 0.9 * len(answers)

@@ -253,6 +253,18 @@ def test_live_finds_the_body_in_colour_and_depth_and_follows_the_card(receiver, 
     assert above[0] > 0.02 and above[1] > 0.1, above  # head over shoulders over hips: the body stands upright
 
 
+def test_a_pose_model_without_a_colour_and_depth_kinect_is_one_line_and_nothing_recorded(tmp_path):
+    """``live --pose-model`` with only the SDK's body (no MediaPipe runs live): one line, exit 2,
+    no take."""
+    take = tmp_path / "take"
+    r = subprocess.run([sys.executable, "-m", "mocap_cli.cli", "live", "--simulate", "--pose-model", "lite",
+                        "--vmc", f"127.0.0.1:{free_port()}", "--record", str(take), "--duration", "1"],
+                       capture_output=True, text=True, timeout=120)
+    lines = [x for x in r.stderr.splitlines() if x.startswith("error:")]
+    assert r.returncode == 2 and len(lines) == 1 and "Traceback" not in r.stderr, r.stderr
+    assert "--pose-model" in lines[0] and "--kinect-mode rgbd" in lines[0] and not take.exists()
+
+
 def test_live_colour_and_depth_without_the_pose_extra_says_which_to_install(receiver, tmp_path):
     """The body's process cannot import MediaPipe (a ``mediapipe`` module that fails to
     import, first on the path): the take is still recorded whole and the summary says which

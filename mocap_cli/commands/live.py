@@ -30,7 +30,10 @@ from mocap_cli.commands.stream import vmc_address
 @click.option("--duration", type=click.FloatRange(min=0, min_open=True), help="Seconds to run (default: until Ctrl-C).")
 @click.option("--simulate", is_flag=True,
               help="Simulated twins: without device options, two gloves, a Kinect and a webcam.")
-def command(address, gloves, kinect, kinect_mode, webcam, blend, size, take_dir, duration, simulate):
+@click.option("--pose-model", type=click.Choice(["lite", "full", "heavy"]), default="full", show_default=True,
+              help="MediaPipe Pose's landmark model for the colour + depth Kinect's body, as for 'mocap solve' "
+                   "(lite: about 0.75x the CPU a frame; downloaded once).")
+def command(address, gloves, kinect, kinect_mode, webcam, blend, size, take_dir, duration, simulate, pose_model):
     """Open the devices as 'mocap record' does, solve each Kinect body frame and glove
     sample the moment it arrives (causally: the 1-euro filter, bone lengths from the first
     second, each glove's range so far) and send the performer to a VMC receiver on Unity's
@@ -44,6 +47,7 @@ def command(address, gloves, kinect, kinect_mode, webcam, blend, size, take_dir,
       mocap live --simulate --vmc 127.0.0.1:39539 --duration 30
       mocap live --kinect --glove right=usb --glove left=usb --vmc 192.168.1.20:39539 --record take07
       mocap live --simulate --kinect-mode rgbd --vmc 127.0.0.1:39539 --duration 30
+      mocap live --kinect --kinect-mode rgbd --pose-model lite --vmc 127.0.0.1:39539
     """
     from formats import rawtake
     from mocap_cli import rig
@@ -73,9 +77,17 @@ def command(address, gloves, kinect, kinect_mode, webcam, blend, size, take_dir,
                                 kinect_mode=kinect_mode, note=lambda text: click.echo(text, err=True))
             hands = {s.name: hand_of(s, s.info.get("drives_hand")) for s in streams if s.kind in GLOVE_KINDS}
             rgbd = next((s.driver for s in streams if s.kind == "kinect2-raw"), None)
+            if pose_model != "full":
+                if rgbd is None:
+                    raise UserError("--pose-model: no colour + depth Kinect here, whose body is the only one "
+                                    "MediaPipe finds live (give --kinect-mode rgbd)")
+                from mocap_cli.solve import pose
+
+                pose.ensure_model(pose_model, note=lambda text: click.echo(text, err=True))
             with Sender(host, port, {s.name: s.layout for s in streams}, hands, blend, kinect,
                         any(s.kind == "webcam" for s in streams),
-                        rgbd_camera=None if rgbd is None else lambda: rgbd.facts()["camera"]) as sender:
+                        rgbd_camera=None if rgbd is None else lambda: rgbd.facts()["camera"],
+                        pose_model=pose_model) as sender:
                 draw = LiveStatus()
 
                 def status(statuses):

@@ -161,8 +161,9 @@ def several(sources, given: dict) -> None:
                    "selfie view), or not [default: what the take says (record --mirrored), else not].")
 @click.option("--pose-model", type=click.Choice(["lite", "full", "heavy"]), default="full", show_default=True,
               help="MediaPipe Pose's landmark model for a body from video: full comes with it; lite costs about "
-                   "0.6x its CPU, its pose nearly as good but its depth (where the body stands) far less steady; "
-                   "heavy costs more; MediaPipe downloads either once.")
+                   "0.75x its CPU, its pose nearly as good but the body placed far less well; heavy gives the best "
+                   "pose (Human3.6M 68 mm against 88) at about 4x the CPU; either is downloaded once (41 MB, the "
+                   "npm registry's @mediapipe/pose, else MediaPipe's own download).")
 @click.option("--origin/--keep-camera-space", default=True, show_default=True,
               help="Put the performer's first-frame root above the origin, facing +Z, feet on the floor; or keep "
                    "what the sensor saw.")
