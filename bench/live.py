@@ -13,12 +13,15 @@ their ratio. With ``--rgbd`` the
 Kinect alone in colour + depth (no SDK: the body found by MediaPipe in its own process, at
 the rate it keeps up with; the goals are the SDK body's).
 
-Run: ``python bench/live.py [--seconds 10] [--no-webcam | --rgbd]``.
+Run: ``python bench/live.py [--seconds 10] [--no-webcam | --rgbd [--pose-model lite|full|heavy]]``
+(``--pose-model``: MediaPipe's landmark model for that body, installed for the run as the tests
+install it, ``tests/pose_models.py``).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import re
@@ -31,6 +34,9 @@ import threading
 import time
 from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from tests import pose_models  # noqa: E402
 
 SETTLE = 8.0  # s from a run's start after which its CPU counts as steady (start-up is 3-5 s of CPU)
 RIG = ["--glove", "right", "--glove", "left", "--webcam", "0"]  # with --kinect: the live rig of --simulate
@@ -77,10 +83,20 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=10.0)
     ap.add_argument("--no-webcam", action="store_true", help="gloves and Kinect only (no face)")
     ap.add_argument("--rgbd", action="store_true", help="the Kinect alone, colour + depth")
+    ap.add_argument("--pose-model", choices=("lite", "full", "heavy"), default="full",
+                    help="MediaPipe's landmark model for the colour + depth body")
     args = ap.parse_args()
+    if args.pose_model != "full" and not args.rgbd:
+        ap.error("--pose-model is for the colour + depth body: give --rgbd")
+    with pose_models.installed(args.pose_model) if args.pose_model != "full" else contextlib.nullcontext():
+        measure(args)
+
+
+def measure(args) -> None:
+    """Both runs, and what the module's docstring says they print."""
     extra = ["--glove", "right", "--glove", "left", "--kinect"] if args.no_webcam else []
     mode = "rgbd" if args.rgbd else "body"
-    extra = ["--kinect-mode", "rgbd"] if args.rgbd else extra
+    extra = ["--kinect-mode", "rgbd", "--pose-model", args.pose_model] if args.rgbd else extra
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.bind(("127.0.0.1", 0))
     sock.settimeout(0.2)

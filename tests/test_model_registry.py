@@ -142,3 +142,10 @@ def _claiming(info: tarfile.TarInfo) -> bytes:
     import gzip
 
     return gzip.compress(info.tobuf(format=tarfile.GNU_FORMAT) + bytes(1024))
+
+
+def test_the_pinned_package_is_the_generation_of_mediapipe_s_wheel():
+    """The package's full model, as pinned, is byte for byte the one MediaPipe's wheel installed
+    here carries: its lite and heavy models are of the release this MediaPipe runs."""
+    full = pose.model_path("full").read_bytes()
+    assert hashlib.sha256(full).hexdigest() == model_registry.SHA256["pose_landmark_full.tflite"]
