@@ -32,7 +32,7 @@ from mocap_cli.commands.stream import vmc_address
               help="Simulated twins: without device options, two gloves, a Kinect and a webcam.")
 @click.option("--pose-model", type=click.Choice(["lite", "full", "heavy"]), default="full", show_default=True,
               help="MediaPipe Pose's landmark model for the colour + depth Kinect's body, as for 'mocap solve' "
-                   "(lite: about 0.75x the CPU a frame; downloaded once).")
+                   "(lite: a few more body frames a second; downloaded once).")
 def command(address, gloves, kinect, kinect_mode, webcam, blend, size, take_dir, duration, simulate, pose_model):
     """Open the devices as 'mocap record' does, solve each Kinect body frame and glove
     sample the moment it arrives (causally: the 1-euro filter, bone lengths from the first
