@@ -262,3 +262,16 @@ def test_a_take_s_lens_that_is_not_degrees_is_one_line(tmp_path):
                             "--face", "none"], capture_output=True, text=True, timeout=300)
         assert r.returncode == 2 and r.stderr.count("\n") == 1 and "fov_deg" in r.stderr, r.stderr
         assert not (tmp_path / "o.bvh").exists()
+
+
+def test_a_part_left_out_on_purpose_is_not_warned_of(tmp_path):
+    """``--face none`` (``--body none``) leaves that group untracked as asked: no warning that no
+    stream drives it; the hands, which nothing drives, are still warned of."""
+    photo = DATA / "h36m" / "S8_WalkDog_1.55011271_000026.jpg"
+    mocap = [sys.executable, "-m", "mocap_cli.cli"]
+    subprocess.run([*mocap, "record", "-o", str(tmp_path / "t"), "--webcam", str(photo)], check=True,
+                   capture_output=True, timeout=300)
+    r = subprocess.run([*mocap, "solve", str(tmp_path / "t"), "-o", str(tmp_path / "o.bvh"), "--face", "none",
+                        "--fov", "60"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert "the face is untracked" not in r.stderr and "the hand_left is untracked in every frame" in r.stderr

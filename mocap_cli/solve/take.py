@@ -232,8 +232,10 @@ def solve_take(path, fps: float | None = None, offsets: dict | None = None, cali
     rate = float(rate)
     times = uniform(start, end, rate)
     motion = merge(tracks, times, skeleton)
+    left_out = {"face"} if not face else set()  # asked for (--face none): nothing to warn of
+    left_out |= {"body", "image"} if body == "none" else set()
     for group, idx in motion.groups.items():
-        if motion.frames and not (motion.confidence[:, idx] > 0).any():
+        if motion.frames and group not in left_out and not (motion.confidence[:, idx] > 0).any():
             warnings.append(f"{path}: the {group} is untracked in every frame (no stream drives it)")
     motion.meta.update({"format": "take", "source": str(path), "fps": rate, "units": "m", "warnings": warnings,
                         "solve": info})
