@@ -28,7 +28,7 @@ The other clip (``ntu_sample.avi``, two people hugging; its skeleton is not publ
    solve per further video second on this machine's cores (``record`` plays a file at its
    own rate, so its wall time is the video's).
 
-Run: ``python bench/webcam_real.py [--height 1.70] [--repeat 2] [--loops 10] [--pose-model lite|full]`` (needs the
+Run: ``python bench/webcam_real.py [--height 1.70] [--repeat 2] [--loops 10] [--pose-model lite|full|heavy]`` (needs the
 ``pose`` extra; ``lite``: MediaPipe's lite landmark model, the copy in ``tests/data/models``;
 ``heavy``: the heavy one, fetched from the npm registry for the run and removed after).
 """
