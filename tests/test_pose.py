@@ -369,6 +369,13 @@ def test_known_webcams_by_name_and_every_name_in_the_help():
     assert set(LENS_NAMES.split(", ")) == set(lens.LENSES)
 
 
+def test_the_pose_models_of_the_help_are_the_solver_s():
+    from mocap_cli.commands.common import POSE_MODELS
+    from mocap_cli.solve import pose
+
+    assert POSE_MODELS == pose.MODELS
+
+
 def test_the_camera_s_2d_landmarks_are_kept_where_the_video_shows_them(webcam, tmp_path):
     """Group ``image``: MediaPipe's own landmarks, each on its pixel's ray: projected back
     through the lens they are MediaPipe's 2-D landmarks, on the video's known motion; what is

@@ -19,6 +19,8 @@ EXIT_BAD_INPUT = 2
 # the known cameras of --fov (lens.LENSES), named here so that --help need not import it
 LENS_NAMES = ("kinect-v2, logitech-c920, logitech-c922, logitech-c270, logitech-brio, lifecam-hd-3000, "
               "razer-kiyo")
+# MediaPipe's landmark models of --pose-model (pose.MODELS), named here for the same reason
+POSE_MODELS = ("lite", "full", "heavy")
 
 
 class UserError(click.ClickException):

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import click
 
-from mocap_cli.commands.common import UserError
+from mocap_cli.commands.common import POSE_MODELS, UserError
 from mocap_cli.commands.record import glove_specs, webcam_size
 from mocap_cli.commands.stream import vmc_address
 
@@ -30,7 +30,7 @@ from mocap_cli.commands.stream import vmc_address
 @click.option("--duration", type=click.FloatRange(min=0, min_open=True), help="Seconds to run (default: until Ctrl-C).")
 @click.option("--simulate", is_flag=True,
               help="Simulated twins: without device options, two gloves, a Kinect and a webcam.")
-@click.option("--pose-model", type=click.Choice(["lite", "full", "heavy"]), default="full", show_default=True,
+@click.option("--pose-model", type=click.Choice(POSE_MODELS), default="full", show_default=True,
               help="MediaPipe Pose's landmark model for the colour + depth Kinect's body, as for 'mocap solve' "
                    "(lite: a few more body frames a second; downloaded once).")
 def command(address, gloves, kinect, kinect_mode, webcam, blend, size, take_dir, duration, simulate, pose_model):

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import click
 
-from mocap_cli.commands.common import (LENS_NAMES, UserError, check_output, force_option, output_option, parsed_by,
-                                       warn, write)
+from mocap_cli.commands.common import (LENS_NAMES, POSE_MODELS, UserError, check_output, force_option, output_option,
+                                       parsed_by, warn, write)
 from mocap_cli.progress import progress
 
 STREAM_KINDS = ("glove", "glove5dt", "kinect", "kinect2", "kinect2-raw", "webcam")
@@ -159,7 +159,7 @@ def several(sources, given: dict) -> None:
 @click.option("--mirrored/--not-mirrored", default=None,
               help="The webcam's frames are its mirror image (a Kinect SDK's colour frames, as in NTU RGB+D; a "
                    "selfie view), or not [default: what the take says (record --mirrored), else not].")
-@click.option("--pose-model", type=click.Choice(["lite", "full", "heavy"]), default="full", show_default=True,
+@click.option("--pose-model", type=click.Choice(POSE_MODELS), default="full", show_default=True,
               help="MediaPipe Pose's landmark model for a body from video: full comes with it; lite costs about "
                    "0.75x its CPU, its pose nearly as good but the body placed far less well; heavy gives the best "
                    "pose (Human3.6M 68 mm against 88) at about 4x the CPU; either is downloaded once (41 MB, the "
