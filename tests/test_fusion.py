@@ -161,6 +161,7 @@ def test_sources_that_cannot_be_fused_say_so_in_one_line(tmp_path, room):
     bvh = TAKES["cmu_01_01"][0]
     cases = [([paths[0], bvh], "neither a take folder nor a Kinect body recording"),
              ([paths[0], paths[1], "--height", "1.7"], "--height: for one take"),
+             ([paths[0], paths[1], "--pose-rate", "10"], "--pose-rate: for one take"),
              ([paths[0], "--report"], "--report: for several sources")]
     short = tmp_path / "short.csv"
     lines = paths[1].read_bytes().split(b"\r\n")

@@ -151,6 +151,22 @@ def test_the_lite_pose_model_solves_the_clip_at_its_own_cost(clip, tmp_path):
     assert np.linalg.norm(ours - full, axis=-1).mean() > 0.005
 
 
+def test_looking_at_one_frame_in_three_keeps_the_pose(clip):
+    """``--pose-rate 10`` on the 30 fps clip (MediaPipe looks at a third of the frames, the others
+    interpolated): the pose per frame within the goal's 50 mm of the Kinect's (40.6 mm; every
+    frame 41.0) and the body within 10 cm after one fit over the clip (76 mm; every frame 52:
+    MediaPipe's visibility, smoothed per frame it looks at, lets an arm's segments into the depth
+    later), and not the every-frame body (the option reaches MediaPipe)."""
+    folder, truth, ok, every_frame = clip
+    ours = kinect_video.solved(folder, "--fov", "kinect-v2", "--mirrored", "--pose-rate", "10")
+    per_frame = kinect_video.frame_fits(ours, truth, ok)
+    err, scale = kinect_video.clip_fit(ours, truth, ok)
+    print(f"--pose-rate 10: {1000 * per_frame.mean():.1f} mm per frame, {1000 * err[ok].mean():.1f} mm after one "
+          f"fit (scale {scale:.3f})")
+    assert per_frame.mean() <= 0.050 and err[ok].mean() <= 0.10 and 0.9 <= scale <= 1.1
+    assert np.linalg.norm(ours - every_frame, axis=-1).mean() > 0.002
+
+
 def test_a_pose_model_that_cannot_be_had_is_one_line_and_nothing_written(tmp_path):
     """A landmark model MediaPipe has not got and cannot download (no network: a proxy nobody
     listens on) is one line saying where the file goes, exit 2, no output, no half-written model."""

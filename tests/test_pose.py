@@ -86,6 +86,58 @@ def test_rgbd_body_follows_the_card_at_its_depth(rgbd):
     assert track.meta["floor"].startswith("not seen")  # a card with no feet: no floor to fit
 
 
+def test_a_rate_looks_at_fewer_frames_and_lifts_each_by_its_own_depth(rgbd, monkeypatch):
+    """At ``rate`` 10 on the 30 fps twin MediaPipe looks at one frame in three and the last
+    (counted), the frames between are interpolated and then lifted by their own depth frames: the
+    body follows the card's known approach in depth (the depth is measured, not interpolated:
+    every frame's shoulders at the card's depth) as closely as at every frame."""
+    from devices import freenect2
+    from mocap_cli.solve import pose
+
+    take, every_frame = rgbd
+    t = rawtake.read_take(take)
+    stream = t.streams["kinect-rgbd"]
+    times = stream_times(stream, 0.0)[0]
+    looked = []
+    seen = pose.landmarks_of
+    monkeypatch.setattr(pose, "landmarks_of", lambda graph, jpeg: looked.append(jpeg) or seen(graph, jpeg))
+    track = body_video.rgbd_track(stream, times, t.manifest["devices"]["kinect-rgbd"]["camera"], workers=1, rate=10)
+    F = len(stream.payloads)
+    assert body_video.stride(times, 10) == 3 and len(looked) == len(range(0, F, 3)) + ((F - 1) % 3 != 0)
+    assert looked[1] == freenect2.split(stream.payloads[3])[0] and looked[-1] == freenect2.split(stream.payloads[-1])[0]
+    assert "one frame in 3 (10 Hz)" in track.meta["landmarker"]
+    for joint in UPPER:  # tracked between the looks too (their landmarks have depth there)
+        assert fraction(track, joint, kinect2.TRACKED) > 0.95, joint
+    truth = simulate.rgbd_twin().centre(np.arange(F) / 30.0)
+    for body in (track, every_frame):
+        cam = body.meta["camera_positions"]
+        mid = (cam[:, NAMES.index("ShoulderLeft")] + cam[:, NAMES.index("ShoulderRight")]) / 2
+        assert np.abs(mid[:, 2] - truth[:, 2]).max() < 0.05
+        assert abs(np.polyfit(truth[:, 2], mid[:, 2], 1)[0] - 1.0) < 0.01
+
+
+def test_frames_between_two_looks_are_the_straight_line_and_a_lost_person_is_not_bridged():
+    """``pose.filled``: between two looked-at frames that found the person, each landmark on the
+    line between them (by time); next to a look that found nobody, nothing is made up."""
+    from mocap_cli.solve import pose
+
+    F = 7
+    found = np.array([True, False, False, True, False, False, False])
+    image = np.zeros((F, 33, 2))
+    image[0], image[3] = 0.1, 0.4
+    world = np.zeros((F, 33, 3))
+    world[3] = 0.3
+    poses = pose.Poses(image, np.where(found[:, None], 0.9, 0.0) * np.ones((F, 33)), world, found,
+                       looked=np.isin(np.arange(F), [0, 3, 6]))
+    out = pose.filled(poses, pose.looked_at(F, 3))
+    assert list(pose.looked_at(F, 3)) == [0, 3, 6] and list(pose.looked_at(8, 3)) == [0, 3, 6, 7]
+    assert out.found.tolist() == [True, True, True, True, False, False, False]
+    assert np.allclose(out.image[1:3, :, 0], [[0.2], [0.3]]) and np.allclose(out.world[1:3, :, 2], [[0.1], [0.2]])
+    assert np.allclose(out.visibility[1:3], 0.9) and not out.image[4:].any()
+    assert out.measured.tolist() == [True, False, False, True, False, False, False]
+    assert not poses.found[1] and not poses.image[1].any()  # the poses given are unchanged
+
+
 @pytest.mark.parametrize("model", ["full", "lite"])
 def test_the_live_body_worker_gives_the_joints_of_the_offline_solve(rgbd, model):
     """``mocap live``'s colour + depth body process, sent the take's records one by one,

@@ -327,9 +327,10 @@ def test_batch_solves_a_folder_of_recordings(tmp_path):
     assert np.abs(formats.read(tmp_path / "as.bvh").world()[1] - batched.world()[1]).max() > 1e-3  # feet locked
 
 
-def test_take_options_on_a_recording_are_refused(tmp_path):
-    r = CliRunner().invoke(cli, ["solve", str(NTU), "-o", str(tmp_path / "x.bvh"), "--height", "1.7"])
-    assert r.exit_code == 2 and "--height: for take folders" in r.output
+@pytest.mark.parametrize("option", [["--height", "1.7"], ["--pose-rate", "10"]])
+def test_take_options_on_a_recording_are_refused(tmp_path, option):
+    r = CliRunner().invoke(cli, ["solve", str(NTU), "-o", str(tmp_path / "x.bvh"), *option])
+    assert r.exit_code == 2 and f"{option[0]}: for take folders" in r.output
     assert not (tmp_path / "x.bvh").exists()
 
 

@@ -69,7 +69,7 @@ fov_option = parsed_by(_field_of_view)
 def solve(take_dir: Path, fps=None, offsets=None, calibration=None, hand_model=None, face_model=None,
           origin: bool = True, body: str = "auto", height: float | None = None, allow_outside: bool = False,
           person: int = 0, face: bool = True, fov: float | None = None, mirrored: bool | None = None,
-          pose_model: str = "full"):
+          pose_model: str = "full", pose_rate: float | None = None):
     """The solved take or Kinect body recording, or several of them fused (``take_dir`` a list;
     ``solve.fusion``), moved to the origin unless ``origin`` is False, engine-ready (``solve.engine.ready``), with a progress bar on long face work,
     its tracking per group and its warnings shown."""
@@ -88,7 +88,7 @@ def solve(take_dir: Path, fps=None, offsets=None, calibration=None, hand_model=N
         bars = functools.partial(progress, min_items=VIDEO_BAR_FRAMES)  # a bar per long video step, on a terminal
         motion = solve_take(take_dir, fps, offsets, cal, hand_model, face=face, face_model=face_model,
                             progress=bars, body=body, height=height, allow_outside=allow_outside, fov=fov,
-                            mirrored=mirrored, pose_model=pose_model)
+                            mirrored=mirrored, pose_model=pose_model, pose_rate=pose_rate)
     else:
         from mocap_cli.solve.recording import solve_recording
 
@@ -112,7 +112,8 @@ def several(sources, given: dict) -> None:
                             "(NTU RGB+D .skeleton, KinectReader CSV, Kinectron JSON); several sources fuse Kinect "
                             "bodies")
     single = {"--calibration": "calibration", "--save-calibration": "save_calibration", "--hand-model": "hand_model",
-              "--offset": "offsets", "--face-model": "face_model", "--height": "height", "--fov": "fov"}
+              "--offset": "offsets", "--face-model": "face_model", "--height": "height", "--fov": "fov",
+              "--pose-rate": "pose_rate"}
     used = [flag for flag, name in single.items() if given[name]]
     used += [] if given["mirrored"] is None else ["--mirrored" if given["mirrored"] else "--not-mirrored"]
     used += [flag for flag, name, default in (("--body", "body", "auto"), ("--face", "face", "auto"),
@@ -164,6 +165,11 @@ def several(sources, given: dict) -> None:
                    "0.75x its CPU, its pose nearly as good but the body placed far less well; heavy gives the best "
                    "pose (Human3.6M 68 mm against 88) at about 4x the CPU; either is downloaded once (41 MB, the "
                    "npm registry's @mediapipe/pose, else MediaPipe's own download).")
+@click.option("--pose-rate", type=click.FloatRange(min=1), metavar="HZ",
+              help="Look for the body's landmarks at most HZ times a second, the frames between interpolated: "
+                   "about the CPU of one in every (fps / HZ) frames (default: every frame). At 10 Hz on a 30 fps "
+                   "clip the heavy model's pose is as good as at every frame (NTU, Kinect truth); a fast move "
+                   "between two looks is lost.")
 @click.option("--origin/--keep-camera-space", default=True, show_default=True,
               help="Put the performer's first-frame root above the origin, facing +Z, feet on the floor; or keep "
                    "what the sensor saw.")
@@ -177,7 +183,8 @@ def several(sources, given: dict) -> None:
                    "place and residual, left/right repairs and its share of each joint.")
 @force_option
 def command(sources, target, fps, filter_method, limits, feet, calibration, save_calibration, hand_model, offsets,
-            face_model, body, face, height, fov, mirrored, pose_model, origin, allow_outside, person, report, force):
+            face_model, body, face, height, fov, mirrored, pose_model, pose_rate, origin, allow_outside, person, report,
+            force):
     """Turn SOURCE into joints of the thesis performer on one timeline. SOURCE is a
     take folder of 'mocap record' or a Kinect v2 body recording of another recorder
     (NTU RGB+D .skeleton, Microsoft KinectReader CSV, Kinectron JSON; known by content).
@@ -244,7 +251,8 @@ def command(sources, target, fps, filter_method, limits, feet, calibration, save
                      "--hand-model": hand_model, "--offset": offsets, "--face-model": face_model, "--height": height,
                      "--allow-outside": allow_outside, "--body": body != "auto", "--face": face != "auto",
                      "--fov": fov is not None, "--mirrored": mirrored is True,
-                     "--not-mirrored": mirrored is False, "--pose-model": pose_model != "full"}
+                     "--not-mirrored": mirrored is False, "--pose-model": pose_model != "full",
+                     "--pose-rate": pose_rate is not None}
         used = [flag for flag, value in take_only.items() if value]
         if used:
             raise UserError(f"{take_dir}: {', '.join(used)}: for take folders; a body recording holds one "
@@ -265,7 +273,7 @@ def command(sources, target, fps, filter_method, limits, feet, calibration, save
 
         pose.ensure_model(pose_model, note=lambda text: click.echo(text, err=True))  # before any work
     motion = run(steps, solve(take_dir, fps, offsets, calibration, model, face_model, origin, body, height,
-                              allow_outside, person, face != "none", fov, mirrored, pose_model))
+                              allow_outside, person, face != "none", fov, mirrored, pose_model, pose_rate))
     if save_calibration:
         text = calibration_json(take_calibrations(rawtake.read_take(take_dir, allow_outside)))
         with atomic_open(save_calibration, replace=force) as fh:

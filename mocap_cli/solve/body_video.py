@@ -238,22 +238,33 @@ def fit_floor(points: np.ndarray, up: np.ndarray, rng=None) -> np.ndarray | None
     return np.array([*n, -n @ centre])
 
 
-def landmarker(model: str) -> str:
-    """What found the landmarks, for a track's meta."""
-    return f"MediaPipe Pose 0.10.14 (BlazePose {model})"
+def landmarker(model: str, every: int = 1, times=None) -> str:
+    """What found the landmarks (MediaPipe looking at one frame in ``every`` of ``times``), for a track's meta."""
+    looked = "" if every == 1 else (f", one frame in {every} ({_rate(times) / every:.2g} Hz), the frames between "
+                                    "interpolated")
+    return f"MediaPipe Pose 0.10.14 (BlazePose {model}){looked}"
 
 
-def rgbd_track(stream, times, camera: dict, skeleton=None, workers=None, progress=None, model: str = "full"):
+def stride(times: np.ndarray, rate: float | None) -> int:
+    """How many frames of ``times`` apart MediaPipe looks for landmarks at most ``rate`` times a
+    second (None: at every frame)."""
+    return max(1, int(round(_rate(times) / rate))) if rate else 1
+
+
+def rgbd_track(stream, times, camera: dict, skeleton=None, workers=None, progress=None, model: str = "full",
+               rate: float | None = None):
     """The body track of a Kinect colour + depth stream (``camera``: its parameters; ``model``:
-    MediaPipe's landmark model, ``pose.MODELS``)."""
+    MediaPipe's landmark model, ``pose.MODELS``; ``rate``: the landmarks looked for at most that
+    many times a second, ``stride``)."""
     from devices import freenect2
 
-    poses = pose.estimate(stream.payloads, freenect2.split, camera, workers, progress, model)
+    every = stride(times, rate)
+    poses = pose.estimate(stream.payloads, freenect2.split, camera, workers, progress, model, every)
     joints, state = to_kinect(poses.points, on_body(poses.points, poses.has_depth & poses.found[:, None]),
                               poses.visibility)
     floor = fit_floor(poses.floor, np.array([0.0, 1.0, 0.0]))  # a roughly level sensor: the floor faces up
     planes = np.broadcast_to(floor if floor is not None else np.zeros(4), (len(joints), 4))
-    meta = {"landmarker": landmarker(model), "depth": "Kinect registered depth",
+    meta = {"landmarker": landmarker(model, every, times), "depth": "Kinect registered depth",
             "floor": f"fitted to {len(poses.floor)} depth points under the feet" if floor is not None
             else "not seen: the camera taken as level", "found_fraction": float(poses.found.mean()),
             "camera_positions": joints, "states": state}
@@ -275,15 +286,18 @@ def seen_length(world: np.ndarray, visible: np.ndarray, a: int, b: int) -> np.nd
 
 
 def webcam_track(stream, times, skeleton=None, height: float | None = None, workers=None, progress=None,
-                 fov: float | None = None, fov_source: str = "given", mirrored: bool = False, model: str = "full"):
+                 fov: float | None = None, fov_source: str = "given", mirrored: bool = False, model: str = "full",
+                 rate: float | None = None):
     """The body track of a webcam stream, from MediaPipe's metric world landmarks placed by
     the image (monocular: the depth is approximate); ``fov``: the camera's horizontal field
     of view in degrees (default: estimated from the person, else ``FOV_DEG``; the track's meta
     says which: ``fov_source`` for a given one); ``mirrored``: the frames are the camera's
-    mirror image (``pose.unmirrored``); ``model``: MediaPipe's landmark model (``pose.MODELS``)."""
+    mirror image (``pose.unmirrored``); ``model``: MediaPipe's landmark model (``pose.MODELS``);
+    ``rate``: the landmarks looked for at most that many times a second (``stride``)."""
     import cv2
 
-    poses = pose.estimate(stream.payloads, workers=workers, progress=progress, model=model)
+    every = stride(times, rate)
+    poses = pose.estimate(stream.payloads, workers=workers, progress=progress, model=model, every=every)
     if mirrored:
         poses = pose.unmirrored(poses)
     first = next((cv2.imdecode(np.frombuffer(p, np.uint8), cv2.IMREAD_COLOR) for p in stream.payloads[:1]), None)
@@ -309,7 +323,7 @@ def webcam_track(stream, times, skeleton=None, height: float | None = None, work
     image = sum(np.linalg.norm(pixels[:, a] - pixels[:, b], axis=-1) * (visible[:, a] & visible[:, b])
                 for a, b in segments)
     with np.errstate(divide="ignore", invalid="ignore"):
-        depth = np.where(image > 1, f * metric / image, np.nan)
+        depth = np.where((image > 1) & poses.measured, f * metric / image, np.nan)  # (interpolated frames: none)
     depth = steady_depth(depth, times)
     inside = np.all((poses.image >= 0.0) & (poses.image <= 1.0), axis=-1)  # MediaPipe guesses landmarks off the image too
     hips = visible[:, 23] & visible[:, 24] & inside[:, 23] & inside[:, 24]
@@ -329,7 +343,7 @@ def webcam_track(stream, times, skeleton=None, height: float | None = None, work
     fit, skeleton = fit_stature(joints, state, skeleton, tall)
     joints = joints * fit
     seen = landmark_states(poses.visibility, inside & poses.found[:, None])
-    meta = {"landmarker": landmarker(model), "depth": "monocular (approximate)",
+    meta = {"landmarker": landmarker(model, every, times), "depth": "monocular (approximate)",
             "height_m": tall, "scale": scale * fit, "fov_deg": float(fov), "mirrored": bool(mirrored),
             "fov_source": source, "floor": "not seen: the camera taken as level",
             "found_fraction": float(poses.found.mean()), "camera_positions": joints, "states": state,

@@ -133,7 +133,7 @@ def lens_from_person(poses: Poses, size, rate: float = 30.0) -> tuple[float, flo
     of a person fits any telephoto) or a range wider than ``FOV_SPREAD``."""
     w, h = size
     inside = np.all((poses.image >= 0.0) & (poses.image <= 1.0), axis=-1)
-    use = ((poses.visibility >= TRACKED) & inside & poses.found[:, None]).astype(np.float64)
+    use = ((poses.visibility >= TRACKED) & inside & poses.measured[:, None]).astype(np.float64)
     frames = np.flatnonzero((use.sum(1) >= 12) & np.all(use[:, STANDING] > 0, axis=1))
     if len(frames) < 10:
         return None

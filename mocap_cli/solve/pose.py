@@ -15,9 +15,9 @@ near it, has no depth. Chunks of a long take run in worker processes.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import io
 import warnings
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -52,11 +52,12 @@ MODELS = ("lite", "full", "heavy")
 _RAN_HERE = False  # has this process run a MediaPipe graph itself
 
 
-@dataclass
+@dataclasses.dataclass
 class Poses:
     """Landmarks of F frames: ``image`` (F, 33, 2) normalised, ``visibility`` (F, 33),
     ``world`` (F, 33, 3) MediaPipe's metres, ``found`` (F,); with depth, ``points`` (F, 33, 3)
-    camera space (m), ``has_depth`` (F, 33), and ``floor`` (N, 3) points seen under the feet."""
+    camera space (m), ``has_depth`` (F, 33), and ``floor`` (N, 3) points seen under the feet;
+    ``looked`` (F,): the frames MediaPipe looked at (None: every one; the others interpolated)."""
 
     image: np.ndarray
     visibility: np.ndarray
@@ -65,6 +66,12 @@ class Poses:
     points: np.ndarray | None = None
     has_depth: np.ndarray | None = None
     floor: np.ndarray | None = None
+    looked: np.ndarray | None = None
+
+    @property
+    def measured(self) -> np.ndarray:
+        """(F,) The frames whose landmarks MediaPipe found itself, not interpolated ones."""
+        return self.found if self.looked is None else self.found & self.looked
 
     @staticmethod
     def join(parts: list) -> "Poses":
@@ -72,15 +79,16 @@ class Poses:
             values = [getattr(p, name) for p in parts]
             return None if values[0] is None else np.concatenate(values)
 
-        return Poses(*(cat(n) for n in ("image", "visibility", "world", "found", "points", "has_depth", "floor")))
+        return Poses(*(cat(f.name) for f in dataclasses.fields(Poses)))
 
 
 def unmirrored(poses: Poses) -> Poses:
     """The landmarks of a mirrored video (a Kinect SDK's colour frames, a selfie view) as
     the camera saw the person: each landmark's image x flipped (1 - x) and its world x
     negated, and left and right swapped (MediaPipe took the mirror image for a person)."""
-    return Poses(poses.image[:, MIRROR] * np.array([-1.0, 1.0]) + np.array([1.0, 0.0]),
-                 poses.visibility[:, MIRROR], poses.world[:, MIRROR] * np.array([-1.0, 1.0, 1.0]), poses.found)
+    return dataclasses.replace(poses, image=poses.image[:, MIRROR] * np.array([-1.0, 1.0]) + np.array([1.0, 0.0]),
+                               visibility=poses.visibility[:, MIRROR],
+                               world=poses.world[:, MIRROR] * np.array([-1.0, 1.0, 1.0]))
 
 
 def mediapipe():
@@ -170,34 +178,60 @@ def seen_feet(visibility: np.ndarray) -> list[int]:
     return [i for i in FEET if visibility[i] >= FLOOR_VISIBILITY]
 
 
-def _estimate(records, depth_of, camera, model: str = "full") -> Poses:
+def looked_at(frames: int, every: int) -> np.ndarray:
+    """The frames (indices) MediaPipe looks at when it looks at one in ``every``: the first of
+    each ``every`` and the last (so that none at the end is left without a later one)."""
+    return np.unique(np.r_[np.arange(0, frames, every), frames - 1]) if frames else np.zeros(0, dtype=int)
+
+
+def filled(poses: Poses, looked: np.ndarray) -> Poses:
+    """``poses`` with each frame between two consecutive ``looked`` frames that both found the
+    person given the straight line between their image, visibility and world landmarks, and
+    found; a frame next to a looked-at frame without a person stays not found."""
+    out = dataclasses.replace(poses, image=poses.image.copy(), visibility=poses.visibility.copy(),
+                              world=poses.world.copy(), found=poses.found.copy())
+    for a, b in zip(looked[:-1], looked[1:], strict=True):
+        if b - a < 2 or not (poses.found[a] and poses.found[b]):
+            continue
+        t = (np.arange(a + 1, b) - a) / (b - a)
+        for name in ("image", "visibility", "world"):
+            v = getattr(out, name)
+            shape = (-1,) + (1,) * (v.ndim - 1)
+            v[a + 1:b] = v[a] + t.reshape(shape) * (v[b] - v[a])
+        out.found[a + 1:b] = True
+    return out
+
+
+def _estimate(records, depth_of, camera, model: str = "full", every: int = 1) -> Poses:
     """Landmarks of ``records`` (JPEG bytes, or records ``depth_of`` splits into JPEG and
-    depth) in this process, by the landmark model ``model``."""
+    depth) in this process, by the landmark model ``model``, MediaPipe looking at one frame
+    in ``every`` (``looked_at``; the others ``filled``; each lifted by its own depth)."""
     F = len(records)
     out = Poses(np.zeros((F, 33, 2)), np.zeros((F, 33)), np.zeros((F, 33, 3)), np.zeros(F, dtype=bool))
-    lift = Lifter(camera) if depth_of is not None else None
-    if lift is not None:
-        out.points, out.has_depth, floor = np.zeros((F, 33, 3)), np.zeros((F, 33), dtype=bool), []
+    looked = looked_at(F, every)
+    out.looked = np.isin(np.arange(F), looked)
     with quiet_native_output(), warnings.catch_warnings():
         warnings.simplefilter("ignore")
         graph = tracker(model)
         try:
-            for f, rec in enumerate(records):
-                advance()
-                jpeg, depth = depth_of(rec) if depth_of is not None else (rec, None)
-                found = landmarks_of(graph, jpeg)
-                if found is None:
-                    continue
-                out.found[f] = True
-                out.image[f], out.visibility[f], out.world[f] = found
-                if lift is not None:  # the floor from every fifth frame, under the feet it shows
-                    feet = seen_feet(out.visibility[f]) if f % 5 == 0 else []
-                    out.points[f], out.has_depth[f], under = lift(out.image[f], depth, feet)
-                    floor.append(under)
+            for k, f in enumerate(looked):
+                advance(int(f - looked[k - 1]) if k else 1)
+                found = landmarks_of(graph, depth_of(records[f])[0] if depth_of is not None else records[f])
+                if found is not None:
+                    out.found[f] = True
+                    out.image[f], out.visibility[f], out.world[f] = found
         finally:
             graph.close()
-    if lift is not None:
-        out.floor = np.concatenate(floor) if floor else np.zeros((0, 3))
+    out = filled(out, looked) if every > 1 else out
+    if depth_of is None:
+        return out
+    lift, floor = Lifter(camera), []
+    out.points, out.has_depth = np.zeros((F, 33, 3)), np.zeros((F, 33), dtype=bool)
+    for f in np.flatnonzero(out.found):  # the floor from every fifth frame, under the feet it shows
+        feet = seen_feet(out.visibility[f]) if f % 5 == 0 else []
+        out.points[f], out.has_depth[f], under = lift(out.image[f], depth_of(records[f])[1], feet)
+        floor.append(under)
+    out.floor = np.concatenate(floor) if floor else np.zeros((0, 3))
     return out
 
 
@@ -265,21 +299,22 @@ class Lifter:
         return points, ok, self.reg.points(z[idx], idx)
 
 
-def _chunk(records, depth_of, camera, model):
-    return _estimate(records, depth_of, camera, model)
+def _chunk(records, depth_of, camera, model, every):
+    return _estimate(records, depth_of, camera, model, every)
 
 
 def estimate(records, depth_of=None, camera=None, workers: int | None = None, progress=None,
-             model: str = "full") -> Poses:
+             model: str = "full", every: int = 1) -> Poses:
     """Landmarks of every frame: ``records`` JPEG frames, or (with ``depth_of`` splitting a
     record into JPEG and depth, and the ``camera`` parameters) Kinect colour + depth;
-    ``progress(frames done)``; ``model``: the landmark model (``MODELS``)."""
+    ``progress(frames done)``; ``model``: the landmark model (``MODELS``); ``every``: MediaPipe
+    looks at one frame in that many, the frames between are interpolated (``filled``)."""
     from mocap_cli.solve.workers import chunked
 
     mediapipe()  # a missing extra is said here, once
     ensure_model(model)  # before any worker starts, so that none downloads it
     # MediaPipe aborts when it starts in a fork of a process that has run a MediaPipe graph:
     # such a process solves in itself
-    parts = chunked(_chunk, records, depth_of, camera, model, min_items=PARALLEL_MIN_FRAMES,
+    parts = chunked(_chunk, records, depth_of, camera, model, every, min_items=PARALLEL_MIN_FRAMES,
                     workers=1 if _RAN_HERE else workers, progress=progress)
     return Poses.join(parts)

@@ -56,12 +56,13 @@ def _silent(_label, _total):
 
 
 def body_track(stream, times, how: str, device: dict, height: float | None, progress=None, fov: float | None = None,
-               mirrored: bool | None = None, model: str = "full"):
+               mirrored: bool | None = None, model: str = "full", rate: float | None = None):
     """The body track of ``stream`` solved as ``how`` says (``body_source``); ``progress``
     hears of the video frames done; ``fov``: a webcam's horizontal field of view (degrees;
     default the one the take keeps for it); ``mirrored``: its frames are mirrored (default:
     what the take says, ``is_mirrored``); ``model``: MediaPipe's landmark model for video
-    (``pose.MODELS``)."""
+    (``pose.MODELS``); ``rate``: how many times a second at most it looks for the landmarks
+    (None: at every frame; ``body_video.stride``)."""
     if how == "sdk":
         return kinect_solver.solve(stream, times)
     if how == "vmc":
@@ -75,13 +76,14 @@ def body_track(stream, times, how: str, device: dict, height: float | None, prog
         if "camera" not in device:
             raise InputError(f"{stream.name}: the take holds no camera parameters for its colour + depth frames "
                              "(recorded by an older version?): its body cannot be solved")
-        return body_video.rgbd_track(stream, times, device["camera"], progress=progress, model=model)
+        return body_video.rgbd_track(stream, times, device["camera"], progress=progress, model=model,
+                                      rate=rate)
     if fov is None:
         fov, source = kept_lens(device, stream.name)
     else:
         source = "given"
     return body_video.webcam_track(stream, times, height=height, progress=progress, fov=fov, fov_source=source,
-                                   mirrored=is_mirrored(device, mirrored), model=model)
+                                   mirrored=is_mirrored(device, mirrored), model=model, rate=rate)
 
 
 def kept_lens(device: dict, name: str) -> tuple[float | None, str]:
@@ -129,7 +131,7 @@ def body_source(take, body: str = "auto") -> tuple[str | None, str | None]:
 def solve_take(path, fps: float | None = None, offsets: dict | None = None, calibration=None,
                hand_model=None, face: bool = True, face_model=None, progress=None, body: str = "auto",
                height: float | None = None, allow_outside: bool = False, fov: float | None = None,
-               mirrored: bool | None = None, pose_model: str = "full"):
+               mirrored: bool | None = None, pose_model: str = "full", pose_rate: float | None = None):
     """Solve every stream of the take at ``path`` and merge them on one timeline.
 
     ``fps``: output rate (default: the body stream's measured rate, else 30).
@@ -145,7 +147,8 @@ def solve_take(path, fps: float | None = None, offsets: dict | None = None, cali
     (degrees; default the one ``record --fov`` kept, else estimated from the person, else
     ``lens.FOV_DEG``). ``mirrored``: the webcam's frames are its mirror image (a Kinect SDK's
     colour frames; default what the take says). ``pose_model``: MediaPipe's landmark model for
-    a body from video (``pose.MODELS``).
+    a body from video (``pose.MODELS``); ``pose_rate``: how many times a second at most it looks
+    for landmarks (default every frame; those between are interpolated).
     """
     take = rawtake.read_take(path, allow_outside)
     offsets = offsets or {}
@@ -167,7 +170,7 @@ def solve_take(path, fps: float | None = None, offsets: dict | None = None, cali
             with bars("solving the body", len(stream.payloads)) as update:
                 track = body_track(stream, times, how, devices.get(body_name, {}),
                                    height or take.manifest.get("performer", {}).get("height_m"), update, fov,
-                                   mirrored, pose_model)
+                                   mirrored, pose_model, pose_rate)
         except ImportError as e:  # the pose extra is missing: the rest still solves
             if body != "auto":
                 raise InputError(f"{body_name}: {e}") from None
