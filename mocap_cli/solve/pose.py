@@ -191,47 +191,56 @@ def filled(poses: Poses, looked: np.ndarray) -> Poses:
     out = dataclasses.replace(poses, image=poses.image.copy(), visibility=poses.visibility.copy(),
                               world=poses.world.copy(), found=poses.found.copy())
     for a, b in zip(looked[:-1], looked[1:], strict=True):
-        if b - a < 2 or not (poses.found[a] and poses.found[b]):
-            continue
-        t = (np.arange(a + 1, b) - a) / (b - a)
-        for name in ("image", "visibility", "world"):
-            v = getattr(out, name)
-            shape = (-1,) + (1,) * (v.ndim - 1)
-            v[a + 1:b] = v[a] + t.reshape(shape) * (v[b] - v[a])
-        out.found[a + 1:b] = True
+        _fill(out, a, b)
     return out
+
+
+def _fill(poses: Poses, a: int, b: int) -> None:
+    """``filled`` between the looked-at frames ``a`` and ``b``, in place."""
+    if b - a < 2 or not (poses.found[a] and poses.found[b]):
+        return
+    t = (np.arange(a + 1, b) - a) / (b - a)
+    for name in ("image", "visibility", "world"):
+        v = getattr(poses, name)
+        shape = (-1,) + (1,) * (v.ndim - 1)
+        v[a + 1:b] = v[a] + t.reshape(shape) * (v[b] - v[a])
+    poses.found[a + 1:b] = True
 
 
 def _estimate(records, depth_of, camera, model: str = "full", every: int = 1) -> Poses:
     """Landmarks of ``records`` (JPEG bytes, or records ``depth_of`` splits into JPEG and
     depth) in this process, by the landmark model ``model``, MediaPipe looking at one frame
-    in ``every`` (``looked_at``; the others ``filled``; each lifted by its own depth)."""
+    in ``every`` (``looked_at``; the frames up to each look ``filled`` as it comes, and each
+    lifted by its own depth)."""
     F = len(records)
     out = Poses(np.zeros((F, 33, 2)), np.zeros((F, 33)), np.zeros((F, 33, 3)), np.zeros(F, dtype=bool))
     looked = looked_at(F, every)
     out.looked = np.isin(np.arange(F), looked)
+    lift = Lifter(camera) if depth_of is not None else None
+    if lift is not None:
+        out.points, out.has_depth, floor = np.zeros((F, 33, 3)), np.zeros((F, 33), dtype=bool), []
     with quiet_native_output(), warnings.catch_warnings():
         warnings.simplefilter("ignore")
         graph = tracker(model)
         try:
             for k, f in enumerate(looked):
-                advance(int(f - looked[k - 1]) if k else 1)
                 found = landmarks_of(graph, depth_of(records[f])[0] if depth_of is not None else records[f])
                 if found is not None:
                     out.found[f] = True
                     out.image[f], out.visibility[f], out.world[f] = found
+                first = looked[k - 1] + 1 if k else 0  # the frames this look completes
+                if k:
+                    _fill(out, looked[k - 1], f)
+                for g in range(first, f + 1) if lift is not None else ():
+                    if out.found[g]:  # the floor from every fifth frame, under the feet it shows
+                        feet = seen_feet(out.visibility[g]) if g % 5 == 0 else []
+                        out.points[g], out.has_depth[g], under = lift(out.image[g], depth_of(records[g])[1], feet)
+                        floor.append(under)
+                advance(int(f + 1 - first))
         finally:
             graph.close()
-    out = filled(out, looked) if every > 1 else out
-    if depth_of is None:
-        return out
-    lift, floor = Lifter(camera), []
-    out.points, out.has_depth = np.zeros((F, 33, 3)), np.zeros((F, 33), dtype=bool)
-    for f in np.flatnonzero(out.found):  # the floor from every fifth frame, under the feet it shows
-        feet = seen_feet(out.visibility[f]) if f % 5 == 0 else []
-        out.points[f], out.has_depth[f], under = lift(out.image[f], depth_of(records[f])[1], feet)
-        floor.append(under)
-    out.floor = np.concatenate(floor) if floor else np.zeros((0, 3))
+    if lift is not None:
+        out.floor = np.concatenate(floor) if floor else np.zeros((0, 3))
     return out
 
 
