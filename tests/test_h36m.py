@@ -7,12 +7,17 @@ from tests import h36m
 
 
 def solve_all(folder, model: str = "full"):
-    """(our body, MediaPipe's own, which joints it saw, the truth) of each photo."""
-    out = []
-    for photo, fov, truth in h36m.frames():
+    """(our body, MediaPipe's own, which joints it saw, the truth) of each photo; the photos two
+    at a time (each in its own child processes, so neither changes the other's results)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    def one(frame):
+        photo, fov, truth = frame
         own, seen = h36m.mediapipe_own(photo, folder, model)
-        out.append((h36m.solved(photo, fov, folder, "--pose-model", model), own, seen, truth))
-    return out
+        return h36m.solved(photo, fov, folder, "--pose-model", model), own, seen, truth
+
+    with ThreadPoolExecutor(2) as pool:
+        return list(pool.map(one, h36m.frames()))
 
 
 def seen_errors(results) -> tuple[float, float]:
