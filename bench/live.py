@@ -36,6 +36,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from mocap_cli.commands.common import POSE_MODELS  # noqa: E402
 from tests import pose_models  # noqa: E402
 
 SETTLE = 8.0  # s from a run's start after which its CPU counts as steady (start-up is 3-5 s of CPU)
@@ -83,7 +84,7 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=10.0)
     ap.add_argument("--no-webcam", action="store_true", help="gloves and Kinect only (no face)")
     ap.add_argument("--rgbd", action="store_true", help="the Kinect alone, colour + depth")
-    ap.add_argument("--pose-model", choices=("lite", "full", "heavy"), default="full",
+    ap.add_argument("--pose-model", choices=POSE_MODELS, default="full",
                     help="MediaPipe's landmark model for the colour + depth body")
     args = ap.parse_args()
     if args.pose_model != "full" and not args.rgbd:

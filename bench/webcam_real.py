@@ -98,18 +98,25 @@ def longer(path: Path, loops: int) -> int:
     return loops * len(frames)
 
 
-def costs(clip: Path, out: Path, height: float, repeat: int, tmp: Path, looking: list) -> tuple[dict, str]:
-    """Best CPU seconds of record + solve (with the solve options ``looking``: its landmark model and
-    rate) and of MediaPipe alone (that model at every frame) on ``clip`` (interleaved rounds), the best
-    wall seconds of the solve (``record`` plays a file at its own rate), and what the last solve said."""
-    model = looking[looking.index("--pose-model") + 1]
+def looking(model: str, rate: float | None) -> list:
+    """solve's options for MediaPipe's landmark model ``model`` at most ``rate`` times a second."""
+    return ["--pose-model", model] + (["--pose-rate", str(rate)] if rate else [])
+
+
+def costs(clip: Path, out: Path, height: float, repeat: int, tmp: Path, model: str,
+          rate: float | None) -> tuple[dict, str]:
+    """Best CPU seconds of record + solve (MediaPipe's landmark model ``model`` at most ``rate``
+    times a second) and of MediaPipe alone (that model at every frame) on ``clip`` (interleaved
+    rounds), the best wall seconds of the solve (``record`` plays a file at its own rate), and
+    what the last solve said."""
     cpu = {"record + solve": np.inf, "MediaPipe alone": np.inf, "wall": np.inf}
     said = ""
     for k in range(repeat):
         take = tmp / f"{clip.stem}-take{k}"
         rec, _, _ = child_cpu([*MOCAP, "record", "-o", str(take), "--webcam", str(clip)])
         sol, said, sol_wall = child_cpu([*MOCAP, "solve", str(take), "-o", str(out), "--body", "webcam",
-                                         "--face", "none", "--force", "--height", str(height), *looking])
+                                         "--face", "none", "--force", "--height", str(height),
+                                         *looking(model, rate)])
         cpu["record + solve"] = min(cpu["record + solve"], rec + sol)
         cpu["wall"] = min(cpu["wall"], sol_wall)
         cpu["MediaPipe alone"] = min(cpu["MediaPipe alone"],
@@ -136,15 +143,15 @@ def measure(args):
     """Every section of the module's docstring, with MediaPipe's landmark model ``args.pose_model``
     looking for landmarks ``args.pose_rate`` times a second (None: at every frame)."""
     model = args.pose_model
-    looking = ["--pose-model", model] + (["--pose-rate", str(args.pose_rate)] if args.pose_rate else [])
     print(f"MediaPipe's landmark model: {model}, looking at "
           f"{f'most {args.pose_rate:g} times a second' if args.pose_rate else 'every frame'}")
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         out = tmp / "o.bvh"
         long_frames = longer(tmp / "long.avi", args.loops)
-        cpu_long, _ = costs(tmp / "long.avi", tmp / "long.bvh", args.height, args.repeat, tmp, looking)
-        cpu, said = costs(CLIP, out, args.height, args.repeat, tmp, looking)
+        cpu_long, _ = costs(tmp / "long.avi", tmp / "long.bvh", args.height, args.repeat, tmp, model,
+                            args.pose_rate)
+        cpu, said = costs(CLIP, out, args.height, args.repeat, tmp, model, args.pose_rate)
         lens = re.search(r"lens taken as (\d+) degrees horizontal, estimated from the person \((\d+)-(\d+)", said)
         names, pos, _ = reference_bvh_positions(out)
         pos = pos * 0.01 if np.ptp(pos[0, :, 1]) > 10 else pos  # centimetres to metres
@@ -180,7 +187,7 @@ def measure(args):
     print(f"Human3.6M, 4 photos: PA-MPJPE {mean[0]:.1f} mm over 14 joints, {mean[2]:.1f} over the joints seen "
           f"(goal <= 80); MediaPipe's own {mean[1]:.1f} and {mean[3]:.1f} (a joint MediaPipe places inside the "
           "photo without seeing it is its guess, as the body's too; off the photo, the neutral pose)")
-    against_the_kinect(looking)
+    against_the_kinect(model, args.pose_rate)
     extra = (long_frames - frames) / 30.0
     for name, total in cpu.items():
         if name == "wall":
@@ -201,10 +208,9 @@ def jitter_mm(points: np.ndarray) -> float:
     return 1000 * float(np.median(np.linalg.norm(np.diff(points, 2, axis=0), axis=1)))
 
 
-def against_the_kinect(looking: list):
-    """Section 0 of the module's docstring, with the solve options ``looking`` (MediaPipe's landmark
-    model and rate; its own landmarks: that model at every frame)."""
-    model = looking[looking.index("--pose-model") + 1]
+def against_the_kinect(model: str, rate: float | None = None):
+    """Section 0 of the module's docstring, with MediaPipe's landmark model ``model`` at most
+    ``rate`` times a second (its own landmarks: that model at every frame)."""
     truth, ok = kinect_video.kinect()
     base = kinect_video.JOINTS.index("SpineBase")
     print(f"NTU {kinect_video.CLIP.name} against its Kinect skeleton ({len(truth)} frames, {100 * ok.mean():.0f} % of "
@@ -212,7 +218,7 @@ def against_the_kinect(looking: list):
           f"mm/frame^2; --height {kinect_video.HEIGHT}, --mirrored):")
     with tempfile.TemporaryDirectory() as tmp:
         for label, args in (("--fov kinect-v2", ("--fov", "kinect-v2")), ("lens from the person", ())):
-            ours = kinect_video.solved(Path(tmp), "--mirrored", *looking, *args)
+            ours = kinect_video.solved(Path(tmp), "--mirrored", *looking(model, rate), *args)
             err, scale = kinect_video.clip_fit(ours, truth, ok)
             per = kinect_video.frame_fits(ours, truth, ok)
             print(f"  {label}: {1000 * err[ok].mean():.1f} mm after one fit over the clip (goal <= 80), its scale "

@@ -117,8 +117,9 @@ def test_a_rate_looks_at_fewer_frames_and_lifts_each_by_its_own_depth(rgbd, monk
 
 
 def test_frames_between_two_looks_are_the_straight_line_and_a_lost_person_is_not_bridged():
-    """``pose.filled``: between two looked-at frames that found the person, each landmark on the
-    line between them (by time); next to a look that found nobody, nothing is made up."""
+    """``pose.fill_between``: between two looked-at frames that found the person, each landmark on
+    the line between them (by time); next to a look that found nobody, nothing is made up; the
+    looks themselves are left as they were."""
     from mocap_cli.solve import pose
 
     F = 7
@@ -127,15 +128,17 @@ def test_frames_between_two_looks_are_the_straight_line_and_a_lost_person_is_not
     image[0], image[3] = 0.1, 0.4
     world = np.zeros((F, 33, 3))
     world[3] = 0.3
-    poses = pose.Poses(image, np.where(found[:, None], 0.9, 0.0) * np.ones((F, 33)), world, found,
+    poses = pose.Poses(image, np.where(found[:, None], 0.9, 0.0) * np.ones((F, 33)), world, found.copy(),
                        looked=np.isin(np.arange(F), [0, 3, 6]))
-    out = pose.filled(poses, pose.looked_at(F, 3))
-    assert list(pose.looked_at(F, 3)) == [0, 3, 6] and list(pose.looked_at(8, 3)) == [0, 3, 6, 7]
-    assert out.found.tolist() == [True, True, True, True, False, False, False]
-    assert np.allclose(out.image[1:3, :, 0], [[0.2], [0.3]]) and np.allclose(out.world[1:3, :, 2], [[0.1], [0.2]])
-    assert np.allclose(out.visibility[1:3], 0.9) and not out.image[4:].any()
-    assert out.measured.tolist() == [True, False, False, True, False, False, False]
-    assert not poses.found[1] and not poses.image[1].any()  # the poses given are unchanged
+    looks = pose.looked_at(F, 3)
+    assert list(looks) == [0, 3, 6] and list(pose.looked_at(8, 3)) == [0, 3, 6, 7]
+    for a, b in zip(looks[:-1], looks[1:], strict=True):
+        pose.fill_between(poses, a, b)
+    assert poses.found.tolist() == [True, True, True, True, False, False, False]
+    assert np.allclose(poses.image[1:3, :, 0], [[0.2], [0.3]]) and np.allclose(poses.world[1:3, :, 2], [[0.1], [0.2]])
+    assert np.allclose(poses.visibility[1:3], 0.9) and not poses.image[4:].any()
+    assert poses.measured.tolist() == [True, False, False, True, False, False, False]
+    assert np.allclose(poses.image[[0, 3], 0, 0], [0.1, 0.4]) and np.allclose(poses.world[[0, 3], 0, 2], [0.0, 0.3])
 
 
 @pytest.mark.parametrize("model", ["full", "lite"])

@@ -184,19 +184,10 @@ def looked_at(frames: int, every: int) -> np.ndarray:
     return np.unique(np.r_[np.arange(0, frames, every), frames - 1]) if frames else np.zeros(0, dtype=int)
 
 
-def filled(poses: Poses, looked: np.ndarray) -> Poses:
-    """``poses`` with each frame between two consecutive ``looked`` frames that both found the
-    person given the straight line between their image, visibility and world landmarks, and
-    found; a frame next to a looked-at frame without a person stays not found."""
-    out = dataclasses.replace(poses, image=poses.image.copy(), visibility=poses.visibility.copy(),
-                              world=poses.world.copy(), found=poses.found.copy())
-    for a, b in zip(looked[:-1], looked[1:], strict=True):
-        _fill(out, a, b)
-    return out
-
-
-def _fill(poses: Poses, a: int, b: int) -> None:
-    """``filled`` between the looked-at frames ``a`` and ``b``, in place."""
+def fill_between(poses: Poses, a: int, b: int) -> None:
+    """Between the looked-at frames ``a`` and ``b`` of ``poses``, when both found the person,
+    each frame given the straight line (by time) between their image, visibility and world
+    landmarks, and found, in place; next to a look that found nobody, nothing is made up."""
     if b - a < 2 or not (poses.found[a] and poses.found[b]):
         return
     t = (np.arange(a + 1, b) - a) / (b - a)
@@ -210,8 +201,8 @@ def _fill(poses: Poses, a: int, b: int) -> None:
 def _estimate(records, depth_of, camera, model: str = "full", every: int = 1) -> Poses:
     """Landmarks of ``records`` (JPEG bytes, or records ``depth_of`` splits into JPEG and
     depth) in this process, by the landmark model ``model``, MediaPipe looking at one frame
-    in ``every`` (``looked_at``; the frames up to each look ``filled`` as it comes, and each
-    lifted by its own depth)."""
+    in ``every`` (``looked_at``; the frames up to each look interpolated, ``fill_between``, as it
+    comes, and each lifted by its own depth)."""
     F = len(records)
     out = Poses(np.zeros((F, 33, 2)), np.zeros((F, 33)), np.zeros((F, 33, 3)), np.zeros(F, dtype=bool))
     looked = looked_at(F, every)
@@ -230,7 +221,7 @@ def _estimate(records, depth_of, camera, model: str = "full", every: int = 1) ->
                     out.image[f], out.visibility[f], out.world[f] = found
                 first = looked[k - 1] + 1 if k else 0  # the frames this look completes
                 if k:
-                    _fill(out, looked[k - 1], f)
+                    fill_between(out, looked[k - 1], f)
                 for g in range(first, f + 1) if lift is not None else ():
                     if out.found[g]:  # the floor from every fifth frame, under the feet it shows
                         feet = seen_feet(out.visibility[g]) if g % 5 == 0 else []
@@ -317,7 +308,7 @@ def estimate(records, depth_of=None, camera=None, workers: int | None = None, pr
     """Landmarks of every frame: ``records`` JPEG frames, or (with ``depth_of`` splitting a
     record into JPEG and depth, and the ``camera`` parameters) Kinect colour + depth;
     ``progress(frames done)``; ``model``: the landmark model (``MODELS``); ``every``: MediaPipe
-    looks at one frame in that many, the frames between are interpolated (``filled``)."""
+    looks at one frame in that many, the frames between are interpolated (``fill_between``)."""
     from mocap_cli.solve.workers import chunked
 
     mediapipe()  # a missing extra is said here, once
