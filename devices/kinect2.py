@@ -32,6 +32,9 @@ JOINT_TYPES = ("SpineBase", "SpineMid", "Neck", "Head", "ShoulderLeft", "ElbowLe
                "ShoulderRight", "ElbowRight", "WristRight", "HandRight", "HipLeft", "KneeLeft", "AnkleLeft",
                "FootLeft", "HipRight", "KneeRight", "AnkleRight", "FootRight", "SpineShoulder", "HandTipLeft",
                "ThumbLeft", "HandTipRight", "ThumbRight")
+# each joint's index on the body's other side (itself on the midline)
+MIRROR = np.array([JOINT_TYPES.index(n.replace("Left", "#").replace("Right", "Left").replace("#", "Right"))
+                   for n in JOINT_TYPES])
 NOT_TRACKED, INFERRED, TRACKED = 0, 1, 2
 HAND_STATES = ("unknown", "not tracked", "open", "closed", "lasso")
 

@@ -407,6 +407,55 @@ def test_the_hips_sit_where_the_sensor_put_them_under_spinebase(drop):
             assert np.median(err) < 0.005, (drop, NAMES[j], np.median(err))
 
 
+def test_a_limb_never_tracked_takes_its_other_side_s_measured_bones():
+    """The left arm only inferred (MediaPipe's guess of a hidden arm, foreshortened to 70 %)
+    in every frame, the right one tracked (15 % longer than the performer's): the skeleton's
+    left upper arm and forearm are as long as the right's measured ones (a Human3.6M photo's hidden arm was 4 cm too long);
+    a right forearm measured at a fifth or twice its length is not copied, nor to a left wrist
+    tracked now and then (never with its elbow); with neither side tracked, the performer's
+    proportions stay."""
+    from formats import skeletons
+    from mocap_cli.simulate import reference_kinect_arrays
+    from mocap_cli.solve import kinect as ks
+
+    world, _, _ = reference_kinect_arrays()
+    world = world[:30].copy()
+    shoulder, elbow, wrist = (NAMES.index(f"{n}Left") for n in ("Shoulder", "Elbow", "Wrist"))
+    world[:, [elbow, wrist]] = world[:, [shoulder]] + 0.7 * (world[:, [elbow, wrist]] - world[:, [shoulder]])
+    arm = [NAMES.index(f"{n}Right") for n in ("Elbow", "Wrist", "Hand", "HandTip", "Thumb")]
+    shoulder_r = NAMES.index("ShoulderRight")  # the right arm 15 % longer than the performer's
+    world[:, arm] = world[:, [shoulder_r]] + 1.15 * (world[:, arm] - world[:, [shoulder_r]])
+    state = np.full(world.shape[:2], bodies.TRACKED)
+    state[:, [elbow, wrist]] = bodies.INFERRED
+    base = skeletons.performer(face=False)
+    sk, lengths = ks.measured_skeleton(world, state, base)
+
+    def bone(s, a, b):
+        _, rest = s.rest_world()
+        return np.linalg.norm(rest[s.index(b)] - rest[s.index(a)])
+
+    for a, b in (("Shoulder", "Elbow"), ("Elbow", "Wrist")):
+        right = lengths[f"{a}Right-{b}Right"]
+        assert f"{a}Left-{b}Left" not in lengths and abs(right / bone(base, f"{a}Right", f"{b}Right") - 1.15) < 0.01
+        assert abs(bone(sk, f"{a}Left", f"{b}Left") - right) < 1e-3, (a, b)
+        assert abs(bone(sk, f"{a}Right", f"{b}Right") - right) < 1e-3
+    elbow_r, wrist_r = NAMES.index("ElbowRight"), NAMES.index("WristRight")
+    default = bone(base, "ElbowLeft", "WristLeft")
+    for factor in (0.2, 2.0):  # the right forearm measured at a fifth or twice its length: bad, not copied
+        odd = world.copy()
+        odd[:, wrist_r] = odd[:, elbow_r] + factor * (odd[:, wrist_r] - odd[:, elbow_r])
+        sk, _ = ks.measured_skeleton(odd, state, base)
+        assert abs(bone(sk, "ElbowLeft", "WristLeft") - default) < 1e-9, factor
+        assert abs(bone(sk, "ShoulderLeft", "ElbowLeft") - lengths["ShoulderRight-ElbowRight"]) < 1e-3
+    seen = state.copy()  # the left wrist tracked now and then, never with its elbow: placed where seen, not copied
+    seen[::3, wrist] = bodies.TRACKED
+    assert abs(bone(ks.measured_skeleton(world, seen, base)[0], "ElbowLeft", "WristLeft") - default) < 1e-9
+    state[:, [elbow_r, wrist_r]] = bodies.INFERRED
+    sk, _ = ks.measured_skeleton(world, state, base)
+    for side in ("Left", "Right"):
+        assert abs(bone(sk, f"Elbow{side}", f"Wrist{side}") - bone(base, f"Elbow{side}", f"Wrist{side}")) < 1e-9
+
+
 def test_a_joint_held_for_a_glitch_leaves_its_tracked_children_where_they_were_seen():
     """The wrist flips for a frame (a glitch, held) while the hand below it was seen: the
     hand (and every other child of the wrist) keeps its world rotation; a child that

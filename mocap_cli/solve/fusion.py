@@ -47,7 +47,6 @@ TURN_DEG = 60.0  # a body's hip line turns less than this between two frames (a 
 SIDE_HYSTERESIS = 0.15  # a sensor's sides flip when its labels' facing crosses this agreement
 OUTLIER_M = 0.12  # a sensor's joint this far from the fused one keeps half its weight, twice as far 6 %
 ROBUST_STEPS = 5
-MIRROR = np.array([NAMES.index(n.replace("Left", "#").replace("Right", "Left").replace("#", "Right")) for n in NAMES])
 
 
 @dataclass
@@ -247,8 +246,8 @@ def unswap(sensor: Sensor, ahead: np.ndarray, up: np.ndarray) -> tuple[Sensor, n
     first = bool(agree[0] < 0)
     swapped = two_state(np.concatenate([[first], agree[1:] < -SIDE_HYSTERESIS]),
                         np.concatenate([[first], agree[1:] <= SIDE_HYSTERESIS]))
-    pos = np.where(swapped[:, None, None], sensor.positions[:, MIRROR], sensor.positions)
-    states = np.where(swapped[:, None], sensor.states[:, MIRROR], sensor.states)
+    pos = np.where(swapped[:, None, None], sensor.positions[:, kinect2.MIRROR], sensor.positions)
+    states = np.where(swapped[:, None], sensor.states[:, kinect2.MIRROR], sensor.states)
     return replace(sensor, positions=pos, states=states), swapped
 
 

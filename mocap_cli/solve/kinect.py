@@ -33,6 +33,7 @@ from mocap_cli.solve.track import Track
 
 CONFIDENCE = {kinect2.NOT_TRACKED: 0.0, kinect2.INFERRED: 0.5, kinect2.TRACKED: 1.0}
 MIN_MEASURED = 5  # frames with a bone's both ends tracked from which its length is measured
+MIRROR_TRUST = (0.75, 1.33)  # a measured bone's length over the performer's, from which its other side takes it
 
 
 def confidence_of(state: np.ndarray) -> np.ndarray:
@@ -169,7 +170,10 @@ def measured_skeleton(pos: np.ndarray, state: np.ndarray, base: Skeleton | None 
     """The performer with its body bones set to the median measured Kinect bone lengths
     (fingers scaled with the hand, the face and the head's top with the head); a bone both of
     whose ends are tracked in fewer than ``MIN_MEASURED`` frames (every frame of a shorter
-    take) keeps the performer's proportions."""
+    take) keeps the performer's proportions, or, where its joint was never tracked at all (a
+    hidden arm), takes its other side's measured length (the left arm as long as the right)
+    if that is within ``MIRROR_TRUST`` of the proportions (a portrait's guessed knee, tracked
+    now and then, measures a thigh of 17 %: not copied)."""
     sk = base or skeletons.performer()
     names = list(kinect2.JOINT_TYPES)
     parent = skeletons.kinect_v2_parents()
@@ -187,9 +191,15 @@ def measured_skeleton(pos: np.ndarray, state: np.ndarray, base: Skeleton | None 
         default = float(np.linalg.norm(rest[sk.index(child)] - rest[sk.index(par)]))
         lengths[f"{par}-{child}"] = length
         ratios[child] = length / default
+    for child in parent:  # a joint never tracked (a hidden arm): its bone as the other side's
+        other = ratios.get(names[kinect2.MIRROR[names.index(child)]])
+        if (other is not None and MIRROR_TRUST[0] <= other <= MIRROR_TRUST[1]
+                and not (state[:, names.index(child)] == kinect2.TRACKED).any()):  # (so not measured itself)
+            ratios[child] = other
+    for child, ratio in ratios.items():
         j = sk.index(child)  # scale every performer offset on the path from the Kinect parent
-        while j >= 0 and sk.names[j] != par:
-            offsets[j] = sk.offsets[j] * ratios[child]
+        while j >= 0 and sk.names[j] != parent[child]:
+            offsets[j] = sk.offsets[j] * ratio
             j = sk.parents[j]
     for j, name in enumerate(sk.names):  # fingers follow the hand, the face the head
         if name.startswith(("Thumb", "Index", "Middle", "Ring", "Little")) and name not in names:
