@@ -58,11 +58,15 @@ def test_a_photo_s_hidden_joints_are_mediapipe_s_guess_not_the_neutral_pose(resu
 def test_with_the_heavy_model_a_photo_s_body_meets_the_goal(tmp_path):
     """``--pose-model heavy`` (fetched from the npm registry as ``solve`` fetches it): PA-MPJPE over
     the joints seen within the goal's 80 mm (68.1 mm measured; the full model's 88.0), and no
-    worse than MediaPipe's own heavy landmarks (70.4) by 5 mm."""
+    worse than MediaPipe's own heavy landmarks (70.4) by 5 mm; over all 14 joints no worse than
+    MediaPipe's own (79.7 against 81.6)."""
     from tests import pose_models
 
     with pose_models.installed("heavy"):
         heavy = solve_all(tmp_path, "heavy")
     ours, own = seen_errors(heavy)
-    print(f"heavy model: {1000 * ours:.1f} mm over the joints seen; MediaPipe's own {1000 * own:.1f}")
+    ours_all, own_all = (np.mean([h36m.pa_errors(r[i], r[3]).mean() for r in heavy]) for i in (0, 1))
+    print(f"heavy model: {1000 * ours:.1f} mm over the joints seen, {1000 * ours_all:.1f} over all; MediaPipe's own "
+          f"{1000 * own:.1f} and {1000 * own_all:.1f}")
     assert ours <= 0.080 and ours <= own + 0.005, (ours, own)
+    assert ours_all <= own_all, (ours_all, own_all)
