@@ -168,8 +168,9 @@ def several(sources, given: dict) -> None:
 @click.option("--pose-rate", type=click.FloatRange(min=1), metavar="HZ",
               help="Look for the body's landmarks at most HZ times a second, the frames between interpolated: "
                    "about the CPU of one in every (fps / HZ) frames (default: every frame). At 10 Hz on a 30 fps "
-                   "clip the heavy model's pose is as good as at every frame (NTU, Kinect truth); a fast move "
-                   "between two looks is lost.")
+                   "clip the heavy model's pose is as good as at every frame (NTU, Kinect truth) for about the "
+                   "default's CPU; at 6 Hz it costs under 1 s of CPU per video second. A move between two looks "
+                   "is lost.")
 @click.option("--origin/--keep-camera-space", default=True, show_default=True,
               help="Put the performer's first-frame root above the origin, facing +Z, feet on the floor; or keep "
                    "what the sensor saw.")
@@ -215,6 +216,7 @@ def command(sources, target, fps, filter_method, limits, feet, calibration, save
       mocap solve rgbd01 -o rgbd01.fbx
       mocap solve webcam01 -o webcam01.bvh --body webcam --height 1.68
       mocap solve ntu01 -o ntu01.bvh --body webcam --fov kinect-v2 --mirrored --height 1.52
+      mocap solve dance01 -o dance01.bvh --body webcam --pose-model heavy --pose-rate 10
       mocap solve S001C001P001R001A001.skeleton -o a001.fbx --person 1
       mocap solve front.csv left.csv right.csv -o fused.bvh --report
     """
