@@ -167,6 +167,24 @@ def test_looking_at_one_frame_in_three_keeps_the_pose(clip):
     assert np.linalg.norm(ours - every_frame, axis=-1).mean() > 0.002
 
 
+def test_the_heavy_model_looking_six_times_a_second_meets_the_goals(clip):
+    """``--pose-model heavy --pose-rate 6`` (one frame in five looked at: under 1 s of CPU per
+    video second, ``bench/webcam_real.py``): the pose per frame within 50 mm of the Kinect's
+    (42.8 mm), the body within 80 mm after one fit over the clip (61.3) and that fit's scale
+    within 10 % of 1 (0.990)."""
+    from tests import pose_models
+
+    folder, truth, ok, _ = clip
+    with pose_models.installed("heavy"):
+        ours = kinect_video.solved(folder, "--fov", "kinect-v2", "--mirrored", "--pose-model", "heavy",
+                                   "--pose-rate", "6")
+    per_frame = kinect_video.frame_fits(ours, truth, ok)
+    err, scale = kinect_video.clip_fit(ours, truth, ok)
+    print(f"heavy at 6 Hz: {1000 * per_frame.mean():.1f} mm per frame, {1000 * err[ok].mean():.1f} mm after one "
+          f"fit (scale {scale:.3f})")
+    assert per_frame.mean() <= 0.050 and err[ok].mean() <= 0.080 and 0.9 <= scale <= 1.1
+
+
 def test_a_pose_model_that_cannot_be_had_is_one_line_and_nothing_written(tmp_path):
     """A landmark model MediaPipe has not got and cannot download (no network: a proxy nobody
     listens on) is one line saying where the file goes, exit 2, no output, no half-written model."""
