@@ -55,6 +55,7 @@ class Sender:
         self.poser = None  # (pipe, process) of the colour + depth body's worker, started on entering
         self.pose_model = pose_model  # MediaPipe's landmark model for that body (``pose.MODELS``)
         self.body_problem: str | None = None
+        self.body_model: str | None = None
         self.camera_sent = False
         self.stop = threading.Event()
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -86,10 +87,10 @@ class Sender:
 
     def __enter__(self):
         if self.has_face:  # the face's process loads its model before the first frame comes
-            self.landmarker, problem = _start(face_worker, "mocap-live-face", self.preset)
-            self.face_problem = problem
+            self.landmarker, self.face_problem, _ = _start(face_worker, "mocap-live-face", self.preset)
         if self.rgbd_camera is not None:
-            self.poser, self.body_problem = _start(body_worker, "mocap-live-body", self.pose_model)
+            self.poser, self.body_problem, loaded = _start(body_worker, "mocap-live-body", self.pose_model)
+            self.body_model = loaded[0] if loaded else None  # the landmark model the worker itself loaded
             self.status.note = self.body_problem or ""  # no body is ever counted to show it otherwise
         for t in self.threads:
             t.start()
@@ -239,24 +240,26 @@ class Sender:
         lat = np.array(self.latency_ms)
         rate = self.status.rate
         return {"bundles": self.status.samples, "finger_bundles": self.finger_bundles, "faces": self.face_bundles,
-                "face_problem": self.face_problem, "body_problem": self.body_problem, "rate": rate,
+                "face_problem": self.face_problem, "body_problem": self.body_problem, "body_model": self.body_model,
+                "rate": rate,
                 "drops": self.status.drops, "errors": self.status.errors,
                 "latency_median_ms": float(np.median(lat)) if lat.size else None,
                 "latency_p99_ms": float(np.percentile(lat, 99)) if lat.size else None}
 
 
-def _start(target, name: str, *args) -> tuple[tuple, str | None]:
+def _start(target, name: str, *args) -> tuple[tuple, str | None, object]:
     """A worker process ``target(pipe, *args)`` started by spawn (a fresh interpreter: no
-    fork of our threads) and its first word: ((pipe, process), None once it is ready, or
-    the sentence it said instead)."""
+    fork of our threads) and its first word: ((pipe, process), None once it is ready or the
+    sentence it said instead, what it said it is ready with)."""
     import multiprocessing
 
     spawn = multiprocessing.get_context("spawn")
     ours, theirs = spawn.Pipe()
     worker = spawn.Process(target=target, args=(theirs, *args), name=name, daemon=True)
     worker.start()
-    ready = ours.recv()  # True, or why the worker can do nothing
-    return (ours, worker), None if ready is True else ready
+    ready = ours.recv()  # True (or what it loaded), or a sentence: why the worker can do nothing
+    problem = ready if isinstance(ready, str) else None
+    return (ours, worker), problem, None if problem else ready
 
 
 def face_worker(pipe, preset: str) -> None:
@@ -290,8 +293,8 @@ def face_worker(pipe, preset: str) -> None:
 
 def body_worker(pipe, model: str = "full") -> None:
     """The colour + depth body's process, MediaPipe's landmark model ``model`` (``pose.MODELS``,
-    installed: ``pose.ensure_model``): True once MediaPipe is loaded (or a sentence why
-    no body can be found, and it ends), then the camera's parameters (a dict), then for each
+    installed: ``pose.ensure_model``): ``(model,)`` once MediaPipe has loaded it (or a sentence
+    why no body can be found, and it ends), then the camera's parameters (a dict), then for each
     Kinect colour + depth record (``devices.freenect2``) it is sent the body's 25 Kinect
     joints in camera space (25, 3), their states (25,) and the floor plane (4,; zeros until
     ``FLOOR_MIN_POINTS`` depth points under the feet fit one), None when no person is found."""
@@ -308,7 +311,7 @@ def body_worker(pipe, model: str = "full") -> None:
     except ImportError as e:
         pipe.send(f"no body: {e}")
         return
-    pipe.send(True)
+    pipe.send((model,))
     try:
         lift = pose.Lifter(pipe.recv())
     except (EOFError, OSError):

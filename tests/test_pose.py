@@ -154,9 +154,9 @@ def test_the_live_body_worker_gives_the_joints_of_the_offline_solve(rgbd, model)
     t = rawtake.read_take(take)
     stream = t.streams["kinect-rgbd"]
     with pose_models.installed(model) if model != "full" else contextlib.nullcontext():
-        (pipe, worker), problem = _start(body_worker, "test-live-body", model)
+        (pipe, worker), problem, loaded = _start(body_worker, "test-live-body", model)
         try:
-            assert problem is None, problem
+            assert problem is None and loaded == (model,), (problem, loaded)
             pipe.send(t.manifest["devices"]["kinect-rgbd"]["camera"])
             answers = []
             for rec in stream.payloads:

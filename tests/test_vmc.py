@@ -251,6 +251,25 @@ def test_live_finds_the_body_in_colour_and_depth_and_follows_the_card(receiver, 
     assert 0.5 * twin.sway < travel[0] < 4 * twin.sway and 0.5 * twin.approach < travel[2] < 4 * twin.approach
     above = np.median(heads, axis=0)
     assert above[0] > 0.02 and above[1] > 0.1, above  # head over shoulders over hips: the body stands upright
+    assert "the body by MediaPipe's full landmark model" in r.stderr.strip().splitlines()[-1]
+
+
+def test_live_hands_its_pose_model_to_the_body_process(receiver, tmp_path):
+    """``mocap live --pose-model lite``: the body's own process says it loaded the lite landmark
+    model (the closing line), and whole bodies found by it go out."""
+    pytest.importorskip("mediapipe")
+    from tests import pose_models
+
+    with pose_models.installed("lite"):
+        r = subprocess.run([sys.executable, "-m", "mocap_cli.cli", "live", "--simulate", "--kinect-mode", "rgbd",
+                            "--pose-model", "lite", "--vmc", f"127.0.0.1:{receiver.port}", "--duration", "4"],
+                           capture_output=True, text=True, timeout=180)
+    assert r.returncode == 0, r.stderr
+    last = r.stderr.strip().splitlines()[-1]
+    assert "the body by MediaPipe's lite landmark model" in last and "sent 0 body" not in last, last
+    time.sleep(0.3)
+    assert any("/VMC/Ext/Bone/Pos" in {m.message.address for m in OscPacket(data).messages}
+               for data in receiver.packets)
 
 
 def test_a_pose_model_without_a_colour_and_depth_kinect_is_one_line_and_nothing_recorded(tmp_path):

@@ -106,6 +106,8 @@ def command(address, gloves, kinect, kinect_mode, webcam, blend, size, take_dir,
     faces = done["face_problem"] or f"{done['faces']} faces"
     if done["body_problem"]:
         faces += f"; {done['body_problem']}"
+    elif done["body_model"]:
+        faces += f"; the body by MediaPipe's {done['body_model']} landmark model"
     click.echo(f"sent {done['bundles']} body bundles ({done['rate']:.1f}/s) and {done['finger_bundles']} finger "
                f"bundles, {faces}; {latency}; {done['drops']} dropped, {done['errors']} unsolvable", err=True)
     if take_dir is not None:
