@@ -241,8 +241,7 @@ class Sender:
         rate = self.status.rate
         return {"bundles": self.status.samples, "finger_bundles": self.finger_bundles, "faces": self.face_bundles,
                 "face_problem": self.face_problem, "body_problem": self.body_problem, "body_model": self.body_model,
-                "rate": rate,
-                "drops": self.status.drops, "errors": self.status.errors,
+                "rate": rate, "drops": self.status.drops, "errors": self.status.errors,
                 "latency_median_ms": float(np.median(lat)) if lat.size else None,
                 "latency_p99_ms": float(np.percentile(lat, 99)) if lat.size else None}
 

@@ -254,9 +254,9 @@ def test_live_finds_the_body_in_colour_and_depth_and_follows_the_card(receiver, 
     assert "the body by MediaPipe's full landmark model" in r.stderr.strip().splitlines()[-1]
 
 
-def test_live_hands_its_pose_model_to_the_body_process(receiver, tmp_path):
+def test_live_hands_its_pose_model_to_the_body_process(receiver):
     """``mocap live --pose-model lite``: the body's own process says it loaded the lite landmark
-    model (the closing line), and whole bodies found by it go out."""
+    model (the closing line), and the bodies it finds go out as VMC bones."""
     pytest.importorskip("mediapipe")
     from tests import pose_models
 
